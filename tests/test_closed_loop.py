@@ -1,0 +1,74 @@
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import workbench as wb
+from workbench.filters import diagonal_filter
+
+
+def _corrected_4_5(plant, design):
+    """(4.5)-(4.6) with NOTES §2 item 6: the v column carries B_c,y D_bp."""
+    g = design.G_bp
+    A, B, Ca, Da = plant.A, plant.B, plant.C_acc, plant.D_acc
+    Ac, Cc, Bcy, Bcr = design.A_c, design.C_c, design.B_cy, design.B_cr
+    n, nc, nbp = A.shape[0], Ac.shape[0], g.nstates
+    A_cl = np.block([[A, B @ Cc, np.zeros((n, nbp))],
+                     [Bcy @ g.D @ Ca, Ac + Bcy @ g.D @ Da @ Cc, Bcy @ g.C],
+                     [g.B @ Ca, g.B @ Da @ Cc, g.A]])
+    B_cl = np.vstack([np.zeros((n, 2)), Bcr, np.zeros((nbp, 2))])
+    D1_cl = np.vstack([np.zeros((n, 2)), Bcy @ g.D, g.B])
+    C_cl = np.hstack([plant.C_pos, np.zeros((2, nc + nbp))])
+    return A_cl, B_cl, D1_cl, C_cl
+
+
+@pytest.fixture(scope="module")
+def loop_dbp2(plant):
+    """A design whose G_bp has D_bp = 2, where the printed (4.5) v column would be wrong."""
+    g = diagonal_filter([2.0, -2.0], [1.0, -0.9], 2, plant.ts)
+    d = wb.design_lqg(plant, E_u=1e-6, G_bp=g, force_noise=1.0)
+    return d, wb.close_loop(plant, d)
+
+
+def test_interconnection_is_corrected_4_5(plant, loop_dbp2):
+    d, cl = loop_dbp2
+    A_cl, B_cl, D1_cl, C_cl = _corrected_4_5(plant, d)
+    scale = np.abs(A_cl).max()
+    # Same products of the same matrices, summed in another order: round-off of |A_cl|.
+    assert_allclose(cl.G_sens_r.A, A_cl, rtol=0, atol=1e-13 * scale)
+    assert_allclose(cl.G_sens_r.B, B_cl, rtol=0, atol=1e-13 * np.abs(B_cl).max())
+    assert_allclose(cl.G_sens_v.B, D1_cl, rtol=0, atol=1e-13 * np.abs(D1_cl).max())
+    assert_allclose(cl.G_sens_r.C, C_cl, rtol=0, atol=0)
+    assert_allclose(cl.G_sens_r.D, -np.eye(2), rtol=0, atol=0)  # D_cl = -I (4.6)
+    assert_allclose(cl.G_sens_v.D, 0.0, rtol=0, atol=0)  # D_2,cl = 0
+
+
+def test_proposition_2_1(paper_loop, loop_dbp2):
+    # Issue target |G_sens,v(1)| <= 1e-10, both for the paper design and for one that feeds the
+    # accelerometers back (force_noise) with D_bp ≠ I.
+    for cl in (paper_loop, loop_dbp2[1]):
+        assert cl.stable
+        _, gv1 = cl.sensitivity_dc_gains()
+        assert np.abs(gv1).max() <= 1e-10
+
+
+def test_slowest_mode_lives_in_the_W_r_estimate(paper_loop):
+    slow = paper_loop.slow_modes[0]
+    # NOTES §2 item 3: 1 - 2.5e-9 in the controller's estimate of the W_r states.
+    assert 1 - abs(slow.eigenvalue) == pytest.approx(2.5e-9, rel=1e-3)
+    assert slow.dominant_block == "controller: W_r estimate"
+    assert slow.shares[slow.dominant_block] > 0.9
+    assert sum(slow.shares.values()) == pytest.approx(1.0, abs=1e-12)
+    assert slow.time_constant_s == pytest.approx(1e-3 / 2.5e-9, rel=1e-3)
+    assert "slowest mode" in repr(paper_loop)
+
+
+def test_true_plant_is_used(plant, paper_loop):
+    # The plant block of A_cl is the true A, not the identified one.
+    assert_allclose(paper_loop.A_cl[:4, :4], plant.A, rtol=0, atol=0)
+
+
+def test_printed_eps_loop_is_not_internally_stable(plant, model, compliance):
+    d = wb.design_lqg(model, compliance, E_u=1e-6, variant="printed-eps")
+    cl = wb.close_loop(plant, d)
+    assert not cl.stable
+    assert cl.slow_modes[0].dominant_block == "controller: G_bp estimate"

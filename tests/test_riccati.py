@@ -1,0 +1,89 @@
+import numpy as np
+import pytest
+import scipy.linalg
+from numpy.testing import assert_allclose
+
+import workbench as wb
+from workbench.riccati import dare_residual
+
+
+def _random_problem(n, m, seed):
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n))
+    A *= 1.2 / max(abs(np.linalg.eigvals(A)))  # unstable, but stabilizable by a full B
+    B = rng.standard_normal((n, m))
+    Cq = rng.standard_normal((n, n))
+    return A, B, Cq.T @ Cq + 1e-3 * np.eye(n), np.eye(m)
+
+
+@pytest.mark.parametrize("n, m, seed", [(2, 1, 0), (6, 2, 1), (12, 3, 2), (24, 4, 3)])
+def test_random_stabilizable_systems(n, m, seed):
+    A, B, Q, R = _random_problem(n, m, seed)
+    sol = wb.solve_dare(A, B, Q, R)
+    # After Newton refinement the residual is at round-off relative to the equation's terms.
+    assert sol.relative_residual < 1e-13
+    assert sol.spectral_radius < 1
+    assert_allclose(sol.X, sol.X.T, rtol=0, atol=0)  # symmetrized on return
+    ref = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    assert_allclose(sol.X, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+
+
+def test_sign_convention_u_equals_Kx():
+    A, B, Q, R = _random_problem(4, 2, 7)
+    sol = wb.solve_dare(A, B, Q, R)
+    K = -np.linalg.solve(R + B.T @ sol.X @ B, B.T @ sol.X @ A)
+    assert_allclose(sol.K, K, rtol=1e-12, atol=1e-12 * np.abs(K).max())
+    assert max(abs(np.linalg.eigvals(A + B @ sol.K))) == pytest.approx(sol.spectral_radius)
+
+
+def test_cross_term_matches_scipy():
+    A, B, Q, R = _random_problem(5, 2, 11)
+    S = 0.1 * np.random.default_rng(0).standard_normal((5, 2))
+    sol = wb.solve_dare(A, B, Q, R, S)
+    ref = scipy.linalg.solve_discrete_are(A, B, Q, R, s=S)
+    assert_allclose(sol.X, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+    _, rel = dare_residual(A, B, Q, R, S, sol.X)
+    assert rel == sol.relative_residual
+
+
+def test_no_stabilizing_solution_is_an_error():
+    # An unstable mode that B cannot reach: not stabilizable.
+    A = np.diag([1.5, 0.5])
+    B = np.array([[0.0], [1.0]])
+    with pytest.raises(wb.NumericalError, match="no DARE solution|not stabilizing"):
+        wb.solve_dare(A, B, np.eye(2), np.eye(1))
+
+
+def test_unit_circle_mode_reported_when_allowed():
+    # A marginal mode invisible to the cost and unreachable: solvers find X, but A + BK keeps
+    # |λ| = 1. With require_stabilizing=False the radius is reported, not hidden.
+    A = np.diag([1.0, 0.5])
+    B = np.array([[0.0], [1.0]])
+    Q = np.diag([0.0, 1.0])
+    with pytest.raises(wb.NumericalError):
+        wb.solve_dare(A, B, Q, np.eye(1))
+    sol = wb.solve_dare(A, B, Q, np.eye(1), require_stabilizing=False)
+    assert sol.spectral_radius == pytest.approx(1.0, abs=1e-12)
+    assert not sol.stabilizing
+
+
+@pytest.mark.parametrize("args, match", [
+    ((np.eye(2), np.ones((3, 1)), np.eye(2), np.eye(1)), "Incompatible dimensions of B"),
+    ((np.eye(2), np.ones((2, 1)), np.eye(2), -np.eye(1)), "R should be positive definite"),
+    ((np.eye(2), np.ones((2, 1)), np.array([[1.0, 1.0], [0.0, 1.0]]), np.eye(1)),
+     "Q should be symmetric"),
+    ((np.ones((2, 3)), np.ones((2, 1)), np.eye(2), np.eye(1)), "should be square"),
+])
+def test_bad_input(args, match):
+    with pytest.raises(wb.InputError, match=match):
+        wb.solve_dare(*args)
+
+
+def test_estimator_by_duality_on_the_paper_problem(paper_design):
+    prob, est = paper_design.problem, paper_design.estimator_riccati
+    Y = est.X
+    L = (prob.A @ Y @ prob.C.T + prob.N) @ np.linalg.inv(prob.C @ Y @ prob.C.T + prob.W)
+    # L from its formula against the dual gain: same Y, different arithmetic; |L| ~ 2.
+    assert_allclose(paper_design.L, L, rtol=1e-9, atol=1e-9 * np.abs(L).max())
+    assert est.relative_residual < 1e-13
+    assert est.name == "estimator"

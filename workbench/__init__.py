@@ -1,0 +1,68 @@
+"""Bias-rejecting position control from acceleration-based identification.
+
+A reference implementation of Chandrasekar & Bernstein, "Position Control Using
+Acceleration-Based Identification and Feedback With Unknown Measurement Bias", J. Dyn. Sys.,
+Meas., Control 130(1), 014501, 2008, doi:10.1115/1.2807180.
+
+The pipeline, one module per stage (equation numbers are the paper's):
+
+- :mod:`workbench.plant` — the true plant (5.1)–(5.13)
+- :mod:`workbench.experiment` — seeded identification experiments
+- :mod:`workbench.identification` — inertance and bias by subspace identification (3.1)–(3.6)
+- :mod:`workbench.compliance` — compliance from the inertance (3.11)–(3.24)
+- :mod:`workbench.filters` — W_r (5.14), W_b, G_bp (5.15)
+- :mod:`workbench.standard_problem` — the augmented plant (2.14)–(2.18)
+- :mod:`workbench.riccati` — the DARE path with diagnostics
+- :mod:`workbench.synthesis` — the LQG controller (4.1)
+- :mod:`workbench.closed_loop` — the loop with the true plant, sensitivities (4.2)–(4.8)
+- :mod:`workbench.simulation` — tracking runs of Figs. 9–10 and baselines
+
+Sign convention, once: ``u = K x̂`` as in the paper; closed loops are ``A + B K``.
+"""
+
+from .closed_loop import ClosedLoop, SlowMode, close_loop
+from .compliance import ComplianceModel, compliance_from_inertance, double_integrator
+from .errors import AssumptionError, InputError, NumericalError, SolverError, WorkbenchError
+from .experiment import ExperimentData, bias_signal, simulate_experiment
+from .filters import (
+    dc_gain,
+    default_bias_filter,
+    identity_filter,
+    paper_backward_path_filter,
+    paper_reference_filter,
+)
+from .identification import (
+    InertanceModel,
+    continuous_poles,
+    hankel_singular_values,
+    identify_inertance,
+    markov_parameters,
+    pole_error,
+    relative_markov_error,
+)
+from .plant import Plant, mechanical_plant, two_mass_plant
+from .riccati import RiccatiSolution, solve_dare
+from .simulation import (
+    PAPER_BIAS,
+    PAPER_COMMANDS,
+    Sinusoid,
+    TrackingRun,
+    double_integration_estimate,
+    simulate_tracking,
+)
+from .standard_problem import VARIANTS, StandardProblem, standard_problem
+from .synthesis import LQGDesign, design_lqg
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "AssumptionError", "ClosedLoop", "ComplianceModel", "ExperimentData", "InertanceModel",
+    "InputError", "LQGDesign", "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant",
+    "RiccatiSolution", "Sinusoid", "SlowMode", "SolverError", "StandardProblem", "TrackingRun",
+    "VARIANTS", "WorkbenchError", "bias_signal", "close_loop", "compliance_from_inertance",
+    "dc_gain", "default_bias_filter", "design_lqg", "double_integration_estimate",
+    "double_integrator", "hankel_singular_values", "identify_inertance", "identity_filter",
+    "markov_parameters", "relative_markov_error", "continuous_poles", "pole_error",
+    "mechanical_plant", "paper_backward_path_filter", "paper_reference_filter", "simulate_experiment", "simulate_tracking", "solve_dare",
+    "standard_problem", "two_mass_plant",
+]

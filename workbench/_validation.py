@@ -1,0 +1,114 @@
+"""Argument checks shared by the pipeline stages.
+
+Each helper either returns a clean float array or raises :class:`~workbench.errors.InputError`
+with a message naming the argument, what was found and what was expected.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import control
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["as_matrix", "as_signal", "as_positive_scalar", "as_int", "as_discrete_system"]
+
+
+def as_matrix(value, name: str, *, shape: tuple[int | None, int | None] | None = None,
+              square: bool = False) -> np.ndarray:
+    """Return `value` as a finite 2-D float array, checking its shape.
+
+    A 1-D input is not silently promoted: matrices must be 2-D.  ``None`` in `shape` means any size
+    along that axis.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"{name} should be a numeric matrix; got {type(value).__name__}.") from err
+    if arr.ndim != 2:
+        raise InputError(f"{name} should be a 2-D matrix; got an array with {arr.ndim} "
+                         f"dimension(s) of shape {arr.shape}.")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} contains NaN or Inf entries.")
+    if square and arr.shape[0] != arr.shape[1]:
+        raise InputError(f"Matrix {name} should be square; got shape {arr.shape}.")
+    if shape is not None:
+        expected = tuple(arr.shape[i] if s is None else s for i, s in enumerate(shape))
+        if arr.shape != expected:
+            shown = tuple("any" if s is None else s for s in shape)
+            raise InputError(f"Incompatible dimensions of {name}; expected {shown} but found "
+                             f"{arr.shape}.")
+    return arr
+
+
+def as_signal(value, name: str, *, channels: int | None = None,
+              min_samples: int = 1) -> np.ndarray:
+    """Return a signal as a finite float array of shape (N, channels).
+
+    A 1-D array is accepted as a single channel (N, 1).
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"{name} should be a numeric array of shape (N, channels); got "
+                         f"{type(value).__name__}.") from err
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2:
+        raise InputError(f"{name} should have shape (N, channels); got shape {arr.shape}.")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.count_nonzero(~np.isfinite(arr)))
+        raise InputError(f"{name} contains {bad} NaN or Inf sample(s); clean the data first.")
+    if channels is not None and arr.shape[1] != channels:
+        raise InputError(f"{name} should have {channels} channel(s) (columns); got shape "
+                         f"{arr.shape}. Signals are (N, channels), samples along the first axis.")
+    if arr.shape[0] < min_samples:
+        raise InputError(f"{name} has {arr.shape[0]} sample(s); at least {min_samples} are needed.")
+    return arr
+
+
+def as_positive_scalar(value, name: str, *, allow_zero: bool = False) -> float:
+    """Return a finite positive (or non-negative) float."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InputError(f"{name} should be a real number; got {type(value).__name__}.")
+    val = float(value)
+    if not np.isfinite(val) or val < 0 or (val == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise InputError(f"{name} should be finite and {bound}; got {value!r}.")
+    return val
+
+
+def as_int(value, name: str, *, minimum: int = 1) -> int:
+    """Return an integer >= `minimum`."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise InputError(f"{name} should be an integer; got {value!r}.")
+    if value < minimum:
+        raise InputError(f"{name} should be >= {minimum}; got {value}.")
+    return int(value)
+
+
+def as_discrete_system(value, name: str, *, ts: float | None = None,
+                       inputs: int | None = None, outputs: int | None = None) -> control.StateSpace:
+    """Return `value` as a discrete-time `control.StateSpace`.
+
+    Accepts a `control.StateSpace` or `control.TransferFunction`.  A system with ``dt=True``
+    (unspecified sampling time) takes `ts`; a system with another sampling time is rejected.
+    """
+    if isinstance(value, control.TransferFunction):
+        value = control.ss(value)
+    if not isinstance(value, control.StateSpace):
+        raise InputError(f"{name} should be a control.StateSpace or control.TransferFunction; got "
+                         f"{type(value).__name__}.")
+    if value.dt is None or value.dt == 0:
+        raise InputError(f"{name} should be a discrete-time system; got a continuous-time one.")
+    if ts is not None and value.dt is not True and not np.isclose(value.dt, ts, rtol=1e-12):
+        raise InputError(f"{name} has sampling time {value.dt}; expected {ts}.")
+    if inputs is not None and value.ninputs != inputs:
+        raise InputError(f"{name} should have {inputs} input(s); got {value.ninputs}.")
+    if outputs is not None and value.noutputs != outputs:
+        raise InputError(f"{name} should have {outputs} output(s); got {value.noutputs}.")
+    if ts is not None and value.dt is True:
+        value = control.ss(value.A, value.B, value.C, value.D, ts)
+    return value

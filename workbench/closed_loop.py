@@ -1,0 +1,165 @@
+"""The closed loop with the true plant and its sensitivities, (4.2)–(4.8), Fig. 2.
+
+The loop is built by interconnecting the *true* plant (bias v added to y_acc), the backward-path
+filter G_bp and the controller G_c, with state ``x_cl = [x; x_c; x_bp]`` (4.2).  Its inputs are
+``[r; v]``.  With D_bp ≠ I the v column is ``[0; B_c,y D_bp; B_bp]``, not the printed
+``[0; B_c,y; B_bp]`` (NOTES §2 item 6); the interconnection gets this right by construction.
+
+- ``G_sens,r`` (4.7): r → z_pos = y_pos − r.
+- ``G_sens,v`` (4.8): v → y_pos (with r = 0, equal to v → z_pos).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from .filters import dc_gain
+from .plant import Plant
+from .synthesis import LQGDesign
+
+__all__ = ["ClosedLoop", "SlowMode", "close_loop", "slowest_modes"]
+
+
+@dataclass(frozen=True)
+class SlowMode:
+    """One closed-loop eigenvalue and where its eigenvector lives.
+
+    ``shares`` maps state blocks (``"plant"``, ``"controller: plant estimate"``, ...,
+    ``"G_bp"``) to the fraction of the (2-norm) eigenvector in that block.
+    """
+
+    eigenvalue: complex
+    time_constant_s: float
+    shares: dict
+
+    @property
+    def dominant_block(self) -> str:
+        return max(self.shares, key=self.shares.get)
+
+
+@dataclass(frozen=True, repr=False)
+class ClosedLoop:
+    """The loop of Fig. 2 with the true plant.
+
+    Attributes
+    ----------
+    system : control.StateSpace
+        Inputs ``[r; v]``; outputs ``[z_pos; y_pos; y_acc; u; ỹ_acc]``.
+    G_sens_r, G_sens_v : control.StateSpace
+        (4.7) and (4.8).
+    spectral_radius : float
+        Of A_cl.
+    slow_modes : list of SlowMode
+        The slowest modes, slowest first.
+    blocks : dict
+        Slices of x_cl.
+    """
+
+    system: control.StateSpace
+    G_sens_r: control.StateSpace
+    G_sens_v: control.StateSpace
+    spectral_radius: float
+    slow_modes: list
+    blocks: dict
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def A_cl(self) -> np.ndarray:
+        return np.asarray(self.system.A)
+
+    @property
+    def stable(self) -> bool:
+        return bool(self.spectral_radius < 1.0)
+
+    def sensitivity_dc_gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """``G_sens,r(1)`` and ``G_sens,v(1)`` (Proposition 2.1 says the latter is 0)."""
+        return dc_gain(self.G_sens_r), dc_gain(self.G_sens_v)
+
+    def __repr__(self) -> str:
+        slow = self.slow_modes[0] if self.slow_modes else None
+        s = (f"ClosedLoop(states={self.A_cl.shape[0]}, "
+             f"spectral_radius={self.spectral_radius:.12f}, stable={self.stable}")
+        if slow is not None:
+            s += (f",\n  slowest mode {slow.eigenvalue:.12f} (tau={slow.time_constant_s:.3g} s) "
+                  f"lives in {slow.dominant_block!r} ({slow.shares[slow.dominant_block]:.0%})")
+        return s + ")"
+
+
+def _labels(prefix, n):
+    return [f"{prefix}[{i}]" for i in range(n)]
+
+
+def slowest_modes(A: np.ndarray, blocks: dict, ts: float, count: int = 5) -> list[SlowMode]:
+    """The `count` eigenvalues of A with largest modulus and their eigenvector shares by block."""
+    lam, vec = np.linalg.eig(A)
+    order = np.argsort(-np.abs(lam))
+    modes = []
+    seen = 0
+    for i in order:
+        if lam[i].imag < 0 and np.any(np.isclose(lam, lam[i].conjugate(), rtol=0, atol=1e-14)):
+            continue  # report each complex pair once
+        v = vec[:, i]
+        w = np.abs(v) ** 2 / np.sum(np.abs(v) ** 2)
+        shares = {k: float(np.sum(w[s])) for k, s in blocks.items()}
+        mag = abs(lam[i])
+        tau = float("inf") if mag >= 1 else (-ts / np.log(mag) if mag > 0 else 0.0)
+        modes.append(SlowMode(eigenvalue=complex(lam[i]), time_constant_s=float(tau),
+                              shares=shares))
+        seen += 1
+        if seen == count:
+            break
+    return modes
+
+
+def close_loop(plant: Plant, design: LQGDesign, *, n_slow_modes: int = 5) -> ClosedLoop:
+    """Close the loop of Fig. 2 around the *true* plant and form (4.3)–(4.8).
+
+    Parameters
+    ----------
+    plant : Plant
+        The true system (not the identified model).
+    design : LQGDesign
+        The controller and its G_bp.
+
+    Returns
+    -------
+    ClosedLoop
+    """
+    ts = plant.ts
+    p, m = plant.n_outputs, plant.n_inputs
+    u, v, r = _labels("u", m), _labels("v", p), _labels("r", p)
+    y_acc, y_pos, y_t = _labels("y_acc", p), _labels("y_pos", p), _labels("y_acc_tilde", p)
+    true = control.ss(plant.A, np.hstack([plant.B, np.zeros((plant.n_states, p))]),
+                      np.vstack([plant.C_acc, plant.C_pos]),
+                      np.block([[plant.D_acc, np.eye(p)], [np.zeros((p, m + p))]]), ts,
+                      inputs=u + v, outputs=y_acc + y_pos, name="plant")
+    gc = design.controller
+    ctrl = control.ss(gc.A, gc.B, gc.C, gc.D, ts, inputs=y_t + r, outputs=u, name="G_c")
+    gbp = design.G_bp
+    bp = control.ss(gbp.A, gbp.B, gbp.C, gbp.D, ts, inputs=y_acc, outputs=y_t, name="G_bp")
+    err = control.summing_junction(inputs=["y_pos", "-r"], output="z_pos", dimension=p,
+                                   name="z_pos", dt=ts)
+    sys = control.interconnect([true, ctrl, bp, err], inplist=["r", "v"],
+                               outlist=["z_pos", "y_pos", "y_acc", "u", "y_acc_tilde"], dt=ts,
+                               inputs=r + v,
+                               outputs=_labels("z_pos", p) + y_pos + y_acc + u + y_t,
+                               name="closed_loop")
+    n, nc, nbp = plant.n_states, gc.nstates, gbp.nstates
+    blocks = {"plant": slice(0, n)}
+    for key, sl in design.problem.blocks.items():
+        label = {"plant": "plant estimate", "bp": "G_bp estimate", "r": "W_r estimate",
+                 "b": "W_b estimate"}[key]
+        blocks[f"controller: {label}"] = slice(n + sl.start, n + sl.stop)
+    blocks["G_bp"] = slice(n + nc, n + nc + nbp)
+    A = np.asarray(sys.A)
+    rho = float(max(abs(np.linalg.eigvals(A)))) if A.size else 0.0
+    G_r = sys[0:p, 0:p]
+    G_v = sys[p:2 * p, p:2 * p]
+    G_r = control.ss(G_r.A, G_r.B, G_r.C, G_r.D, ts, name="G_sens_r")
+    G_v = control.ss(G_v.A, G_v.B, G_v.C, G_v.D, ts, name="G_sens_v")
+    return ClosedLoop(system=sys, G_sens_r=G_r, G_sens_v=G_v, spectral_radius=rho,
+                      slow_modes=slowest_modes(A, blocks, ts, n_slow_modes), blocks=blocks,
+                      settings=dict(variant=design.problem.variant))

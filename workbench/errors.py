@@ -1,0 +1,64 @@
+"""The workbench's exception hierarchy.
+
+Every error the workbench raises on purpose derives from :class:`WorkbenchError`, so a caller can
+catch the workbench's own failures in one clause and let genuine bugs through.
+
+- :class:`InputError` (also a :class:`ValueError`): the caller passed something the method cannot
+  use (a wrong shape, NaN samples, ``ts <= 0``, ...).  The message names the argument, what was
+  found and what was expected.
+- :class:`AssumptionError` (an :class:`InputError`): the data are well formed but a standing
+  assumption of the method fails (for example ``G_bp(1) != 0`` or a non-stabilizable pair).
+- :class:`NumericalError` (also a :class:`numpy.linalg.LinAlgError`): a computation on valid input
+  failed numerically (for example no stabilizing Riccati solution).
+- :class:`SolverError`: an external solver (cvxpy, CasADi) failed; it carries the solver's own
+  status.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["WorkbenchError", "InputError", "AssumptionError", "NumericalError", "SolverError"]
+
+
+class WorkbenchError(Exception):
+    """Base class of every error the workbench raises on purpose."""
+
+
+class InputError(WorkbenchError, ValueError):
+    """An argument is malformed: wrong shape, non-finite, out of range."""
+
+
+class AssumptionError(InputError):
+    """A standing assumption of the method fails for well-formed data.
+
+    Attributes
+    ----------
+    assumption : str
+        Short name of the failed assumption, e.g. ``"stabilizable"`` or ``"G_bp(1) = 0"``.
+    """
+
+    def __init__(self, assumption: str, message: str):
+        super().__init__(message)
+        self.assumption = assumption
+
+
+class NumericalError(WorkbenchError, np.linalg.LinAlgError):
+    """A numerical computation failed on valid input."""
+
+
+class SolverError(WorkbenchError):
+    """An external solver failed.
+
+    Attributes
+    ----------
+    solver : str
+        Name of the solver.
+    status : str
+        The solver's own status string.
+    """
+
+    def __init__(self, solver: str, status: str, message: str):
+        super().__init__(message)
+        self.solver = solver
+        self.status = status

@@ -1,0 +1,310 @@
+"""Subspace identification of the inertance with the bias as a constant input, (3.1)–(3.6).
+
+The data obey (3.1)–(3.4): ``x(k+1) = A x + B u``, ``y_acc = C_acc x + D_acc u + v`` with
+``ũ = [u; 1]``, ``B̃ = [B, 0]`` and ``D̃ = [D_acc, v]``.  The algorithm is PO-MOESP
+(Verhaegen, 1994) in two steps, following NOTES §3:
+
+1. **A and C_acc** from the column space of the extended observability matrix.  The constant
+   input is *not* put into the block-Hankel input matrix (s identical rows of ones make it
+   rank-deficient and, with noisy data, wreck the estimate).  Instead the single ones row is
+   projected out of every Hankel matrix, which is the same as centering each Hankel row.
+2. **B, D_acc, x0 and v** by one linear least-squares fit of the output,
+   ``y(k) = C A^k x0 + Σ_t C A^(k-1-t) B u(t) + D u(k) + v``, in which the ones column enters
+   only through D̃'s last column; B̃'s last column is fixed at zero, which is what makes v
+   identifiable.
+
+References
+----------
+M. Verhaegen, "Identification of the deterministic part of MIMO state space models given in
+innovations form from input-output data", Automatica 30(1), 61–74, 1994.
+doi:10.1016/0005-1098(94)90229-1
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from ._validation import as_int, as_positive_scalar, as_signal
+from .errors import InputError, NumericalError
+
+__all__ = ["InertanceModel", "identify_inertance", "hankel_singular_values", "markov_parameters",
+           "relative_markov_error", "continuous_poles", "pole_error", "output_regressors"]
+
+
+@dataclass(frozen=True, repr=False)
+class InertanceModel:
+    """An identified inertance (3.5)–(3.6).
+
+    Attributes
+    ----------
+    A, B, C_acc, D_acc : ndarray
+        The identified realization (in the basis subspace identification chose).
+    v : (p,) ndarray
+        The bias estimate v_id (reported; the design does not use it, the bias drifts).
+    x0 : (n,) ndarray
+        Estimated initial state of the record.
+    ts : float
+        Sampling time.
+    singular_values : ndarray
+        Singular values of the projected Hankel matrix, for order selection.
+    settings : dict
+        Order, block rows, samples used.
+    fit_percent : (p,) ndarray
+        Per-channel NRMSE fit (100 is perfect) of the model's simulated output, with x0 and v,
+        against the identification record.
+    residual_rms : (p,) ndarray
+        RMS of that simulation error.
+    elapsed_s : float
+        Wall time of the identification.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C_acc: np.ndarray
+    D_acc: np.ndarray
+    v: np.ndarray
+    x0: np.ndarray
+    ts: float
+    singular_values: np.ndarray
+    settings: dict = field(default_factory=dict)
+    fit_percent: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    residual_rms: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    elapsed_s: float = 0.0
+
+    @property
+    def order(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def inertance(self) -> control.StateSpace:
+        """The identified inertance (3.10) as a `control.StateSpace`."""
+        return control.ss(self.A, self.B, self.C_acc, self.D_acc, self.ts)
+
+    def __repr__(self) -> str:
+        fit = ", ".join(f"{f:.6g}" for f in self.fit_percent)
+        v = ", ".join(f"{x:.6g}" for x in self.v)
+        return (f"InertanceModel(order={self.order}, ts={self.ts:g} s, v_id=[{v}], "
+                f"fit=[{fit}] %, block_rows={self.settings.get('block_rows')}, "
+                f"N={self.settings.get('n_samples')}, {self.elapsed_s * 1e3:.0f} ms)")
+
+
+def _block_hankel(x: np.ndarray, start: int, rows: int, cols: int) -> np.ndarray:
+    """Block-Hankel matrix with `rows` block rows from samples ``start..start+rows+cols-2``."""
+    n_ch = x.shape[1]
+    out = np.empty((rows * n_ch, cols))
+    for i in range(rows):
+        out[i * n_ch:(i + 1) * n_ch, :] = x[start + i:start + i + cols, :].T
+    return out
+
+
+def _projected_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray:
+    """PO-MOESP: the L32 block of the LQ factor of centered [U_f; U_p; Y_p; Y_f]."""
+    n, m = u.shape
+    p = y.shape[1]
+    cols = n - 2 * s + 1
+    H = np.vstack([_block_hankel(u, s, s, cols), _block_hankel(u, 0, s, cols),
+                   _block_hankel(y, 0, s, cols), _block_hankel(y, s, s, cols)])
+    # Projecting out the single ones row of the constant input = centering every Hankel row.
+    H -= H.mean(axis=1, keepdims=True)
+    H /= np.sqrt(cols)
+    R = scipy.linalg.qr(H.T, mode="r", check_finite=False)[0]
+    L = R[: H.shape[0], :].T
+    i1, i2 = m * s, m * s + (m + p) * s
+    return L[i2:, i1:i2]
+
+
+def hankel_singular_values(u, y_acc, *, block_rows: int = 20) -> np.ndarray:
+    """Singular values of the PO-MOESP projected Hankel matrix, largest first (order selection)."""
+    u = as_signal(u, "u")
+    y = as_signal(y_acc, "y_acc", min_samples=u.shape[0])
+    return np.linalg.svd(_projected_factor(u, y, block_rows), compute_uv=False)
+
+
+def output_regressors(A: np.ndarray, C: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Regressor Φ of shape (N·p, n + n·m + p·m + p) with ``vec(y) = Φ θ``.
+
+    ``θ = [x0; vec(B); vec(D); v]`` (column-major vec), for the model
+    ``y(k) = C A^k x0 + Σ_{t<k} C A^(k-1-t) B u(t) + D u(k) + v``.
+    """
+    n_samples, m = u.shape
+    p, n = C.shape
+    # One LTI system per (state i, input j): (A, e_i, C, 0) driven by u_j, plus the free response.
+    nblk = n * m
+    A_big = np.kron(np.eye(nblk + n), A)
+    B_big = np.zeros(((nblk + n) * n, m))
+    for j in range(m):
+        for i in range(n):
+            B_big[(j * n + i) * n + i, j] = 1.0
+    C_big = np.kron(np.eye(nblk + n), C)
+    x0 = np.zeros((nblk + n) * n)
+    x0[nblk * n:] = np.eye(n).ravel(order="F")
+    _, resp, _ = scipy.signal.dlsim((A_big, B_big, C_big, np.zeros((C_big.shape[0], m)), 1.0),
+                                    u, x0=x0)
+    resp = resp.reshape(n_samples, nblk + n, p)  # [k, block, output]
+    blocks_B = resp[:, :nblk, :]  # block (j*n + i) is the response to B[i, j]
+    free = resp[:, nblk:, :]  # C A^k e_i
+    cols = [free.transpose(0, 2, 1)]  # (N, p, n)
+    # vec(B) column-major: index i + n*j  <-> block j*n + i
+    cols.append(blocks_B.transpose(0, 2, 1))  # (N, p, n*m) already ordered j*n+i
+    D_cols = np.zeros((n_samples, p, p * m))
+    for j in range(m):
+        for r in range(p):
+            D_cols[:, r, r + p * j] = u[:, j]
+    cols.append(D_cols)
+    cols.append(np.broadcast_to(np.eye(p), (n_samples, p, p)))
+    return np.concatenate(cols, axis=2).reshape(n_samples * p, -1)
+
+
+def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
+                       estimate_bias: bool = True) -> InertanceModel:
+    """Identify the inertance and the constant bias from force and biased acceleration data.
+
+    Implements (3.1)–(3.6) by PO-MOESP with the constant input handled as described in the
+    module docstring.
+
+    Parameters
+    ----------
+    u : (N, m) array_like
+        Force samples.
+    y_acc : (N, p) array_like
+        Biased acceleration samples.
+    ts : float
+        Sampling time of the record (s).
+    order : int
+        Model order n.
+    block_rows : int, keyword-only
+        Number s of block rows of the Hankel matrices; needs ``s * p > order``.
+    estimate_bias : bool, keyword-only
+        Fit the constant v (the paper's ũ = [u; 1]).  Without it the data are taken as unbiased.
+
+    Returns
+    -------
+    InertanceModel
+
+    Raises
+    ------
+    InputError
+        On malformed data, mismatched lengths, or an order the data cannot support.
+    NumericalError
+        If the shift-invariance or least-squares step is rank-deficient (non-exciting input).
+    """
+    start = time.perf_counter()
+    ts = as_positive_scalar(ts, "ts")
+    order = as_int(order, "order")
+    s = as_int(block_rows, "block_rows", minimum=2)
+    u = as_signal(u, "u")
+    y = as_signal(y_acc, "y_acc")
+    if u.shape[0] != y.shape[0]:
+        raise InputError(f"u and y_acc should have the same number of samples; got {u.shape[0]} "
+                         f"and {y.shape[0]}.")
+    n_samples, m = u.shape
+    p = y.shape[1]
+    if s * p <= order:
+        raise InputError(f"order {order} needs block_rows * p > order; got block_rows={s}, p={p}. "
+                         f"Increase block_rows to at least {order // p + 1}.")
+    cols = n_samples - 2 * s + 1
+    need = (2 * m + 2 * p) * s + 1
+    if cols < need:
+        raise InputError(f"{n_samples} samples are too few for block_rows={s}: need at least "
+                         f"{need + 2 * s - 1}.")
+    if np.any(np.std(u, axis=0) == 0):
+        raise InputError("u has a constant channel; the input must excite the system "
+                         "(white noise, as in Sec. 5).")
+
+    L32 = _projected_factor(u, y, s)
+    U, sv, _ = np.linalg.svd(L32, full_matrices=False)
+    if sv[order - 1] <= sv[0] * 1e-14:
+        raise NumericalError(f"the data support fewer than {order} states: singular value "
+                             f"{order} is {sv[order - 1]:.3g} against {sv[0]:.3g} for the first. "
+                             f"Lower the order or excite the system better.")
+    Gamma = U[:, :order] * np.sqrt(sv[:order])
+    C = Gamma[:p, :]
+    A, res, rank, _ = np.linalg.lstsq(Gamma[:-p, :], Gamma[p:, :], rcond=None)
+    if rank < order:
+        raise NumericalError(f"shift-invariance step is rank-deficient (rank {rank} < {order}).")
+
+    Phi = output_regressors(A, C, u)
+    if not estimate_bias:
+        Phi = Phi[:, :-p]
+    # Column scaling makes the least squares well conditioned (x0, B, D, v differ in scale).
+    scale = np.linalg.norm(Phi, axis=0)
+    scale[scale == 0] = 1.0
+    theta, _, rank, _ = np.linalg.lstsq(Phi / scale, y.ravel(), rcond=None)
+    if rank < Phi.shape[1]:
+        raise NumericalError(f"the final least-squares step for B, D, x0, v is rank-deficient "
+                             f"(rank {rank} of {Phi.shape[1]}): the input does not excite the "
+                             f"system enough.")
+    theta = theta / scale
+    n = order
+    x0 = theta[:n]
+    B = theta[n:n + n * m].reshape((n, m), order="F")
+    D = theta[n + n * m:n + n * m + p * m].reshape((p, m), order="F")
+    v = theta[n + n * m + p * m:] if estimate_bias else np.zeros(p)
+    y_hat = (Phi @ theta).reshape(n_samples, p)
+    err = y - y_hat
+    denom = np.linalg.norm(y - y.mean(axis=0), axis=0)
+    denom[denom == 0] = 1.0
+    fit = 100.0 * (1.0 - np.linalg.norm(err, axis=0) / denom)
+    settings = dict(order=order, block_rows=s, n_samples=n_samples, estimate_bias=estimate_bias,
+                    algorithm="PO-MOESP, constant input projected out, bias in final LS")
+    return InertanceModel(A=A, B=B, C_acc=C, D_acc=D, v=v, x0=x0, ts=ts, singular_values=sv,
+                          settings=settings, fit_percent=fit,
+                          residual_rms=np.sqrt(np.mean(err**2, axis=0)),
+                          elapsed_s=time.perf_counter() - start)
+
+
+def markov_parameters(system, n: int) -> np.ndarray:
+    """First `n` Markov parameters ``D, CB, CAB, ..., CA^(n-2)B`` of a discrete system.
+
+    Returns an array of shape (n, p, m): entry k is the response at sample k to a unit impulse
+    at sample 0.  `system` is a `control.StateSpace` or anything with ``A, B, D`` and ``C`` or
+    ``C_acc`` (a `Plant`, an `InertanceModel`).  The powers ``A^k B`` are formed by doubling
+    (log2(n) matrix products of growing blocks), so 10^5–10^6 samples take milliseconds.
+    """
+    n = as_int(n, "n")
+    if isinstance(system, control.StateSpace):
+        A, B, C, D = (np.asarray(M, dtype=float) for M in (system.A, system.B, system.C, system.D))
+    else:
+        A, B, C, D = system.A, system.B, system.C_acc, system.D_acc
+    blocks = B[None, :, :]
+    A_pow = A.copy()
+    while blocks.shape[0] < n - 1:
+        blocks = np.concatenate([blocks, A_pow @ blocks], axis=0)
+        A_pow = A_pow @ A_pow
+    out = np.empty((n, C.shape[0], B.shape[1]))
+    out[0] = D
+    out[1:] = (C @ blocks[: n - 1])
+    return out
+
+
+def relative_markov_error(model, truth, n: int) -> float:
+    """``‖h_model − h_truth‖_F / ‖h_truth‖_F`` over the first `n` Markov parameters."""
+    h_m, h_t = markov_parameters(model, n), markov_parameters(truth, n)
+    if h_m.shape != h_t.shape:
+        raise InputError(f"the systems differ in size: {h_m.shape[1:]} against {h_t.shape[1:]}.")
+    return float(np.linalg.norm(h_m - h_t) / np.linalg.norm(h_t))
+
+
+def continuous_poles(A, ts: float) -> np.ndarray:
+    """Eigenvalues of a sampled A mapped to continuous time, ``log(λ)/ts`` (rad/s), sorted."""
+    return np.sort_complex(np.log(np.linalg.eigvals(np.asarray(A, dtype=float)).astype(complex))
+                           / ts)
+
+
+def pole_error(A_model, A_ct_true, ts: float) -> float:
+    """Largest distance (rad/s) between matched continuous-time poles of a model and the truth."""
+    from scipy.optimize import linear_sum_assignment
+
+    est = continuous_poles(A_model, ts)
+    true = np.linalg.eigvals(np.asarray(A_ct_true, dtype=float))
+    if est.size != true.size:
+        raise InputError(f"model order {est.size} differs from the true order {true.size}.")
+    cost = np.abs(est[:, None] - true[None, :])
+    rows, cols = linear_sum_assignment(cost)
+    return float(cost[rows, cols].max())

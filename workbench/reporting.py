@@ -1,0 +1,115 @@
+"""Report writing shared by the studies: deterministic figures, tables, machine-readable summaries.
+
+Figures are written without timestamps or software tags in their metadata, so an unchanged
+pipeline regenerates byte-identical PNG files; summaries are JSON with sorted keys.  Files are
+written to a temporary name and renamed, so an interrupted run never leaves a half-written file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import tempfile
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["save_figure", "write_text", "write_json", "markdown_table", "environment",
+           "fmt", "to_jsonable"]
+
+_PACKAGES = ("numpy", "scipy", "control", "slycot", "matplotlib", "casadi", "cvxpy", "clarabel")
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def save_figure(fig, path: str | os.PathLike, *, dpi: int = 110) -> Path:
+    """Save a matplotlib figure as PNG with no metadata that changes between runs, then close it."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
+    plt.close(fig)
+    _atomic_write(path, buf.getvalue())
+    return path
+
+
+def write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write UTF-8 text atomically."""
+    path = Path(path)
+    _atomic_write(path, text.encode("utf-8"))
+    return path
+
+
+def to_jsonable(obj):
+    """Convert numpy scalars/arrays, complex numbers and tuples into JSON-ready values."""
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, (complex, np.complexfloating)):
+        return {"re": float(obj.real), "im": float(obj.imag)}
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return str(obj)
+    return obj
+
+
+def write_json(path: str | os.PathLike, data) -> Path:
+    """Write `data` as indented JSON with sorted keys, atomically."""
+    text = json.dumps(to_jsonable(data), indent=2, sort_keys=True) + "\n"
+    return write_text(path, text)
+
+
+def fmt(x, digits: int = 3) -> str:
+    """A number for a report table: ``1.23e-05``, ``0.0123``, ``12.3``."""
+    if isinstance(x, (complex, np.complexfloating)):
+        return f"{fmt(x.real, digits)}{'+' if x.imag >= 0 else '-'}{fmt(abs(x.imag), digits)}j"
+    x = float(x)
+    if x == 0 or not np.isfinite(x):
+        return str(x)
+    if 1e-3 <= abs(x) < 1e4:
+        return f"{x:.{digits}g}"
+    return f"{x:.{digits - 1}e}"
+
+
+def markdown_table(headers, rows) -> str:
+    """A GitHub-flavoured markdown table."""
+    lines = ["| " + " | ".join(str(h) for h in headers) + " |",
+             "|" + "|".join("---" for _ in headers) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def environment() -> dict:
+    """Python, platform and dependency versions, for a report's reproducibility section."""
+    versions = {}
+    for name in _PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    try:
+        versions["workbench"] = metadata.version("workbench")
+    except metadata.PackageNotFoundError:
+        versions["workbench"] = "not installed (source tree)"
+    return {"python": platform.python_version(), "machine": platform.machine(),
+            "packages": versions}

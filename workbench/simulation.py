@@ -1,0 +1,143 @@
+"""Closed-loop tracking simulations of Figs. 9–10 and the baselines a reader asks for.
+
+The closed loop of :func:`~workbench.closed_loop.close_loop` is driven by the position commands r
+and the bias v (added to the true acceleration, then passed through G_bp into the controller).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+import scipy.signal
+
+from ._validation import as_positive_scalar
+from .closed_loop import ClosedLoop, close_loop
+from .compliance import double_integrator
+from .errors import InputError
+from .plant import Plant
+from .synthesis import LQGDesign
+
+__all__ = ["Sinusoid", "PAPER_COMMANDS", "PAPER_BIAS", "TrackingRun", "simulate_tracking",
+           "double_integration_estimate", "command_signal"]
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """A command ``amplitude · sin(2π frequency_hz · t)`` in metres."""
+
+    amplitude: float
+    frequency_hz: float
+
+
+#: Sec. 5: 0.5 m at 0.25 Hz on m1, 1.0 m at 0.125 Hz on m2.
+PAPER_COMMANDS = (Sinusoid(0.5, 0.25), Sinusoid(1.0, 0.125))
+#: Sec. 5 and NOTES §1: constant accelerometer biases in m/s².
+PAPER_BIAS = (5.0, 3.0)
+
+
+def command_signal(commands, t: np.ndarray) -> np.ndarray:
+    """Commands evaluated at times t, shape (N, p)."""
+    return np.column_stack([c.amplitude * np.sin(2 * np.pi * c.frequency_hz * t)
+                            for c in commands])
+
+
+@dataclass(frozen=True, repr=False)
+class TrackingRun:
+    """One closed-loop run.
+
+    Attributes
+    ----------
+    t : (N,) ndarray
+    r, y_pos, y_acc, u, bias : (N, p) or (N, m) ndarray
+        Command, true position, measured (biased) acceleration, force, bias.
+    steady_rms : (p,) ndarray
+        RMS of y_pos − r over the last `steady_window_s` seconds.
+    steady_rms_relative : (p,) ndarray
+        The same divided by each command amplitude (NaN for a zero command).
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+    y_pos: np.ndarray
+    y_acc: np.ndarray
+    u: np.ndarray
+    bias: np.ndarray
+    steady_window_s: float
+    steady_rms: np.ndarray
+    steady_rms_relative: np.ndarray
+    steady_mean_error: np.ndarray
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.y_pos - self.r
+
+    def __repr__(self) -> str:
+        rel = ", ".join(f"{x:.2%}" for x in self.steady_rms_relative)
+        return (f"TrackingRun(duration={self.t[-1] + self.t[1]:g} s, steady-state RMS error over "
+                f"the last {self.steady_window_s:g} s = [{rel}] of the amplitudes)")
+
+
+def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration: float = 40.0,
+                      commands=PAPER_COMMANDS, bias=PAPER_BIAS,
+                      steady_window_s: float = 10.0) -> TrackingRun:
+    """Simulate Figs. 9–10: track `commands` with a constant `bias` on the accelerometers.
+
+    Parameters
+    ----------
+    plant : Plant
+        The true system.
+    design : LQGDesign or ClosedLoop
+        The controller (closed around `plant`) or an already closed loop.
+    duration : float
+        Seconds; starts from rest.
+    commands : sequence of Sinusoid
+        One per position output.
+    bias : (p,) array_like or (N, p) array
+        Constant bias, or a bias signal sampled at the control rate.
+    steady_window_s : float
+        Window at the end of the run over which the steady-state error is measured.
+    """
+    duration = as_positive_scalar(duration, "duration")
+    steady_window_s = as_positive_scalar(steady_window_s, "steady_window_s")
+    p = plant.n_outputs
+    if len(commands) != p:
+        raise InputError(f"commands should give one Sinusoid per position output ({p}); got "
+                         f"{len(commands)}.")
+    if steady_window_s > duration:
+        raise InputError(f"steady_window_s ({steady_window_s}) exceeds duration ({duration}).")
+    cl = design if isinstance(design, ClosedLoop) else close_loop(plant, design)
+    n_samples = int(round(duration / plant.ts))
+    t = np.arange(n_samples) * plant.ts
+    r = command_signal(commands, t)
+    bias = np.asarray(bias, dtype=float)
+    v = np.broadcast_to(bias, (n_samples, p)) if bias.ndim == 1 else bias
+    if v.shape != (n_samples, p):
+        raise InputError(f"bias should have shape ({p},) or ({n_samples}, {p}); got {bias.shape}.")
+    resp = control.forced_response(cl.system, T=t, U=np.hstack([r, v]).T)
+    y = np.asarray(resp.outputs).T
+    m = plant.n_inputs
+    y_pos, y_acc, u = y[:, p:2 * p], y[:, 2 * p:3 * p], y[:, 3 * p:3 * p + m]
+    win = t >= t[-1] + plant.ts - steady_window_s - 1e-12
+    err = y_pos[win] - r[win]
+    rms = np.sqrt(np.mean(err**2, axis=0))
+    amp = np.array([c.amplitude for c in commands], dtype=float)
+    rel = np.divide(rms, amp, out=np.full_like(rms, np.nan), where=amp != 0)
+    return TrackingRun(t=t, r=r, y_pos=y_pos, y_acc=y_acc, u=u, bias=np.array(v),
+                       steady_window_s=steady_window_s, steady_rms=rms,
+                       steady_rms_relative=rel, steady_mean_error=err.mean(axis=0),
+                       settings=dict(duration=duration, bias=bias.tolist() if bias.ndim == 1
+                                     else "signal",
+                                     commands=[(c.amplitude, c.frequency_hz) for c in commands]))
+
+
+def double_integration_estimate(y_acc: np.ndarray, ts: float) -> np.ndarray:
+    """Position by double integration of measured acceleration, from rest, with (3.13)'s ZOH
+    double integrator: the textbook estimate whose error grows like ``v t² / 2`` with a bias v."""
+    y_acc = np.asarray(y_acc, dtype=float)
+    p = y_acc.shape[1]
+    dint = double_integrator(p, ts, "zoh")
+    _, pos, _ = scipy.signal.dlsim((dint.A, dint.B, dint.C, dint.D, ts), y_acc)
+    return pos

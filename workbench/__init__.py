@@ -31,6 +31,7 @@ from .filters import (
     paper_backward_path_filter,
     paper_reference_filter,
 )
+from .frequency import frequency_response, magnitude_db
 from .identification import (
     InertanceModel,
     continuous_poles,
@@ -60,9 +61,10 @@ __all__ = [
     "InputError", "LQGDesign", "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant",
     "RiccatiSolution", "Sinusoid", "SlowMode", "SolverError", "StandardProblem", "TrackingRun",
     "VARIANTS", "WorkbenchError", "bias_signal", "close_loop", "compliance_from_inertance",
-    "dc_gain", "default_bias_filter", "design_lqg", "double_integration_estimate",
-    "double_integrator", "hankel_singular_values", "identify_inertance", "identity_filter",
-    "markov_parameters", "relative_markov_error", "continuous_poles", "pole_error",
-    "mechanical_plant", "paper_backward_path_filter", "paper_reference_filter", "simulate_experiment", "simulate_tracking", "solve_dare",
-    "standard_problem", "two_mass_plant",
+    "continuous_poles", "dc_gain", "default_bias_filter", "design_lqg",
+    "double_integration_estimate", "double_integrator", "frequency_response",
+    "hankel_singular_values", "identify_inertance", "identity_filter", "magnitude_db",
+    "markov_parameters", "mechanical_plant", "paper_backward_path_filter",
+    "paper_reference_filter", "pole_error", "relative_markov_error", "simulate_experiment",
+    "simulate_tracking", "solve_dare", "standard_problem", "two_mass_plant",
 ]

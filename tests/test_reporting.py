@@ -1,0 +1,71 @@
+"""Report writing: deterministic figures, atomic writes, JSON conversion."""
+
+import hashlib
+import json
+import os
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from workbench import reporting
+
+
+def _figure():
+    fig, ax = plt.subplots(figsize=(3, 2))
+    ax.plot(np.linspace(0, 1, 50), np.sin(np.linspace(0, 6, 50)))
+    ax.set_title("determinism")
+    return fig
+
+
+def test_figures_are_byte_identical_across_saves(tmp_path):
+    a = reporting.save_figure(_figure(), tmp_path / "a.png")
+    b = reporting.save_figure(_figure(), tmp_path / "b.png")
+    assert a.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert hashlib.sha256(a.read_bytes()).digest() == hashlib.sha256(b.read_bytes()).digest()
+
+
+def test_failed_write_keeps_the_previous_file(tmp_path, monkeypatch):
+    target = tmp_path / "summary.json"
+    reporting.write_json(target, {"x": 1})
+
+    def boom(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(OSError, match="disk full"):
+        reporting.write_json(target, {"x": 2})
+    assert json.loads(target.read_text()) == {"x": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]  # no temporary left behind
+
+
+def test_to_jsonable_converts_numpy_and_complex():
+    data = {"a": np.float64(1.5), "b": np.arange(3), "c": 1 + 2j, "d": (np.int64(4), float("nan")),
+            1: np.bool_(True)}
+    out = reporting.to_jsonable(data)
+    assert out == {"a": 1.5, "b": [0, 1, 2], "c": {"re": 1.0, "im": 2.0}, "d": [4, "nan"],
+                   "1": True}
+    json.dumps(out)  # must be serializable as is
+
+
+def test_write_json_sorts_keys(tmp_path):
+    path = reporting.write_json(tmp_path / "s.json", {"b": 1, "a": 2})
+    assert path.read_text().index('"a"') < path.read_text().index('"b"')
+
+
+@pytest.mark.parametrize("x, text", [
+    (1.23456e-5, "1.23e-05"), (0.0123456, "0.0123"), (12.3456, "12.3"), (0.0, "0.0"),
+    (123456.0, "1.23e+05"), (float("inf"), "inf"),
+])
+def test_fmt(x, text):
+    assert reporting.fmt(x) == text
+
+
+def test_markdown_table():
+    assert reporting.markdown_table(["a", "b"], [[1, 2]]) == "| a | b |\n|---|---|\n| 1 | 2 |"
+
+
+def test_environment_lists_the_dependencies():
+    env = reporting.environment()
+    assert set(reporting._PACKAGES) <= set(env["packages"])
+    assert env["packages"]["numpy"] == np.__version__

@@ -153,6 +153,7 @@ def _design_summary(design: wb.LQGDesign, cl: wb.ClosedLoop, run: wb.TrackingRun
         "steady_rms_m": run.steady_rms.tolist(),
         "steady_mean_error_m": run.steady_mean_error.tolist(),
         "peak_force_N": float(np.abs(run.u).max()),
+        "peak_force_time_s": float(run.t[np.abs(run.u).max(axis=1).argmax()]),
         "rms_force_N": np.sqrt(np.mean(run.u**2, axis=0)).tolist(),
         "slow_modes": [{"eigenvalue": m.eigenvalue, "one_minus_abs": 1 - abs(m.eigenvalue),
                         "time_constant_s": m.time_constant_s, "block": m.dominant_block,
@@ -241,6 +242,7 @@ def run(sc: Scenario, out: Path) -> dict:
                                        duration=sc.sim_duration_s, bias=(0.0,) * p,
                                        steady_window_s=sc.steady_window_s)
         row["with_G_bp"]["steady_rms_relative_no_bias"] = no_bias.steady_rms_relative.tolist()
+        row["with_G_bp"]["peak_force_N_no_bias"] = float(np.abs(no_bias.u).max())
         feedback.append(row)
     printed_comp_des, _, printed_comp_trk = full(model, comps["printed"])
     p_est = wb.double_integration_estimate(trk.y_acc, ts)
@@ -354,8 +356,7 @@ def _figures(out, sc, plant, model, comps, filt, cl, trk, nogbp_trk, true_trk, p
         ax.plot(trk.t, trk.y_pos[:, i], "C0", lw=1, label="position y_pos")
         ax.set_ylabel(f"m{i + 1} position (m)")
         ax.legend(loc="upper right")
-    axes[0].set_title("Fig. 9: position tracking, LQG designed on the identified model, "
-                      "biases 5 and 3 m/s²")
+    axes[0].set_title("Fig. 9: position tracking, LQG on the identified model, biases 5, 3 m/s²")
     axes[-1].set_xlabel("time (s)")
     save_figure(fig, out / "fig09_tracking.png")
     figs["fig9"] = "fig09_tracking.png"
@@ -458,7 +459,7 @@ def _figures(out, sc, plant, model, comps, filt, cl, trk, nogbp_trk, true_trk, p
     checks["gbp_cancelling_pole"] = slow.eigenvalue
     checks["gbp_cancelling_time_constant_s"] = slow.time_constant_s
     checks["gbp_corner_hz"] = 1.0 / (2 * np.pi * slow.time_constant_s)
-    f_fb = np.logspace(-7, np.log10(499.0), 30)  # down to 1e-7 Hz, where G_bp acts
+    f_fb = np.logspace(-7, np.log10(499.0), 80)  # down to 1e-7 Hz, where G_bp acts
     mags = {key: _diag_magnitudes(feedback_loops[(sd, key)].G_sens_v, f_fb, DIGITS)
             for key in ("without_G_bp", "with_G_bp")}
     fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
@@ -467,8 +468,9 @@ def _figures(out, sc, plant, model, comps, filt, cl, trk, nogbp_trk, true_trk, p
                                   ("with_G_bp", "C0", "with G_bp (5.15)")):
             ax.semilogx(f_fb, _db(mags[key][:, i]), style, label=label)
         ax.set_ylabel(f"|G_sens,v({i + 1},{i + 1})| (dB)")
-        ax.legend(loc="lower right", fontsize=7)
-        ax.axvline(checks["gbp_corner_hz"], color="k", ls=":", lw=1)
+        ax.axvline(checks["gbp_corner_hz"], color="k", ls=":", lw=1,
+                   label=f"corner of the cancelling pole, {checks['gbp_corner_hz']:.2g} Hz")
+        ax.legend(loc="lower left", fontsize=7)
     axes[0].set_title(f"Bias to position with a force disturbance σ_d = {sd:g} N in the design "
                       "model")
     axes[-1].set_xlabel("frequency (Hz)")
@@ -484,6 +486,7 @@ def _figures(out, sc, plant, model, comps, filt, cl, trk, nogbp_trk, true_trk, p
         ax.semilogy(np.full(lam.size, k), np.abs(np.abs(lam) - 1), "o",
                     label=f"{v}: max |λ| − 1 = {np.abs(lam).max() - 1:.2e}")
     ax.set_xticks(range(len(designs)), list(designs))
+    ax.set_xlim(-0.5, len(designs) - 0.5)
     ax.set_ylabel("| |λ| − 1 |")
     ax.set_title("Estimator poles (A − LC of the standard problem) nearest the unit circle")
     ax.legend(fontsize=7)
@@ -532,7 +535,8 @@ def _report(sc: Scenario, s: dict, figs: dict) -> str:
              f"{sc.steady_window_s:g} s of {sc.sim_duration_s:g} s",
              _pct(con["steady_rms_relative"]),
              "≤ 3 % each"],
-            ["peak force during the run (N)", fmt(con["peak_force_N"]), "—"],
+            [f"peak force during the run (N), at t = {con['peak_force_time_s']:g} s",
+             fmt(con["peak_force_N"]), "—"],
         ]),
         "",
         "## Assumptions of this reproduction",
@@ -800,7 +804,11 @@ def _report(sc: Scenario, s: dict, figs: dict) -> str:
                          f"{r['closed_loop_rho']:.12f}"] for r in s["E_u_sweep"]]),
         "",
         f"E_u = {sc.E_u:g} is the default: it meets the 3 % target with margin on both masses. "
-        "The peak force is the transient when the biases appear at t = 0.",
+        f"The peak force is the start-up transient at t = {con['peak_force_time_s']:g} s: the "
+        "sinusoidal commands start from rest with non-zero velocity. The bias plays no part: "
+        "without it the peak is "
+        f"{fmt(base['force_noise_sweep'][0]['with_G_bp']['peak_force_N_no_bias'])} N, "
+        "since this controller does not feed back the accelerometers.",
         "",
         "## Reproducibility",
         "",

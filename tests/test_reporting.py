@@ -63,6 +63,8 @@ def test_fmt(x, text):
 
 def test_markdown_table():
     assert reporting.markdown_table(["a", "b"], [[1, 2]]) == "| a | b |\n|---|---|\n| 1 | 2 |"
+    # A magnitude |G| in a cell must not split the cell.
+    assert reporting.markdown_table(["|G|"], [["x"]]).splitlines()[0] == "| \\|G\\| |"
 
 
 def test_environment_lists_the_dependencies():

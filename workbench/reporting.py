@@ -92,10 +92,14 @@ def fmt(x, digits: int = 3) -> str:
 
 
 def markdown_table(headers, rows) -> str:
-    """A GitHub-flavoured markdown table."""
-    lines = ["| " + " | ".join(str(h) for h in headers) + " |",
+    """A GitHub-flavoured markdown table; a ``|`` inside a cell (as in ``|G(1)|``) is escaped."""
+
+    def cell(c) -> str:
+        return str(c).replace("|", "\\|")
+
+    lines = ["| " + " | ".join(cell(h) for h in headers) + " |",
              "|" + "|".join("---" for _ in headers) + "|"]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)
 
 

@@ -69,7 +69,7 @@ def test_unit_circle_mode_reported_when_allowed():
 
 @pytest.mark.parametrize("args, match", [
     ((np.eye(2), np.ones((3, 1)), np.eye(2), np.eye(1)), "Incompatible dimensions of B"),
-    ((np.eye(2), np.ones((2, 1)), np.eye(2), -np.eye(1)), "R should be positive definite"),
+    ((np.eye(2), np.ones((2, 1)), np.eye(2), -np.eye(1)), "R should be positive semidefinite"),
     ((np.eye(2), np.ones((2, 1)), np.array([[1.0, 1.0], [0.0, 1.0]]), np.eye(1)),
      "Q should be symmetric"),
     ((np.ones((2, 3)), np.ones((2, 1)), np.eye(2), np.eye(1)), "should be square"),

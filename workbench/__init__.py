@@ -14,12 +14,15 @@ The pipeline, one module per stage (equation numbers are the paper's):
 - :mod:`workbench.standard_problem` — the augmented plant (2.14)–(2.18)
 - :mod:`workbench.riccati` — the DARE path with diagnostics
 - :mod:`workbench.synthesis` — the LQG controller (4.1)
+- :mod:`workbench.certificates` — DARE certificates: dual closed form and primal SDP
+- :mod:`workbench.stability` — design certificates: stability, H2, quadratic stability
 - :mod:`workbench.closed_loop` — the loop with the true plant, sensitivities (4.2)–(4.8)
 - :mod:`workbench.simulation` — tracking runs of Figs. 9–10 and baselines
 
 Sign convention, once: ``u = K x̂`` as in the paper; closed loops are ``A + B K``.
 """
 
+from .certificates import DareCertificate, certify_dare
 from .closed_loop import ClosedLoop, SlowMode, close_loop
 from .compliance import ComplianceModel, compliance_from_inertance, double_integrator
 from .errors import AssumptionError, InputError, NumericalError, SolverError, WorkbenchError
@@ -41,6 +44,7 @@ from .identification import (
     pole_error,
     relative_markov_error,
 )
+from .lyapunov import solve_stein
 from .plant import Plant, mechanical_plant, two_mass_plant
 from .riccati import RiccatiSolution, solve_dare
 from .simulation import (
@@ -51,20 +55,31 @@ from .simulation import (
     double_integration_estimate,
     simulate_tracking,
 )
+from .stability import (
+    DesignCertificate,
+    H2Certificate,
+    LyapunovCertificate,
+    certify_design,
+    certify_h2,
+    certify_stability,
+    plant_polytope,
+)
 from .standard_problem import VARIANTS, StandardProblem, standard_problem
 from .synthesis import LQGDesign, design_lqg
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "AssumptionError", "ClosedLoop", "ComplianceModel", "ExperimentData", "InertanceModel",
-    "InputError", "LQGDesign", "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant",
+    "AssumptionError", "ClosedLoop", "ComplianceModel", "DareCertificate", "DesignCertificate",
+    "ExperimentData", "H2Certificate", "InertanceModel", "InputError", "LQGDesign",
+    "LyapunovCertificate", "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant",
     "RiccatiSolution", "Sinusoid", "SlowMode", "SolverError", "StandardProblem", "TrackingRun",
-    "VARIANTS", "WorkbenchError", "bias_signal", "close_loop", "compliance_from_inertance",
-    "continuous_poles", "dc_gain", "default_bias_filter", "design_lqg",
-    "double_integration_estimate", "double_integrator", "frequency_response",
-    "hankel_singular_values", "identify_inertance", "identity_filter", "magnitude_db",
-    "markov_parameters", "mechanical_plant", "paper_backward_path_filter",
-    "paper_reference_filter", "pole_error", "relative_markov_error", "simulate_experiment",
-    "simulate_tracking", "solve_dare", "standard_problem", "two_mass_plant",
+    "VARIANTS", "WorkbenchError", "bias_signal", "certify_dare", "certify_design", "certify_h2",
+    "certify_stability", "close_loop", "compliance_from_inertance", "continuous_poles", "dc_gain",
+    "default_bias_filter", "design_lqg", "double_integration_estimate", "double_integrator",
+    "frequency_response", "hankel_singular_values", "identify_inertance", "identity_filter",
+    "magnitude_db", "markov_parameters", "mechanical_plant", "paper_backward_path_filter",
+    "paper_reference_filter", "plant_polytope", "pole_error", "relative_markov_error",
+    "simulate_experiment", "simulate_tracking", "solve_dare", "solve_stein", "standard_problem",
+    "two_mass_plant",
 ]

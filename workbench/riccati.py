@@ -14,11 +14,14 @@ iterations.  The sign convention is the paper's, ``u = K x``: the closed loop is
 
     K = -(R + B^T X B)^{-1} (B^T X A + S^T).
 
-Path: scipy's generalized-Schur solver (balanced), with SLICOT's SG02AD (through slycot) as a
-fallback when scipy raises, then Newton (Hewer) refinement in defect-correction form: with the
-current gain ``K`` and residual ``Res(X)`` solve the Stein equation
-``(A + BK)^T Δ (A + BK) − Δ + Res(X) = 0`` and set ``X ← X + Δ`` (NOTES §3: recomputing X from
-scratch each step stalls, the correction form converges to round-off).
+Path: scipy's generalized-Schur solver (balanced), then SLICOT's SG02AD (through slycot, with
+its scaling on), then scipy unbalanced; each initial solution gets Newton (Hewer) refinement in
+defect-correction form: with the current gain ``K`` and residual ``Res(X)`` solve the Stein
+equation ``(A + BK)^T Δ (A + BK) − Δ + Res(X) = 0`` and set ``X ← X + Δ`` (NOTES §3:
+recomputing X from scratch each step stalls, the correction form converges to round-off).  The
+next solver is tried only when a solver raises, returns a non-stabilizing solution or cannot be
+refined to a relative residual of 1e-13; the best solution found is returned.  When none is
+stabilizing, :func:`diagnose_no_solution` says why.
 """
 
 from __future__ import annotations
@@ -31,13 +34,14 @@ import scipy.linalg
 
 from ._validation import as_matrix
 from .errors import InputError, NumericalError
+from .lyapunov import solve_stein
 
-__all__ = ["RiccatiSolution", "solve_dare", "dare_residual"]
+__all__ = ["RiccatiSolution", "solve_dare", "dare_residual", "diagnose_no_solution"]
 
 
 @dataclass(frozen=True, repr=False)
 class RiccatiSolution:
-    """Stabilizing solution of a DARE and its diagnostics.
+    """Stabilizing solution of a DARE and its diagnostics (in the spirit of MATLAB's ``idare``).
 
     Attributes
     ----------
@@ -55,6 +59,15 @@ class RiccatiSolution:
         Newton corrections applied.
     name : str
         The user's name for the equation (``"control"``, ``"estimator"``, ...).
+    scaling : str
+        The scaling the initial solver used (``"balanced"``, ``"SLICOT scaling"``, ``"none"``).
+    accuracy_estimate : float
+        First-order estimate of the relative forward error, ``‖Res‖_F ‖G‖_2 / ‖X‖_F`` with
+        ``(A + BK)ᵀ G (A + BK) − G + I = 0``: a residual ``E`` moves X by the solution of the
+        Stein equation driven by E, and ``‖G‖`` bounds that map.  Large when A + BK has poles
+        near the unit circle (the slow modes of NOTES §2 item 3).
+    attempts : tuple of str
+        Every solver tried, with its outcome, in order.
     """
 
     X: np.ndarray
@@ -64,6 +77,9 @@ class RiccatiSolution:
     method: str
     refinement_steps: int
     name: str = "dare"
+    scaling: str = "none"
+    accuracy_estimate: float = float("nan")
+    attempts: tuple = ()
 
     @property
     def stabilizing(self) -> bool:
@@ -73,7 +89,8 @@ class RiccatiSolution:
         return (f"RiccatiSolution({self.name}: n={self.X.shape[0]}, "
                 f"relative_residual={self.relative_residual:.2e}, "
                 f"spectral_radius={self.spectral_radius:.12f}, method={self.method!r}, "
-                f"refinement_steps={self.refinement_steps})")
+                f"scaling={self.scaling!r}, refinement_steps={self.refinement_steps}, "
+                f"accuracy_estimate={self.accuracy_estimate:.1e})")
 
 
 def _gain(A, B, R, S, X):
@@ -93,33 +110,95 @@ def dare_residual(A, B, Q, R, S, X) -> tuple[np.ndarray, float]:
     return res, float(np.linalg.norm(res) / scale) if scale > 0 else 0.0
 
 
-def _initial_solution(A, B, Q, R, S):
-    """Try scipy (balanced), SLICOT SG02AD (scaled), scipy (unbalanced), in that order."""
-    errors = []
-    try:
-        return scipy.linalg.solve_discrete_are(A, B, Q, R, s=S, balanced=True), "scipy (balanced)"
-    except (np.linalg.LinAlgError, ValueError) as err:
-        errors.append(f"scipy (balanced): {err}")
-    try:
-        from slycot import sg02ad
+def _scipy(balanced):
+    def solve(A, B, Q, R, S):
+        return scipy.linalg.solve_discrete_are(A, B, Q, R, s=S, balanced=balanced), ""
+    return solve
 
-        n, m = B.shape
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            out = sg02ad("D", "B", "N", "U", "N", "G", "S", "R", n, m, 0, A, np.eye(n), B, Q, R,
-                         S)
-        note = " (warned: inaccurate, refined below)" if caught else ""
-        return out[1], "slycot SG02AD (scaled)" + note
-    except ImportError:  # pragma: no cover - slycot is a dependency
-        errors.append("slycot: not installed")
-    except Exception as err:  # slycot raises its own error classes
-        errors.append(f"SLICOT SG02AD: {' '.join(str(err).split())}")
-    try:
-        return (scipy.linalg.solve_discrete_are(A, B, Q, R, s=S, balanced=False),
-                "scipy (unbalanced)")
-    except (np.linalg.LinAlgError, ValueError) as err:
-        errors.append(f"scipy (unbalanced): {err}")
-    raise NumericalError("no DARE solution was found; " + "; ".join(errors))
+
+def _slicot(A, B, Q, R, S):
+    from slycot import sg02ad
+
+    n, m = B.shape
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = sg02ad("D", "B", "N", "U", "N", "G", "S", "R", n, m, 0, A, np.eye(n), B, Q, R, S)
+    return out[1], " (warned: inaccurate, refined below)" if caught else ""
+
+
+#: The initial solvers, in the order tried: (label, scaling, function).
+_SOLVERS = (
+    ("scipy (balanced)", "balanced", _scipy(True)),
+    ("slycot SG02AD (scaled)", "SLICOT scaling", _slicot),
+    ("scipy (unbalanced)", "none", _scipy(False)),
+)
+
+
+def _refine(A, B, Q, R, S, X, max_steps):
+    """Newton (Hewer) refinement in defect-correction form; returns X, residual, rel, steps."""
+    res, rel = dare_residual(A, B, Q, R, S, X)
+    steps = 0
+    for _ in range(max_steps):
+        K = _gain(A, B, R, S, X)
+        Acl = A + B @ K
+        if max(abs(np.linalg.eigvals(Acl))) >= 1:
+            break  # the Stein equation has no unique solution; keep what we have
+        delta = solve_stein(Acl.T, res, refine=False)
+        X_new = X + (delta + delta.T) / 2
+        res_new, rel_new = dare_residual(A, B, Q, R, S, X_new)
+        if not rel_new < rel:
+            break
+        X, res, rel = X_new, res_new, rel_new
+        steps += 1
+        if rel < 1e-15:
+            break
+    return X, res, rel, steps
+
+
+def _accuracy_estimate(Acl, res, X) -> float:
+    if not max(abs(np.linalg.eigvals(Acl))) < 1:
+        return float("inf")
+    G = solve_stein(Acl.T, np.eye(Acl.shape[0]))
+    nx = np.linalg.norm(X)
+    return float(np.linalg.norm(res) * np.linalg.norm(G, 2) / nx) if nx > 0 else 0.0
+
+
+def diagnose_no_solution(A, B, Q, R, S, *, tol: float = 1e-9) -> str:
+    """Why a DARE has no stabilizing solution, in words.
+
+    Checks, in order: a mode with |λ| ≥ 1 that B cannot reach (not stabilizable); a mode on the
+    unit circle that the cost ``[Q S]`` does not see (unobservable unit-circle mode); otherwise
+    the distance of the symplectic pencil's eigenvalues from the unit circle.
+    """
+    n, m = B.shape
+    lam, vecs = np.linalg.eig(A)
+    scale = max(np.linalg.norm(A), np.linalg.norm(B), 1.0)
+    for k in np.argsort(-np.abs(lam)):
+        if abs(lam[k]) < 1 - tol:
+            break
+        sv = np.linalg.svd(np.hstack([A - lam[k] * np.eye(n), B]), compute_uv=False)
+        if sv[-1] < 1e-10 * scale:
+            return (f"(A, B) is not stabilizable: the mode λ = {lam[k]:.6g} (|λ| = "
+                    f"{abs(lam[k]):.12f}) cannot be reached by B")
+    cost = np.vstack([Q, S.T])
+    cscale = max(np.linalg.norm(cost), 1e-300)
+    for k in np.argsort(np.abs(np.abs(lam) - 1)):
+        if abs(abs(lam[k]) - 1) > tol:
+            break
+        if np.linalg.norm(cost @ vecs[:, k]) < 1e-10 * cscale:
+            return (f"the mode λ = {lam[k]:.6g} on the unit circle is unobservable in the cost "
+                    "[Q S]: no feedback that minimizes the cost moves it")
+    # Symplectic pencil  [[A, 0, B], [-Q, I, -S], [S^T, 0, R]] - z [[I, 0, 0], [0, A^T, 0],
+    # [0, -B^T, 0]]: its finite eigenvalues come in pairs (λ, 1/λ).
+    H = np.block([[A, np.zeros((n, n)), B], [-Q, np.eye(n), -S], [S.T, np.zeros((m, n)), R]])
+    J = np.block([[np.eye(n), np.zeros((n, n + m))],
+                  [np.zeros((n, n)), A.T, np.zeros((n, m))],
+                  [np.zeros((m, n)), -B.T, np.zeros((m, m))]])
+    ev = scipy.linalg.eigvals(H, J)
+    ev = ev[np.isfinite(ev)]
+    closest = float(np.min(np.abs(np.abs(ev) - 1))) if ev.size else float("nan")
+    return ("the symplectic pencil has eigenvalues on or near the unit circle (closest: "
+            f"||λ| − 1| = {closest:.2e}), so no stabilizing solution can be computed")
 
 
 def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
@@ -169,33 +248,51 @@ def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
         if not np.allclose(mat, mat.T, rtol=1e-10, atol=1e-14 * max(1.0, np.linalg.norm(mat))):
             raise InputError(f"{name}: matrix {label} should be symmetric.")
     Q, R = (Q + Q.T) / 2, (R + R.T) / 2
-    if np.min(np.linalg.eigvalsh(R)) <= 0:
-        raise InputError(f"{name}: R should be positive definite; its smallest eigenvalue is "
-                         f"{np.min(np.linalg.eigvalsh(R)):.3g}.")
-    X, method = _initial_solution(A, B, Q, R, S)
-    X = (X + X.T) / 2
-    res, rel = dare_residual(A, B, Q, R, S, X)
-    steps = 0
-    if refine:
-        for _ in range(max_refinement_steps):
+    r_min = float(np.min(np.linalg.eigvalsh(R))) if m else 1.0
+    if r_min < -1e-14 * max(1.0, np.linalg.norm(R)):
+        raise InputError(f"{name}: R should be positive semidefinite (positive definite for a "
+                         f"regular problem); its smallest eigenvalue is {r_min:.3g}.")
+    best = None
+    attempts = []
+    for label, scaling, solver in _SOLVERS:
+        try:
+            X0, note = solver(A, B, Q, R, S)
+        except ImportError:  # pragma: no cover - slycot is a dependency
+            attempts.append(f"{label}: not installed")
+            continue
+        except Exception as err:  # scipy raises LinAlgError/ValueError, slycot its own classes
+            attempts.append(f"{label}: {' '.join(str(err).split())}")
+            continue
+        if not np.all(np.isfinite(X0)):
+            attempts.append(f"{label}: returned NaN or Inf")
+            continue
+        X0 = (X0 + X0.T) / 2
+        try:
+            if refine:
+                X, res, rel, steps = _refine(A, B, Q, R, S, X0, max_refinement_steps)
+            else:
+                (res, rel), X, steps = dare_residual(A, B, Q, R, S, X0), X0, 0
             K = _gain(A, B, R, S, X)
-            Acl = A + B @ K
-            if max(abs(np.linalg.eigvals(Acl))) >= 1:
-                break  # the Stein equation has no unique solution; keep what we have
-            delta = scipy.linalg.solve_discrete_lyapunov(Acl.T, res)
-            X_new = X + (delta + delta.T) / 2
-            res_new, rel_new = dare_residual(A, B, Q, R, S, X_new)
-            if not rel_new < rel:
-                break
-            X, res, rel = X_new, res_new, rel_new
-            steps += 1
-            if rel < 1e-15:
-                break
-    K = _gain(A, B, R, S, X)
-    rho = float(max(abs(np.linalg.eigvals(A + B @ K))))
+        except np.linalg.LinAlgError:
+            attempts.append(f"{label}: R + BᵀXB is singular at the solution found")
+            continue
+        rho = float(max(abs(np.linalg.eigvals(A + B @ K))))
+        attempts.append(f"{label}: relative residual {rel:.1e}, spectral radius {rho:.12f}")
+        candidate = (rho < 1, -rel, X, K, rho, res, rel, steps, label + note, scaling)
+        if best is None or candidate[:2] > best[:2]:
+            best = candidate
+        if rho < 1 and rel <= 1e-13:
+            break  # accurate and stabilizing: no need to try the next solver
+    if best is None:
+        raise NumericalError(f"{name}: no DARE solution was found ("
+                             + "; ".join(attempts) + "); "
+                             + diagnose_no_solution(A, B, Q, R, S) + ".")
+    _, _, X, K, rho, res, rel, steps, method, scaling = best
     if require_stabilizing and not rho < 1:
         raise NumericalError(f"{name}: the Riccati solution is not stabilizing (spectral radius "
-                             f"of the closed loop {rho:.15f} >= 1): a mode on or outside the unit "
-                             f"circle is uncontrollable or unobservable in the cost.")
+                             f"of the closed loop {rho:.15f} >= 1): "
+                             + diagnose_no_solution(A, B, Q, R, S) + ".")
+    accuracy = _accuracy_estimate(A + B @ K, res, X)
     return RiccatiSolution(X=X, K=K, relative_residual=rel, spectral_radius=rho, method=method,
-                           refinement_steps=steps, name=name)
+                           refinement_steps=steps, name=name, scaling=scaling,
+                           accuracy_estimate=accuracy, attempts=tuple(attempts))

@@ -1,0 +1,92 @@
+"""Design-level certificates: closed-loop stability, H2 norm, quadratic stability."""
+
+import control
+import numpy as np
+import pytest
+
+import workbench as wb
+from workbench.stability import (
+    certify_design,
+    certify_h2,
+    certify_stability,
+    design_closed_loop,
+    h2_extended,
+    plant_polytope,
+)
+
+
+@pytest.fixture(scope="module")
+def design_cert(plant, paper_design):
+    return certify_design(paper_design, plant, polytope=plant_polytope(0.01))
+
+
+def test_design_certificate_parts(design_cert):
+    # Control equation by SDP and dual certificate; estimator by the dual certificate (its SDP
+    # fails: see test_certificates); closed loop with the true plant by Lyapunov LMI.
+    assert design_cert.control.certified, design_cert.control.verdict
+    assert design_cert.estimator.relative_gap <= 1e-7
+    assert design_cert.estimator.min_eig_rel >= -1e-11
+    assert design_cert.stability.certified, design_cert.stability.verdict
+    assert design_cert.stability.equation_certified
+    assert design_cert.quadratic_stability.certified, design_cert.quadratic_stability.verdict
+    assert design_cert.quadratic_stability.n_vertices == 17
+    assert "DesignCertificate" in repr(design_cert)
+
+
+def test_stability_margin_is_positive_but_tiny(design_cert):
+    # The slowest closed-loop pole is 1 - 2.5e-9: the LMI certifies a strictly positive decrease,
+    # small relative to ‖X‖, in the whitened basis. The LMI is posed so that t = 1 is the nominal
+    # Lyapunov solution; the solver must reach it to its tolerance.
+    s = design_cert.stability
+    assert s.margin == pytest.approx(1.0, abs=1e-6)
+    assert s.min_eig_X > 0 and s.min_eig_decrease > 0
+    assert max(s.spectral_radii) == pytest.approx(1 - 2.5e-9, abs=1e-11)
+
+
+def test_h2_lmi_matches_extended_precision(paper_design):
+    # The 40-digit doubling sums the impulse response exactly for the float64 matrices. The LMI
+    # (whitened basis) matches it to ~1e-9; the Stein-equation solvers do not (the loop's
+    # eigenvalue pairs with λ_i λ_j ≈ 1 make them lose up to 1e-3), which is why the
+    # certificate reports all of them.
+    sys = design_closed_loop(paper_design)
+    cert = certify_h2(sys)
+    exact = h2_extended(sys, digits=30)
+    assert cert.lmi == pytest.approx(exact, rel=1e-7)
+    assert cert.lyapunov == pytest.approx(exact, rel=1e-3)
+    assert cert.python_control == np.inf  # control.norm refuses poles within 1e-5 of |z| = 1
+
+
+def test_h2_three_ways_agree_on_a_well_conditioned_system(plant):
+    cert = certify_h2(plant.inertance)
+    assert cert.agree
+    assert cert.python_control == pytest.approx(cert.lyapunov, rel=1e-9)
+    assert cert.lmi == pytest.approx(cert.lyapunov, rel=1e-6)
+
+
+def test_quadratic_stability_fails_at_ten_percent_for_the_plant_itself(plant):
+    # ±10 % on masses and springs: even the open-loop plant family has no common quadratic
+    # Lyapunov function (the LMI's best margin is negative), so no controller that leaves the
+    # plant dynamics as they are (this one feeds back nothing) can be certified that way.
+    cert = certify_stability(plant.A, [p.A for p in plant_polytope(0.1)])
+    assert not cert.certified
+    assert cert.margin < 0
+    assert all(r < 1 for r in cert.spectral_radii)  # every vertex is stable on its own
+
+
+def test_unstable_nominal_is_rejected():
+    cert = certify_stability(np.diag([1.01, 0.5]))
+    assert not cert.certified and "not stable" in cert.verdict
+
+
+@pytest.mark.parametrize("sys, match", [
+    (control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]), "discrete-time"),
+    (control.ss([[1.1]], [[1.0]], [[1.0]], [[0.0]], 0.1), "stable system"),
+])
+def test_h2_bad_input(sys, match):
+    with pytest.raises(wb.InputError, match=match):
+        certify_h2(sys)
+
+
+def test_polytope_needs_nominal_plant(paper_design):
+    with pytest.raises(wb.InputError, match="nominal plant"):
+        certify_design(paper_design, None, sdp=False, polytope=plant_polytope(0.01))

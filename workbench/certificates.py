@@ -1,0 +1,460 @@
+"""Convex certificates for Riccati solutions and closed loops (cvxpy + Clarabel).
+
+A stabilizing DARE solution ``P`` is the maximal element of the LMI set
+
+.. math::
+
+    M(P) = \\begin{bmatrix} A^T P A - P + Q & A^T P B + S \\\\
+                           B^T P A + S^T & R + B^T P B \\end{bmatrix} \\succeq 0,
+
+so it solves the SDP ``maximize tr(P) s.t. M(P) ⪰ 0``.  Its Lagrange dual is
+``minimize tr(N₀ Z) s.t. E Z Eᵀ − F Z Fᵀ = I, Z ⪰ 0`` with ``N₀ = [[Q, S], [Sᵀ, R]]``,
+``E = [I 0]`` and ``F = [A B]``; the duality gap of a pair is ``tr(Z M(P))``.  Two certificates
+come from this:
+
+**The closed-form dual certificate.**  With ``K`` the gain of P and ``W`` the solution of the
+closed-loop Lyapunov equation ``W − (A + BK) W (A + BK)ᵀ = I``, the matrix
+``Z = [I; K] W [I; K]ᵀ`` is dual feasible (``W ⪰ I`` when A + BK is stable) and its gap is
+``tr(W Res(P))``, because ``[I; K]ᵀ M(P) [I; K] = Res(P)`` for the gain of P.  Every P' in the
+LMI set then has ``tr(P') ≤ tr(P) + gap``: a feasible P with a small gap is the maximal solution
+up to that gap.  This costs one Lyapunov solve (milliseconds at n = 200), and everything is checked
+in numpy: the eigenvalues of M(P), of W and the Lyapunov residual.
+
+**The primal SDP**, solved with cvxpy and Clarabel in a formulation that works on this problem
+class, found by measurement on the paper's 12-state augmented problems, where the naive form
+(the LMI as written, default tolerances) fails outright:
+
+1. *States with zero cost-to-go are removed.*  The largest A-invariant subspace inside
+   ``ker [Q; Sᵀ]`` (G_bp and bias-model states in the control equation, plant states in the
+   estimator equation, which no noise drives) carries P = 0 exactly, so the LMI there has only
+   zero rows and the SDP has no interior.  It is found from (A, Q, S) alone by an orthogonal
+   staircase, not from P.
+2. *A basis change whitens the reference solution* (``Tᵀ P_ref T = I``, eigenvalues floored at
+   ``floor · λ_max``), so every direction of P is of order one, and *the inputs are scaled* so
+   that ``R + Bᵀ P_ref B = I``: the cheap-control weight E_u² = 1e-14 and the state weights meet
+   at one scale.  The reference is the DARE solution being certified; this only conditions the
+   problem (the SDP is exact in any basis), and the answer is mapped back and checked in the
+   original coordinates, so a wrong reference cannot produce a false certificate.
+3. *Clarabel at tight tolerances* (1e-10 gap and feasibility): its iterates are infeasible by the
+   feasibility tolerance, and along closed-loop modes near the unit circle that error is
+   amplified by 1/(1 − ρ²).
+
+Solver status is never the verdict: the returned P is checked independently (eigenvalues of M(P),
+its Riccati residual, its distance to the DARE solution).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse
+
+from ._validation import as_matrix, as_positive_scalar
+from .errors import InputError
+from .lyapunov import solve_stein, stein_residual
+from .riccati import dare_residual, solve_dare
+
+__all__ = ["DareCertificate", "certify_dare", "lmi_matrix", "zero_cost_subspace", "sdp_dare"]
+
+#: Default acceptance tolerances of a certificate, with their reasons.
+TOLERANCES = {
+    # λ_min(M(P)) / ‖M(P)‖: M(P) is singular at the solution (rank n), so its smallest
+    # eigenvalue is round-off: a few eps times the condition of the data.
+    "feasibility": 1e-11,
+    # tr(W Res(P)) / tr(P): the residual is at round-off (1e-16 relative), amplified by ‖W‖,
+    # which is 1/(1 − ρ²) ~ 2e8 for the paper's estimator (ρ = 1 − 2.5e-9).
+    "gap": 1e-7,
+    # ‖Acl W Aclᵀ − W + I‖ relative to the sum of the terms' norms: Lyapunov round-off.
+    "dual_residual": 1e-12,
+    # ‖P_sdp − P‖_F / ‖P‖_F: the issue's target for the SDP cross-check.
+    "sdp_difference": 1e-7,
+}
+
+
+def lmi_matrix(A, B, Q, R, S, P) -> np.ndarray:
+    """``M(P)`` of the DARE's LMI, symmetrized."""
+    H = A.T @ P @ B + S
+    M = np.block([[A.T @ P @ A - P + Q, H], [H.T, R + B.T @ P @ B]])
+    return (M + M.T) / 2
+
+
+def zero_cost_subspace(A, Q, S, *, rtol: float = 1e-10) -> np.ndarray:
+    """Orthonormal basis of the largest A-invariant subspace in ``ker [Q; Sᵀ]``.
+
+    From a state in this subspace the zero input keeps the state there at zero cost, so the
+    DARE solution vanishes on it.  Computed by the orthogonal staircase
+    ``V₀ = ker C``, ``V_{k+1} = V_k ∩ A⁻¹ V_k`` with SVD rank decisions at `rtol`.
+    """
+    n = A.shape[0]
+    C = np.vstack([Q, S.T])
+
+    def kernel(M, ref):
+        _, s, vt = np.linalg.svd(M)
+        r = int(np.sum(s > rtol * ref)) if ref > 0 else 0
+        return vt[r:].T
+
+    V = kernel(C, np.linalg.norm(C))
+    a_scale = max(np.linalg.norm(A), 1.0)
+    while V.shape[1] > 0:
+        W = kernel((np.eye(n) - V @ V.T) @ A @ V, a_scale)
+        if W.shape[1] == V.shape[1]:
+            break
+        V, _ = np.linalg.qr(V @ W)
+    return V
+
+
+@dataclass(frozen=True)
+class SdpResult:
+    """The primal SDP's answer and how it was obtained."""
+
+    P: np.ndarray | None
+    status: str
+    solver: str
+    solve_time_s: float
+    wall_time_s: float
+    iterations: int | None
+    formulation: str
+    reduced_states: int
+    attempts: tuple = ()
+
+
+def _complement(V, n):
+    if V.shape[1] == 0:
+        return np.eye(n)
+    q, _ = np.linalg.qr(np.hstack([V, np.eye(n)]))
+    return q[:, V.shape[1]:n]
+
+
+FORMULATIONS = ("auto", "structured", "whitened", "naive")
+
+#: Reduced state dimension up to which ``formulation="auto"`` uses the whitened basis.
+AUTO_WHITENED_MAX_STATES = 16
+
+
+def _block_diagonal_basis(A, pmax: float = 100.0) -> np.ndarray:
+    """A well-conditioned T with T⁻¹AT block diagonal (real Schur form, then SLICOT MB03RD)."""
+    from slycot import mb03rd
+
+    Ts, Z = scipy.linalg.schur(A, output="real")
+    _, X, _, _ = mb03rd(A.shape[0], Ts, Z.copy(), "U", "S", pmax, 0.0)
+    return X
+
+
+def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
+             solver: str = "CLARABEL", tol: float = 1e-10, floor: float = 1e-9,
+             max_iter: int = 400, verbose: bool = False) -> SdpResult:
+    """Solve ``maximize tr(P) s.t. M(P) ⪰ 0`` with cvxpy.
+
+    Parameters
+    ----------
+    formulation : {"auto", "structured", "whitened", "naive"}
+        ``"auto"`` (default): ``"whitened"`` up to :data:`AUTO_WHITENED_MAX_STATES` reduced
+        states, where its dense O(n⁴) coefficient matrix costs milliseconds and it is the more
+        robust on the paper's ill-conditioned problems (the structured basis leaves the E_u ≤
+        1e-5 control equations inaccurate), ``"structured"`` above it (10× faster at n = 48).
+        ``"structured"``: zero-cost states removed, a block-diagonal basis of A scaled
+        so that diag(P_ref) = 1, inputs scaled so that R + BᵀP_ref B = I, tight tolerances
+        (see the module docstring).  ``"whitened"``: the same with the basis that whitens
+        P_ref (dense; kept for comparison).  Both need `P_ref`.  ``"naive"``: the LMI as
+        written, with the solver's default tolerances (the baseline the study measures).
+    solver : str
+        A cvxpy solver name: ``"CLARABEL"`` (default) or ``"SCS"``.
+    tol : float
+        Gap and feasibility tolerances passed to the solver (conditioned formulation).
+    floor : float
+        Relative eigenvalue floor of `P_ref` in the whitening.
+    """
+    import cvxpy as cp
+
+    n, m = B.shape
+    S = np.zeros((n, m)) if S is None else S
+    t_wall = time.perf_counter()
+    if formulation == "naive":
+        Tc, T, U = np.eye(n), np.eye(n), np.eye(m)
+        reduced = 0
+    elif formulation in ("auto", "structured", "whitened"):
+        if P_ref is None:
+            raise InputError(f"the {formulation} SDP formulation needs P_ref (the DARE "
+                             "solution).")
+        V = zero_cost_subspace(A, Q, S)
+        Tc = _complement(V, n)
+        reduced = V.shape[1]
+        if formulation == "auto":
+            formulation = ("whitened" if Tc.shape[1] <= AUTO_WHITENED_MAX_STATES
+                           else "structured")
+        Pr = Tc.T @ P_ref @ Tc
+        Pr = (Pr + Pr.T) / 2
+        if formulation == "whitened":
+            w, Uw = np.linalg.eigh(Pr)  # P may be indefinite when Q is (DAREX #4)
+            w = np.abs(w)
+            T = Uw / np.sqrt(np.maximum(w, floor * max(w.max(initial=0.0), 1e-300)))
+        else:
+            T = _block_diagonal_basis(Tc.T @ A @ Tc)
+            dP = np.abs(np.diag(T.T @ Pr @ T))
+            T = T / np.sqrt(np.maximum(dP, floor * max(dP.max(initial=0.0), 1e-300)))
+        Br = Tc.T @ B
+        G = R + Br.T @ Pr @ Br
+        U = np.linalg.inv(np.linalg.cholesky((G + G.T) / 2)).T
+    else:
+        raise InputError(f"formulation should be one of {FORMULATIONS}; got {formulation!r}.")
+    # Reduced, transformed data: x = Tc T ξ, u = U ν.
+    Ti = np.linalg.inv(T)
+    Ah = Ti @ (Tc.T @ A @ Tc) @ T
+    Bh = Ti @ (Tc.T @ B) @ U
+    Qh = T.T @ (Tc.T @ Q @ Tc) @ T
+    Sh = T.T @ (Tc.T @ S) @ U
+    Rh = U.T @ R @ U
+    nr = Ah.shape[0]
+    if formulation == "structured":
+        # Block diagonal to round-off: drop the round-off so cvxpy sees the sparsity, which is
+        # what makes this formulation fast (the LMI's coefficient matrix has O(n²m) nonzeros
+        # instead of O(n⁴)).
+        Ah = scipy.sparse.csr_matrix(np.where(np.abs(Ah) > 1e-14 * np.abs(Ah).max(), Ah, 0.0))
+    P = cp.Variable((nr, nr), symmetric=True)
+    M12 = Ah.T @ P @ Bh + Sh
+    M = cp.bmat([[Ah.T @ P @ Ah - P + Qh, M12], [M12.T, Rh + Bh.T @ P @ Bh]])
+    prob = cp.Problem(cp.Maximize(cp.trace(P)), [(M + M.T) / 2 >> 0])
+    opts = {}
+    if formulation != "naive" and solver == "CLARABEL":
+        opts = dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, tol_ktratio=1e-8,
+                    max_iter=max_iter)
+    elif formulation != "naive" and solver == "SCS":
+        opts = dict(eps_abs=tol, eps_rel=tol, max_iters=100_000)
+    try:
+        prob.solve(solver=solver, verbose=verbose, **opts)
+        status = prob.status
+    except cp.error.SolverError as err:
+        status = f"solver error: {' '.join(str(err).split())[:120]}"
+    stats = prob.solver_stats
+    solve_time = float(stats.solve_time) if stats is not None and stats.solve_time else float("nan")
+    iters = getattr(stats, "num_iters", None) if stats is not None else None
+    P_full = None
+    if P.value is not None:
+        Ph = (P.value + P.value.T) / 2
+        P_full = Tc @ (Ti.T @ Ph @ Ti) @ Tc.T
+        P_full = (P_full + P_full.T) / 2
+    return SdpResult(P=P_full, status=str(status), solver=solver, solve_time_s=solve_time,
+                     wall_time_s=time.perf_counter() - t_wall, iterations=iters,
+                     formulation=formulation, reduced_states=reduced)
+
+
+@dataclass(frozen=True, repr=False)
+class DareCertificate:
+    """What the convex certificates say about one DARE solution.
+
+    Attributes
+    ----------
+    name : str
+        The equation's name (``"control"``, ``"estimator"``, ...).
+    P : ndarray
+        The solution certified (the DARE solution unless one was passed in).
+    certified : bool
+        The one verdict: every check below passed.
+    verdict : str
+        ``"certified"`` or the reasons for rejection.
+    residual : float
+        Relative DARE residual of P.
+    min_eig_rel : float
+        ``λ_min(M(P)) / ‖M(P)‖₂``: primal feasibility (≥ −tolerance).
+    gap, relative_gap : float
+        Closed-form duality gap ``tr(W Res(P))`` and the same divided by ``tr(P)``.
+    dual_residual : float
+        ``‖Acl W Aclᵀ − W + I‖_F`` relative to the sum of the three terms' norms.
+    dual_min_eig : float
+        ``λ_min(W)``; ≥ 1 for an exact solution (Z ⪰ 0 follows).
+    complementarity : float
+        ``‖M(P) Z‖_F / (‖M(P)‖_F ‖Z‖_F)``.
+    closed_form_time_s : float
+    sdp : SdpResult or None
+        The primal SDP, when it was run.
+    sdp_difference : float
+        ``‖P_sdp − P‖_F / ‖P‖_F`` (NaN without SDP).
+    sdp_min_eig_rel, sdp_residual : float
+        The independent check of the SDP's answer: ``λ_min(M(P_sdp))/‖M‖`` and its DARE residual.
+    tolerances : dict
+    """
+
+    name: str
+    P: np.ndarray
+    certified: bool
+    verdict: str
+    residual: float
+    spectral_radius: float
+    min_eig_rel: float
+    gap: float
+    relative_gap: float
+    dual_residual: float
+    dual_min_eig: float
+    complementarity: float
+    closed_form_time_s: float
+    sdp: SdpResult | None
+    sdp_difference: float
+    sdp_min_eig_rel: float
+    sdp_residual: float
+    tolerances: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """The numbers of the certificate as a plain dict (for reports)."""
+        out = {k: getattr(self, k) for k in (
+            "name", "certified", "verdict", "residual", "spectral_radius", "min_eig_rel", "gap",
+            "relative_gap", "dual_residual", "dual_min_eig", "complementarity",
+            "closed_form_time_s", "sdp_difference", "sdp_min_eig_rel", "sdp_residual")}
+        if self.sdp is not None:
+            out.update(sdp_status=self.sdp.status, sdp_solver=self.sdp.solver,
+                       sdp_solve_time_s=self.sdp.solve_time_s,
+                       sdp_wall_time_s=self.sdp.wall_time_s, sdp_iterations=self.sdp.iterations,
+                       sdp_reduced_states=self.sdp.reduced_states)
+        return out
+
+    def __repr__(self) -> str:
+        s = (f"DareCertificate({self.name}: {self.verdict}\n"
+             f"  residual={self.residual:.1e}, min eig M(P)/|M|={self.min_eig_rel:.1e}, "
+             f"gap/tr(P)={self.relative_gap:.1e}, dual residual={self.dual_residual:.1e}, "
+             f"closed form in {1e3 * self.closed_form_time_s:.1f} ms")
+        if self.sdp is not None:
+            s += (f"\n  SDP ({self.sdp.solver}, {self.sdp.formulation}): {self.sdp.status}, "
+                  f"|P_sdp - P|/|P|={self.sdp_difference:.1e}, "
+                  f"min eig M(P_sdp)/|M|={self.sdp_min_eig_rel:.1e}, "
+                  f"{self.sdp.solve_time_s:.3f} s")
+        return s + ")"
+
+
+def _min_eig_rel(M) -> float:
+    ev = np.linalg.eigvalsh(M)
+    scale = max(abs(ev).max(initial=0.0), 1e-300)
+    return float(ev[0] / scale)
+
+
+def certify_dare(A, B, Q, R, S=None, *, P=None, sdp: bool = True, solver: str = "CLARABEL",
+                 formulation: str = "auto", name: str = "dare",
+                 tolerances: dict | None = None, sdp_tol: float = 1e-10) -> DareCertificate:
+    """Certify a DARE solution by the closed-form dual certificate and, optionally, the SDP.
+
+    Parameters
+    ----------
+    A, B, Q, R, S : array_like
+        The DARE ``AᵀPA − P − (AᵀPB + S)(R + BᵀPB)⁻¹(BᵀPA + Sᵀ) + Q = 0`` (S optional).
+    P : array_like, optional
+        The solution to certify; by default :func:`~workbench.riccati.solve_dare`'s.
+    sdp : bool
+        Also solve the primal SDP and compare (default).  Without it the certificate is the
+        closed-form one alone (milliseconds).
+    solver, formulation, sdp_tol :
+        Passed to :func:`sdp_dare`.
+    tolerances : dict, optional
+        Overrides of :data:`TOLERANCES`.
+
+    Returns
+    -------
+    DareCertificate
+    """
+    A = as_matrix(A, "A", square=True)
+    n = A.shape[0]
+    B = as_matrix(B, "B", shape=(n, None))
+    m = B.shape[1]
+    Q = as_matrix(Q, "Q", shape=(n, n))
+    R = as_matrix(R, "R", shape=(m, m))
+    S = np.zeros((n, m)) if S is None else as_matrix(S, "S", shape=(n, m))
+    Q, R = (Q + Q.T) / 2, (R + R.T) / 2
+    tol = dict(TOLERANCES, **(tolerances or {}))
+    for key, value in tol.items():
+        as_positive_scalar(value, f"tolerances[{key!r}]")
+    if P is None:
+        P = solve_dare(A, B, Q, R, S, name=name).X
+    else:
+        P = as_matrix(P, "P", shape=(n, n))
+    P = (P + P.T) / 2
+    failures = []
+
+    A0, B0, Q0, R0, S0, P0 = A, B, Q, R, S, P
+    d, e = np.ones(n), np.ones(m)
+    t0 = time.perf_counter()
+    Gm = R + B.T @ P @ B
+    try:
+        K = -np.linalg.solve(Gm, B.T @ P @ A + S.T)
+    except np.linalg.LinAlgError:
+        K = np.full((m, n), np.nan)
+    if np.all(np.isfinite(K)):
+        # Exact rescaling by powers of two (state: balancing of A + BK; input: diag(G)), so the
+        # checks run where round-off is benign: at E_u = 1e-7, ‖A + BK‖ ~ 1e6 in the user's
+        # basis and the Lyapunov residual evaluated there is 1e-9 of round-off, 3e-16 after
+        # balancing.  Every quantity below is invariant under this congruence.
+        _, (d, _) = scipy.linalg.matrix_balance(A + B @ K, permute=False, separate=True)
+        e = 2.0 ** np.round(-0.5 * np.log2(np.maximum(np.diag(Gm), 1e-300)))
+        A, B = A * d[None, :] / d[:, None], B * e[None, :] / d[:, None]
+        Q, S, R = Q * np.outer(d, d), S * np.outer(d, e), R * np.outer(e, e)
+        P, K = P * np.outer(d, d), K * d[None, :] / e[:, None]
+    res, rel_res = dare_residual(A, B, Q, R, S, P) if np.all(np.isfinite(K)) else (None, np.inf)
+    Acl = A + B @ K
+    rho = float(max(abs(np.linalg.eigvals(Acl)))) if np.all(np.isfinite(K)) else np.inf
+    M = lmi_matrix(A, B, Q, R, S, P)
+    min_eig = _min_eig_rel(M)
+    if rho < 1:
+        W = solve_stein(Acl, np.eye(n))
+        W = (W + W.T) / 2
+        dual_res = stein_residual(Acl, np.eye(n), W)
+        dual_min = float(np.linalg.eigvalsh(W)[0])
+        gap = float(np.sum(W * res))  # tr(W Res), both symmetric
+        trP = float(np.trace(P))
+        rel_gap = abs(gap) / trP if trP > 0 else abs(gap)
+        IK = np.vstack([np.eye(n), K])
+        Z = IK @ W @ IK.T
+        compl = float(np.linalg.norm(M @ Z) / max(np.linalg.norm(M) * np.linalg.norm(Z), 1e-300))
+    else:
+        dual_res = dual_min = gap = rel_gap = compl = float("nan")
+        failures.append(f"P is not stabilizing (spectral radius of A + BK {rho:.12f}), so no "
+                        "dual certificate exists")
+    t_cf = time.perf_counter() - t0
+    if not min_eig >= -tol["feasibility"]:
+        failures.append(f"M(P) is not positive semidefinite (λ_min/‖M‖ = {min_eig:.2e} < "
+                        f"−{tol['feasibility']:.0e})")
+    if rho < 1:
+        if not rel_gap <= tol["gap"]:
+            failures.append(f"duality gap tr(W Res)/tr(P) = {rel_gap:.2e} > {tol['gap']:.0e}")
+        if not (dual_res <= tol["dual_residual"] and dual_min > 0):
+            failures.append(f"the dual certificate is not accurate (Lyapunov residual "
+                            f"{dual_res:.1e}, λ_min(W) = {dual_min:.2e})")
+
+    sdp_result, sdp_diff, sdp_min, sdp_res = None, float("nan"), float("nan"), float("nan")
+    if sdp:
+        # The SDP sees the user's data (the naive baseline must); the conditioned formulation
+        # makes its own basis.  Its answer is compared in the user's basis and checked in the
+        # balanced one.
+        sdp_result = sdp_dare(A0, B0, Q0, R0, S0, P_ref=P0, formulation=formulation,
+                              solver=solver, tol=sdp_tol)
+        if formulation == "auto" and sdp_result.status != "optimal":
+            # The solver did not converge to its tolerances: the other conditioned basis.
+            other = "whitened" if sdp_result.formulation == "structured" else "structured"
+            retry = sdp_dare(A0, B0, Q0, R0, S0, P_ref=P0, formulation=other, solver=solver,
+                             tol=sdp_tol)
+            first = sdp_result
+            sdp_result = retry if retry.status == "optimal" else first
+            sdp_result = SdpResult(**{**sdp_result.__dict__, "attempts": (
+                f"{first.formulation}: {first.status}", f"{retry.formulation}: {retry.status}")})
+        if sdp_result.P is None:
+            failures.append(f"the SDP returned no solution ({sdp_result.status})")
+        else:
+            nP = np.linalg.norm(P0)
+            sdp_diff = (float(np.linalg.norm(sdp_result.P - P0) / nP) if nP > 0
+                        else float(np.linalg.norm(sdp_result.P)))
+            Ps = sdp_result.P * np.outer(d, d)
+            sdp_min = _min_eig_rel(lmi_matrix(A, B, Q, R, S, Ps))
+            try:
+                sdp_res = dare_residual(A, B, Q, R, S, Ps)[1]
+            except np.linalg.LinAlgError:
+                sdp_res = float("inf")
+            if not sdp_diff <= tol["sdp_difference"]:
+                failures.append(f"the SDP's P differs from P by {sdp_diff:.2e} (relative) > "
+                                f"{tol['sdp_difference']:.0e} (solver status "
+                                f"{sdp_result.status!r})")
+    verdict = "certified" if not failures else "rejected: " + "; ".join(failures)
+    return DareCertificate(name=name, P=P0, certified=not failures, verdict=verdict,
+                           residual=rel_res, spectral_radius=rho, min_eig_rel=min_eig, gap=gap,
+                           relative_gap=rel_gap, dual_residual=dual_res, dual_min_eig=dual_min,
+                           complementarity=compl, closed_form_time_s=t_cf, sdp=sdp_result,
+                           sdp_difference=sdp_diff, sdp_min_eig_rel=sdp_min, sdp_residual=sdp_res,
+                           tolerances=tol)
+

@@ -1,0 +1,55 @@
+"""Discrete Lyapunov (Stein) equations, solved accurately.
+
+``solve_stein(A, Q)`` returns X with ``A X Aᵀ − X + Q = 0`` (scipy's convention).  scipy's
+``solve_discrete_lyapunov`` uses a bilinear transformation for n ≥ 10, which loses accuracy when
+A has eigenvalues near −1 (cheap-control closed loops do): on the paper's E_u = 1e-7 control loop
+its relative residual was 2e-6.  SLICOT's SB03MD (through slycot) solves the Stein equation
+directly by the Bartels–Stewart method on the real Schur form; one step of iterative refinement
+(solve again for the residual) takes it to round-off.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import scipy.linalg
+
+__all__ = ["solve_stein", "stein_residual"]
+
+
+def stein_residual(A, Q, X) -> float:
+    """``‖A X Aᵀ − X + Q‖_F / (‖A X Aᵀ‖_F + ‖X‖_F + ‖Q‖_F)``."""
+    AXA = A @ X @ A.T
+    scale = np.linalg.norm(AXA) + np.linalg.norm(X) + np.linalg.norm(Q)
+    return float(np.linalg.norm(AXA - X + Q) / scale) if scale > 0 else 0.0
+
+
+def _sb03md(A, Q):
+    from slycot import sb03md57
+
+    # SB03MD solves op(A)ᵀ X op(A) − X = scale C; op(A) = Aᵀ gives A X Aᵀ − X = scale C.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, _, X, scale, *_ = sb03md57(np.array(A, dtype=float), C=-np.array(Q, dtype=float),
+                                      dico="D", job="X", trana="T")
+    return X / scale
+
+
+def solve_stein(A, Q, *, refine: bool = True) -> np.ndarray:
+    """Solve ``A X Aᵀ − X + Q = 0`` for symmetric Q (SLICOT SB03MD, scipy as fallback)."""
+    A = np.asarray(A, dtype=float)
+    Q = (np.asarray(Q, dtype=float) + np.asarray(Q, dtype=float).T) / 2
+    try:
+        solve = _sb03md
+        X = solve(A, Q)
+    except Exception:  # slycot missing or failing: scipy's solver
+        def solve(A_, Q_):
+            return scipy.linalg.solve_discrete_lyapunov(A_, Q_)
+        X = solve(A, Q)
+    X = (X + X.T) / 2
+    if refine and np.all(np.isfinite(X)):
+        E = A @ X @ A.T - X + Q
+        X = X + solve(A, (E + E.T) / 2)
+        X = (X + X.T) / 2
+    return X

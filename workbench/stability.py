@@ -1,0 +1,423 @@
+"""Design-level certificates: both Riccati equations, closed-loop stability, H2 norm, and
+quadratic stability over a polytope of plants.
+
+Closed loops of this method have poles within 1e-9 of the unit circle (the controller's estimate
+of the W_r states, NOTES §2 item 3), so a Lyapunov LMI written as ``AᵀXA − X ≺ 0`` in the user's
+basis is hopeless: its margin is 5e-9 of its scale.  Every LMI here is posed in the basis that
+whitens the nominal Lyapunov solution ``X₀`` (``AᵀX₀A − X₀ + I = 0``), where the nominal margin
+matrix ``N = TᵀT`` is explicit and the LMI asks for a fraction of it:
+
+    maximize t  s.t.  X − AᵢᵀXAᵢ ⪰ t N  (every vertex i),  X ⪰ 0,  tr X = n.
+
+``t > 0`` with a positive definite X is a common quadratic Lyapunov function.  The solver's answer
+is then checked in numpy: the eigenvalues of X and of every ``X − AᵢᵀXAᵢ`` (Sylvester's law of
+inertia makes the check basis-independent), never the solver status.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from .certificates import DareCertificate, _complement, certify_dare, zero_cost_subspace
+from .errors import InputError
+from .lyapunov import solve_stein, stein_residual
+
+__all__ = ["LyapunovCertificate", "H2Certificate", "DesignCertificate", "certify_stability",
+           "certify_h2", "h2_extended", "certify_design", "design_closed_loop", "plant_polytope"]
+
+
+@dataclass(frozen=True, repr=False)
+class LyapunovCertificate:
+    """Stability (one system) or quadratic stability (several) by a common Lyapunov matrix.
+
+    Attributes
+    ----------
+    certified : bool
+        The one verdict.
+    verdict : str
+    n_vertices : int
+    equation_certified : bool
+        Nominal system only: the Lyapunov equation's X₀ is positive definite and
+        ``X₀ − AᵀX₀A`` = I to round-off (the closed-form certificate).
+    equation_residual : float
+    margin : float
+        The LMI's t (> 0 certifies); NaN if the LMI was not solved.
+    min_eig_X, min_eig_decrease : float
+        Independent check of the LMI answer: the smallest eigenvalue of X and of all
+        ``X − AᵢᵀXAᵢ`` (in the whitened basis, relative to ‖X‖).
+    sdp_status : str
+    sdp_time_s : float
+    spectral_radii : list of float
+        Of every vertex.
+    """
+
+    certified: bool
+    verdict: str
+    n_vertices: int
+    equation_certified: bool
+    equation_residual: float
+    margin: float
+    min_eig_X: float
+    min_eig_decrease: float
+    sdp_status: str
+    sdp_time_s: float
+    spectral_radii: list = field(default_factory=list)
+
+    def summary(self) -> dict:
+        return {k: getattr(self, k) for k in (
+            "certified", "verdict", "n_vertices", "equation_certified", "equation_residual",
+            "margin", "min_eig_X", "min_eig_decrease", "sdp_status", "sdp_time_s",
+            "spectral_radii")}
+
+    def __repr__(self) -> str:
+        return (f"LyapunovCertificate({self.verdict}; vertices={self.n_vertices}, "
+                f"margin t={self.margin:.3g}, λmin(X)={self.min_eig_X:.2e}, "
+                f"λmin(X − AᵀXA)={self.min_eig_decrease:.2e}, "
+                f"max ρ={max(self.spectral_radii):.12f}, "
+                f"SDP {self.sdp_status} in {self.sdp_time_s:.2f} s)")
+
+
+def _balance(A) -> np.ndarray:
+    """Power-of-two state scaling that balances A (exact in floating point).
+
+    The loops' controller gains reach 4e5 against plant entries of 1e-3, and a Lyapunov
+    equation evaluated in that basis carries 1e-10 of round-off; balanced, 1e-16.
+    """
+    import scipy.linalg
+
+    _, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    return d
+
+
+def _whitening(X0):
+    w, U = np.linalg.eigh((X0 + X0.T) / 2)
+    if w[0] <= 0:
+        raise InputError("the nominal Lyapunov solution is not positive definite: the nominal "
+                         "system is not stable.")
+    return U / np.sqrt(w), U * np.sqrt(w)  # T, T^{-T}: x = T ξ
+
+
+def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10
+                      ) -> LyapunovCertificate:
+    """Certify that A is Schur stable, and that every matrix in `vertices` shares a quadratic
+    Lyapunov function with it (quadratic stability of the polytope they span).
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+        The nominal closed loop; its Lyapunov solution fixes the basis.
+    vertices : sequence of (n, n) array_like, optional
+        Further vertices of a polytope (the nominal one is always included).
+    sdp : bool
+        Solve the LMI (default); without it only the nominal equation certificate is formed.
+    """
+    import cvxpy as cp
+
+    A = np.asarray(A, dtype=float)
+    n = A.shape[0]
+    mats = [A] + [np.asarray(V, dtype=float) for V in (vertices or [])]
+    for k, M in enumerate(mats):
+        if M.shape != (n, n) or not np.all(np.isfinite(M)):
+            raise InputError(f"vertex {k} should be a finite ({n}, {n}) matrix; got {M.shape}.")
+    radii = [float(max(abs(np.linalg.eigvals(M)))) for M in mats]
+    d = _balance(A)
+    mats = [M * d[None, :] / d[:, None] for M in mats]  # exact: d holds powers of two
+    A = mats[0]
+    if not radii[0] < 1:
+        return LyapunovCertificate(False, f"rejected: the nominal system is not stable "
+                                   f"(spectral radius {radii[0]:.12f})", len(mats), False,
+                                   float("nan"), float("nan"), float("nan"), float("nan"),
+                                   "not run", 0.0, radii)
+    X0 = solve_stein(A.T, np.eye(n))
+    eq_res = stein_residual(A.T, np.eye(n), X0)
+    T, Tinv_T = _whitening(X0)
+    Ti = Tinv_T.T
+    eq_ok = bool(np.linalg.eigvalsh(X0)[0] > 0 and eq_res < 1e-12)
+    margin = min_x = min_dec = float("nan")
+    status, t_sdp = "not run", 0.0
+    failures = [] if eq_ok else [f"the nominal Lyapunov equation certificate failed (residual "
+                                 f"{eq_res:.1e})"]
+    if sdp:
+        Ah = [Ti @ M @ T for M in mats]
+        N = T.T @ T  # image of the identity: the nominal decrease X0 - A^T X0 A = I
+        N = N / np.linalg.norm(N, 2)
+        X = cp.Variable((n, n), symmetric=True)
+        t = cp.Variable()
+        cons = [X >> 0, cp.trace(X) == n]
+        for M in Ah:
+            D = X - M.T @ X @ M - t * N
+            cons.append((D + D.T) / 2 >> 0)
+        prob = cp.Problem(cp.Maximize(t), cons)
+        t0 = time.perf_counter()
+        try:
+            prob.solve(solver="CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol,
+                       max_iter=400)
+            status = str(prob.status)
+        except cp.error.SolverError as err:
+            status = f"solver error: {' '.join(str(err).split())[:100]}"
+        t_sdp = time.perf_counter() - t0
+        if X.value is None:
+            failures.append(f"the LMI returned no solution ({status})")
+        else:
+            Xv = (X.value + X.value.T) / 2
+            margin = float(t.value)
+            scale = np.linalg.norm(Xv, 2)
+            min_x = float(np.linalg.eigvalsh(Xv)[0] / scale)
+            min_dec = float(min(np.linalg.eigvalsh((lambda D: (D + D.T) / 2)(
+                Xv - M.T @ Xv @ M))[0] for M in Ah) / scale)
+            if not (min_x > 0 and min_dec > 0):
+                failures.append(f"the LMI's X fails the independent check (λmin(X) = "
+                                f"{min_x:.2e}, λmin(X − AᵀXA) = {min_dec:.2e}, relative; solver "
+                                f"status {status!r})")
+    elif len(mats) > 1:
+        failures.append("quadratic stability of a polytope needs the LMI (sdp=True)")
+    verdict = "certified" if not failures else "rejected: " + "; ".join(failures)
+    return LyapunovCertificate(not failures, verdict, len(mats), eq_ok, eq_res, margin, min_x,
+                               min_dec, status, t_sdp, radii)
+
+
+@dataclass(frozen=True, repr=False)
+class H2Certificate:
+    """The H2 norm of a discrete system three ways.
+
+    Attributes
+    ----------
+    lyapunov : float
+        ``sqrt(tr(C W Cᵀ + D Dᵀ))`` with ``A W Aᵀ − W + B Bᵀ = 0`` (SLICOT SB03MD).
+    lmi : float
+        ``sqrt(min tr(C X Cᵀ) + tr(D Dᵀ))`` s.t. ``X ⪰ A X Aᵀ + B Bᵀ`` (cvxpy + Clarabel, in the
+        basis whitening W); NaN if not solved.
+    python_control : float
+        ``control.norm(sys, 2)``.  It returns inf whenever a pole is within a relative 1e-5 of
+        the unit circle (``np.isclose``), which this method's loops always have.
+    python_control_dlyap : float
+        ``sqrt(tr(C W Cᵀ + D Dᵀ))`` with W from python-control's ``dlyap``: what ``norm``
+        would compute without that guard, in the user's (unbalanced) basis.
+    extended : float
+        :func:`h2_extended` when asked for (``digits=``), else NaN.
+    agree : bool
+        Lyapunov, LMI and python-control's dlyap agree to `rtol`.
+    """
+
+    lyapunov: float
+    lmi: float
+    python_control: float
+    python_control_dlyap: float
+    extended: float
+    lmi_status: str
+    lmi_time_s: float
+    rtol: float
+    agree: bool
+
+    def summary(self) -> dict:
+        return {k: getattr(self, k) for k in ("lyapunov", "lmi", "python_control",
+                                              "python_control_dlyap", "extended", "lmi_status",
+                                              "lmi_time_s", "rtol", "agree")}
+
+    def __repr__(self) -> str:
+        return (f"H2Certificate(Lyapunov={self.lyapunov:.10g}, LMI={self.lmi:.10g}, "
+                f"python-control norm={self.python_control:.10g}, "
+                f"python-control dlyap={self.python_control_dlyap:.10g}, agree={self.agree} "
+                f"(rtol={self.rtol:g}))")
+
+
+def h2_extended(sys: control.StateSpace, digits: int = 40, doublings: int = 48) -> float:
+    """H2 norm by squared Smith doubling in `digits`-digit arithmetic (mpmath).
+
+    ``W_{2k} = W_k + A^k W_k (A^k)ᵀ`` sums ``Σ A^k B Bᵀ (A^k)ᵀ`` over 2^`doublings` samples, so
+    modes with time constants up to ~1e14 samples are fully summed.  Exact for the float64
+    matrices up to the digits carried: the arbiter when double-precision methods disagree.
+    """
+    import mpmath
+
+    ctx = mpmath.MPContext()
+    ctx.dps = digits
+    A = ctx.matrix(np.asarray(sys.A, dtype=float).tolist())
+    B = ctx.matrix(np.asarray(sys.B, dtype=float).tolist())
+    C = ctx.matrix(np.asarray(sys.C, dtype=float).tolist())
+    D = np.asarray(sys.D, dtype=float)
+    W = B * B.T
+    Ak = A
+    for _ in range(doublings):
+        W = W + Ak * W * Ak.T
+        Ak = Ak * Ak
+    CWC = C * W * C.T
+    return float(ctx.sqrt(sum(CWC[i, i] for i in range(CWC.rows)) + float(np.sum(D * D))))
+
+
+def certify_h2(sys: control.StateSpace, *, rtol: float = 1e-6, tol: float = 1e-10,
+               digits: int | None = None) -> H2Certificate:
+    """H2 norm of a stable discrete-time system by Lyapunov equation, LMI and python-control.
+
+    `rtol` is the agreement asked of the Lyapunov equation, the LMI and python-control's
+    ``dlyap``.  With poles within 1e-9 of the unit circle the Stein equation is ill-conditioned
+    (eigenvalue pairs with λ_i λ_j ≈ 1) and the two equation solvers drift apart by up to 1e-3;
+    the LMI, posed in the basis that whitens W, stays exact to ~1e-9.  ``digits=`` adds the
+    extended-precision doubling of :func:`h2_extended` as the arbiter.
+    """
+    import cvxpy as cp
+
+    if not isinstance(sys, control.StateSpace) or not sys.isdtime(strict=True):
+        raise InputError("sys should be a discrete-time control.StateSpace.")
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
+    if not max(abs(np.linalg.eigvals(A))) < 1:
+        raise InputError("the H2 norm needs a stable system; this one has spectral radius "
+                         f"{max(abs(np.linalg.eigvals(A))):.12f}.")
+    d = _balance(A)
+    A, B, C = A * d[None, :] / d[:, None], B / d[:, None], C * d[None, :]
+    W = solve_stein(A, B @ B.T)
+    h2_lyap = float(np.sqrt(np.trace(C @ W @ C.T) + np.trace(D @ D.T)))
+    h2_pc = float(control.norm(sys, 2, print_warning=False))
+    Wpc = control.dlyap(np.asarray(sys.A), np.asarray(sys.B) @ np.asarray(sys.B).T)
+    h2_dlyap = float(np.sqrt(np.trace(np.asarray(sys.C) @ Wpc @ np.asarray(sys.C).T)
+                             + np.trace(D @ D.T)))
+    # LMI on the reachable subspace (W is singular where B does not reach; the unreachable
+    # part is the A-invariant subspace orthogonal to it), in the basis that whitens W there.
+    Vu = zero_cost_subspace(A.T, B @ B.T, np.zeros((A.shape[0], 0)))
+    Tr = _complement(Vu, A.shape[0])
+    Ar, Br, Cr = Tr.T @ A @ Tr, Tr.T @ B, C @ Tr
+    w, U = np.linalg.eigh(Tr.T @ ((W + W.T) / 2) @ Tr)
+    if w[0] <= 0:
+        w = np.maximum(w, 1e-14 * w.max())
+    T = U * np.sqrt(w)
+    Ti = (U / np.sqrt(w)).T
+    Ah, Bh, Ch = Ti @ Ar @ T, Ti @ Br, Cr @ T
+    n = Ah.shape[0]
+    X = cp.Variable((n, n), symmetric=True)
+    G = X - Ah @ X @ Ah.T - Bh @ Bh.T
+    prob = cp.Problem(cp.Minimize(cp.trace(Ch @ X @ Ch.T)), [(G + G.T) / 2 >> 0])
+    t0 = time.perf_counter()
+    try:
+        prob.solve(solver="CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol,
+                   max_iter=400)
+        status = str(prob.status)
+    except cp.error.SolverError as err:
+        status = f"solver error: {' '.join(str(err).split())[:100]}"
+    t_lmi = time.perf_counter() - t0
+    if X.value is not None:
+        Xv = (X.value + X.value.T) / 2
+        Gv = Xv - Ah @ Xv @ Ah.T - Bh @ Bh.T
+        feasible = np.linalg.eigvalsh((Gv + Gv.T) / 2)[0] >= -1e-8 * np.linalg.norm(Xv, 2)
+        h2_lmi = float(np.sqrt(max(np.trace(Ch @ Xv @ Ch.T), 0.0) + np.trace(D @ D.T)))
+        if not feasible:
+            status += " (fails the independent feasibility check)"
+            h2_lmi = float("nan")
+    else:
+        h2_lmi = float("nan")
+    vals = np.array([h2_lyap, h2_lmi, h2_dlyap])
+    agree = bool(np.all(np.isfinite(vals)) and np.ptp(vals) <= rtol * h2_lyap)
+    h2_ext = h2_extended(sys, digits) if digits is not None else float("nan")
+    return H2Certificate(h2_lyap, h2_lmi, h2_pc, h2_dlyap, h2_ext, status, t_lmi, rtol, agree)
+
+
+def design_closed_loop(design) -> control.StateSpace:
+    """The design model closed by the controller: w → z of the standard problem (the LQG cost).
+
+    ``x⁺ = 𝒜x + ℬu + 𝒟₁w``, ``y = 𝒞x + 𝒟u + 𝒟₂w``, ``z = ℰ₁x + ℰ₂u``, with the strictly
+    proper controller ``x_c⁺ = A_c x_c + B_c y``, ``u = C_c x_c``.
+    """
+    pr = design.problem
+    Ac, Bc, Cc = design.A_c, design.B_c, design.C_c
+    A = np.block([[pr.A, pr.B @ Cc], [Bc @ pr.C, Ac + Bc @ pr.D @ Cc]])
+    B = np.vstack([pr.D1, Bc @ pr.D2])
+    C = np.hstack([pr.E1, pr.E2 @ Cc])
+    return control.ss(A, B, C, np.zeros((C.shape[0], B.shape[1])), pr.ts)
+
+
+def plant_polytope(spread: float = 0.1, **nominal):
+    """The 16 vertex plants of ±`spread` on m1, m2, k1, k2 of :func:`two_mass_plant`."""
+    import itertools
+
+    from .plant import two_mass_plant
+
+    base = dict(m1=1.0, m2=1.0, k1=1.0, k2=1.0)
+    base.update({k: v for k, v in nominal.items() if k in base})
+    rest = {k: v for k, v in nominal.items() if k not in base}
+    plants = []
+    for signs in itertools.product((-1.0, 1.0), repeat=4):
+        pars = {k: v * (1 + s * spread) for (k, v), s in zip(base.items(), signs, strict=True)}
+        plants.append(two_mass_plant(**pars, **rest))
+    return plants
+
+
+@dataclass(frozen=True, repr=False)
+class DesignCertificate:
+    """Everything certified about one LQG design."""
+
+    control: DareCertificate
+    estimator: DareCertificate
+    stability: LyapunovCertificate
+    h2: H2Certificate | None
+    quadratic_stability: LyapunovCertificate | None
+
+    @property
+    def certified(self) -> bool:
+        parts = [self.control.certified, self.estimator.certified, self.stability.certified]
+        if self.h2 is not None:
+            parts.append(self.h2.agree)
+        if self.quadratic_stability is not None:
+            parts.append(self.quadratic_stability.certified)
+        return all(parts)
+
+    def summary(self) -> dict:
+        return {"certified": self.certified, "control": self.control.summary(),
+                "estimator": self.estimator.summary(), "stability": self.stability.summary(),
+                "h2": None if self.h2 is None else self.h2.summary(),
+                "quadratic_stability": (None if self.quadratic_stability is None
+                                        else self.quadratic_stability.summary())}
+
+    def __repr__(self) -> str:
+        lines = [f"DesignCertificate(certified={self.certified}",
+                 f"  control:   {self.control.verdict}",
+                 f"  estimator: {self.estimator.verdict}",
+                 f"  stability: {self.stability.verdict}"]
+        if self.h2 is not None:
+            lines.append(f"  H2: {self.h2!r}")
+        if self.quadratic_stability is not None:
+            lines.append(f"  quadratic stability over {self.quadratic_stability.n_vertices} "
+                         f"plants: {self.quadratic_stability.verdict}")
+        return "\n".join(lines) + ")"
+
+
+def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
+                   polytope=None) -> DesignCertificate:
+    """Certify an :class:`~workbench.synthesis.LQGDesign` in one call.
+
+    Parameters
+    ----------
+    design : LQGDesign
+    plant : Plant, optional
+        The true plant: closed-loop stability is certified for the loop with it (default: the
+        design model's own loop, w → z).
+    sdp : bool
+        Run the SDPs (primal DARE SDPs and Lyapunov LMIs); without them the closed-form
+        certificates only.
+    h2 : bool
+        Cross-check the design loop's H2 norm (Lyapunov, LMI, python-control).
+    polytope : sequence of Plant, optional
+        Plants over which quadratic stability of the loop is certified (see
+        :func:`plant_polytope`); needs `plant` as the nominal one.
+    """
+    from .closed_loop import close_loop
+
+    pr = design.problem
+    ctrl = certify_dare(pr.A, pr.B, pr.Q, pr.R, pr.S, P=design.P, sdp=sdp, name="control")
+    est = certify_dare(pr.A.T, pr.C.T, pr.V, pr.W, pr.N, P=design.Y, sdp=sdp, name="estimator")
+    loop_sys = design_closed_loop(design)
+    if plant is None:
+        A_nom = np.asarray(loop_sys.A)
+    else:
+        A_nom = close_loop(plant, design).A_cl
+    stab = certify_stability(A_nom, sdp=sdp)
+    h2_cert = certify_h2(loop_sys) if h2 and sdp else None
+    qs = None
+    if polytope is not None:
+        if plant is None:
+            raise InputError("quadratic stability over a polytope needs the nominal plant.")
+        verts = [close_loop(p, design).A_cl for p in polytope]
+        qs = certify_stability(A_nom, verts, sdp=True)
+    return DesignCertificate(ctrl, est, stab, h2_cert, qs)

@@ -36,10 +36,20 @@ def _sb03md(A, Q):
     return X / scale
 
 
-def solve_stein(A, Q, *, refine: bool = True) -> np.ndarray:
-    """Solve ``A X Aᵀ − X + Q = 0`` for symmetric Q (SLICOT SB03MD, scipy as fallback)."""
+def solve_stein(A, Q, *, refine: bool = True, balance: bool = True) -> np.ndarray:
+    """Solve ``A X Aᵀ − X + Q = 0`` for symmetric Q (SLICOT SB03MD, scipy as fallback).
+
+    With `balance` (default) the equation is solved for ``D⁻¹ X D⁻¹`` with the balanced
+    ``D⁻¹ A D`` (D a power-of-two diagonal, so the transformation is exact): closed loops of
+    cheap-control designs have ‖A‖ ~ 1e6 in the user's basis, where the solver loses 1e-9.
+    """
     A = np.asarray(A, dtype=float)
     Q = (np.asarray(Q, dtype=float) + np.asarray(Q, dtype=float).T) / 2
+    if balance and A.size:
+        _, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+        Xb = solve_stein(A * d[None, :] / d[:, None], Q / np.outer(d, d), refine=refine,
+                         balance=False)
+        return Xb * np.outer(d, d)
     try:
         solve = _sb03md
         X = solve(A, Q)

@@ -36,7 +36,8 @@ from ._validation import as_matrix
 from .errors import InputError, NumericalError
 from .lyapunov import solve_stein
 
-__all__ = ["RiccatiSolution", "solve_dare", "dare_residual", "diagnose_no_solution"]
+__all__ = ["RiccatiSolution", "solve_dare", "dare_residual", "diagnose_no_solution",
+           "dare_reference"]
 
 
 @dataclass(frozen=True, repr=False)
@@ -296,3 +297,56 @@ def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
     return RiccatiSolution(X=X, K=K, relative_residual=rel, spectral_radius=rho, method=method,
                            refinement_steps=steps, name=name, scaling=scaling,
                            accuracy_estimate=accuracy, attempts=tuple(attempts))
+
+
+def dare_reference(A, B, Q, R, S=None, X0=None, *, digits: int = 40, steps: int = 6
+                   ) -> tuple[np.ndarray, float]:
+    """A reference solution for verification: Newton refinement with extended-precision residuals.
+
+    Each step evaluates the residual ``Res(X)`` in `digits`-digit arithmetic (mpmath) for the
+    float64 data and solves the Stein correction in double precision; the correction's relative
+    error is κ·eps of a small quantity, so the iteration converges to the solution of the
+    float64 data rounded to double, even where the double-precision residual stalls at
+    round-off.  Returns ``(X, history)``: the residual norm relative to ‖X‖, evaluated in
+    extended precision, before each step and after the last.  Slow (n³ multiprecision products); for studies and tests.
+    """
+    import mpmath
+
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    n, m = B.shape
+    S = np.zeros((n, m)) if S is None else np.asarray(S, dtype=float)
+    X = solve_dare(A, B, Q, R, S).X if X0 is None else np.asarray(X0, dtype=float)
+    R = np.asarray(R, dtype=float)
+    Q = np.asarray(Q, dtype=float)
+    # Work in the exactly (power-of-two) balanced basis of the closed loop: in the user's basis
+    # ‖A + BK‖ can be 1e6, and the rounding of X alone then leaves a residual of 1e-13.
+    G0 = R + B.T @ X @ B
+    _, (d, _) = scipy.linalg.matrix_balance(A + B @ _gain(A, B, R, S, X), permute=False,
+                                            separate=True)
+    e = 2.0 ** np.round(-0.5 * np.log2(np.maximum(np.abs(np.diag(G0)), 1e-300)))
+    A, B = A * d[None, :] / d[:, None], B * e[None, :] / d[:, None]
+    Q, S, R = Q * np.outer(d, d), S * np.outer(d, e), R * np.outer(e, e)
+    X = X * np.outer(d, d)
+    ctx = mpmath.MPContext()
+    ctx.dps = digits
+
+    def mp(M):
+        return ctx.matrix(np.asarray(M, dtype=float).tolist())
+
+    Am, Bm, Qm, Rm, Sm = mp(A), mp(B), mp(Q), mp(R), mp(S)
+    history = []
+    for step in range(steps + 1):
+        Xm = mp(X)
+        H = Am.T * Xm * Bm + Sm
+        G = Rm + Bm.T * Xm * Bm
+        res_m = Am.T * Xm * Am - Xm - H * ctx.inverse(G) * H.T + Qm
+        res = np.array(res_m.tolist(), dtype=float)
+        res = (res + res.T) / 2
+        history.append(float(np.linalg.norm(res) / max(np.linalg.norm(X), 1e-300)))
+        if step == steps:
+            break
+        K = _gain(A, B, R, S, X)
+        delta = solve_stein((A + B @ K).T, res)
+        X = X + (delta + delta.T) / 2
+    return X / np.outer(d, d), history

@@ -101,8 +101,8 @@ def _whitening(X0):
     return U / np.sqrt(w), U * np.sqrt(w)  # T, T^{-T}: x = T ξ
 
 
-def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10
-                      ) -> LyapunovCertificate:
+def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
+                      margin_shape: str = "nominal") -> LyapunovCertificate:
     """Certify that A is Schur stable, and that every matrix in `vertices` shares a quadratic
     Lyapunov function with it (quadratic stability of the polytope they span).
 
@@ -114,6 +114,11 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10
         Further vertices of a polytope (the nominal one is always included).
     sdp : bool
         Solve the LMI (default); without it only the nominal equation certificate is formed.
+    margin_shape : {"nominal", "uniform"}
+        The matrix N of the decrease condition ``X − AᵢᵀXAᵢ ⪰ t N``: the nominal decrease
+        (default; t = 1 is the nominal Lyapunov solution) or the identity (a uniform margin,
+        at most 1 − ρ² of the slowest mode).  The nominal shape certified more of the paper's
+        polytopes in the study; both are limited by margins of 1e-9 relative to ‖X‖.
     """
     import cvxpy as cp
 
@@ -143,8 +148,11 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10
                                  f"{eq_res:.1e})"]
     if sdp:
         Ah = [Ti @ M @ T for M in mats]
-        N = T.T @ T  # image of the identity: the nominal decrease X0 - A^T X0 A = I
-        N = N / np.linalg.norm(N, 2)
+        if margin_shape == "nominal":
+            N = T.T @ T  # image of the identity: the nominal decrease X0 - A^T X0 A = I
+            N = N / np.linalg.norm(N, 2)
+        else:
+            N = np.eye(n)
         X = cp.Variable((n, n), symmetric=True)
         t = cp.Variable()
         cons = [X >> 0, cp.trace(X) == n]

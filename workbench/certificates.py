@@ -121,6 +121,20 @@ class SdpResult:
     attempts: tuple = ()
 
 
+def balancing_scales(A, B, R, S, P):
+    """Power-of-two state and input scales ``(d, e)`` for a DARE at a solution P.
+
+    ``d`` balances the closed loop ``A + BK`` (LAPACK's balancing), ``e`` brings the diagonal of
+    ``R + BᵀPB`` near one.  With ``x = diag(d) ξ`` and ``u = diag(e) ν`` the transformation is
+    exact in floating point and the DARE and its LMI transform by congruence.
+    """
+    G = R + B.T @ P @ B
+    K = -np.linalg.solve(G, B.T @ P @ A + S.T)
+    _, (d, _) = scipy.linalg.matrix_balance(A + B @ K, permute=False, separate=True)
+    e = 2.0 ** np.round(-0.5 * np.log2(np.maximum(np.abs(np.diag(G)), 1e-300)))
+    return d, e
+
+
 def _complement(V, n):
     if V.shape[1] == 0:
         return np.eye(n)
@@ -151,15 +165,18 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
     Parameters
     ----------
     formulation : {"auto", "structured", "whitened", "naive"}
-        ``"auto"`` (default): ``"whitened"`` up to :data:`AUTO_WHITENED_MAX_STATES` reduced
-        states, where its dense O(n⁴) coefficient matrix costs milliseconds and it is the more
-        robust on the paper's ill-conditioned problems (the structured basis leaves the E_u ≤
-        1e-5 control equations inaccurate), ``"structured"`` above it (10× faster at n = 48).
-        ``"structured"``: zero-cost states removed, a block-diagonal basis of A scaled
-        so that diag(P_ref) = 1, inputs scaled so that R + BᵀP_ref B = I, tight tolerances
-        (see the module docstring).  ``"whitened"``: the same with the basis that whitens
-        P_ref (dense; kept for comparison).  Both need `P_ref`.  ``"naive"``: the LMI as
-        written, with the solver's default tolerances (the baseline the study measures).
+        ``"structured"``: zero-cost states removed, a block-diagonal basis of A scaled so that
+        diag(P_ref) = 1, inputs scaled so that R + BᵀP_ref B = I, tight tolerances (see the
+        module docstring); its sparse LMI is 10× faster than the dense forms at n = 48.
+        ``"whitened"``: the same with the basis that whitens P_ref (dense O(n⁴) coefficients;
+        the more robust on the paper's ill-conditioned problems).  Both need `P_ref`.
+        ``"naive"``: the LMI as written, with the solver's default tolerances (the baseline the
+        study measures).  ``"auto"`` (default) tries, until the solver reports "optimal":
+        whitened, whitened after a power-of-two Jacobi scaling of P_ref, whitened with a 1e-12
+        eigenvalue floor, then structured, for n ≤ :data:`AUTO_WHITENED_MAX_STATES`; structured
+        then whitened above.  The paper's E_u ≤ 1e-6 control equations converge in one basis
+        and not in another that differs only by a diagonal scaling, hence the sequence; the
+        answer is checked independently whichever basis produced it.
     solver : str
         A cvxpy solver name: ``"CLARABEL"`` (default) or ``"SCS"``.
     tol : float
@@ -167,6 +184,30 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
     floor : float
         Relative eigenvalue floor of `P_ref` in the whitening.
     """
+    n = np.asarray(A).shape[0]
+    if formulation != "auto":
+        return _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor,
+                         formulation == "structured", max_iter, verbose)
+    if n <= AUTO_WHITENED_MAX_STATES:
+        plan = [("whitened", floor, False), ("whitened", floor, True),
+                ("whitened", 1e-12, False), ("structured", floor, True)]
+    else:
+        plan = [("structured", floor, True), ("whitened", floor, False)]
+    attempts, first = [], None
+    for form, fl, prescale in plan:
+        res = _sdp_once(A, B, Q, R, S, P_ref, form, solver, tol, fl, prescale, max_iter,
+                        verbose)
+        attempts.append(f"{res.formulation}: {res.status}")
+        first = first or res
+        if res.status == "optimal":
+            break
+    else:
+        res = first
+    return SdpResult(**{**res.__dict__, "attempts": tuple(attempts)})
+
+
+def _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, max_iter,
+              verbose) -> SdpResult:
     import cvxpy as cp
 
     n, m = B.shape
@@ -175,16 +216,28 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
     if formulation == "naive":
         Tc, T, U = np.eye(n), np.eye(n), np.eye(m)
         reduced = 0
-    elif formulation in ("auto", "structured", "whitened"):
+    elif formulation in ("structured", "whitened"):
         if P_ref is None:
             raise InputError(f"the {formulation} SDP formulation needs P_ref (the DARE "
                              "solution).")
+        # Exact power-of-two Jacobi scaling of P_ref first (diag P_ref ≈ 1 where it is not
+        # zero), so that the rank decisions below and the basis do not depend on how the user
+        # scaled the states: a 2^±20 spread broke them.
+        dp = np.abs(np.diag(P_ref))
+        live = dp > 1e-14 * max(dp.max(initial=0.0), 1e-300)
+        d_bal = np.where(live, 2.0 ** np.round(-0.5 * np.log2(np.where(live, dp, 1.0))), 1.0)
+        if not prescale:
+            d_bal = np.ones(n)
+        e_bal = np.ones(m)  # the input scaling below (R + BᵀP_ref B = I) handles the inputs
+        A, B = A * d_bal[None, :] / d_bal[:, None], B * e_bal[None, :] / d_bal[:, None]
+        Q, S, R = Q * np.outer(d_bal, d_bal), S * np.outer(d_bal, e_bal), R * np.outer(e_bal, e_bal)
+        P_ref = P_ref * np.outer(d_bal, d_bal)
         V = zero_cost_subspace(A, Q, S)
+        # The reduction is structural; P_ref only double-checks it (P vanishes there).
+        if V.shape[1] and np.linalg.norm(P_ref @ V) > 1e-8 * np.linalg.norm(P_ref):
+            V = V[:, :0]
         Tc = _complement(V, n)
         reduced = V.shape[1]
-        if formulation == "auto":
-            formulation = ("whitened" if Tc.shape[1] <= AUTO_WHITENED_MAX_STATES
-                           else "structured")
         Pr = Tc.T @ P_ref @ Tc
         Pr = (Pr + Pr.T) / 2
         if formulation == "whitened":
@@ -222,7 +275,7 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
         opts = dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, tol_ktratio=1e-8,
                     max_iter=max_iter)
     elif formulation != "naive" and solver == "SCS":
-        opts = dict(eps_abs=tol, eps_rel=tol, max_iters=100_000)
+        opts = dict(eps_abs=tol, eps_rel=tol, max_iters=20_000)
     try:
         prob.solve(solver=solver, verbose=verbose, **opts)
         status = prob.status
@@ -236,9 +289,14 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
         Ph = (P.value + P.value.T) / 2
         P_full = Tc @ (Ti.T @ Ph @ Ti) @ Tc.T
         P_full = (P_full + P_full.T) / 2
+        if formulation != "naive":
+            P_full = P_full / np.outer(d_bal, d_bal)
+    label = formulation
+    if formulation == "whitened":
+        label += f" (floor {floor:g}{', Jacobi-scaled' if prescale else ''})"
     return SdpResult(P=P_full, status=str(status), solver=solver, solve_time_s=solve_time,
                      wall_time_s=time.perf_counter() - t_wall, iterations=iters,
-                     formulation=formulation, reduced_states=reduced)
+                     formulation=label, reduced_states=reduced)
 
 
 @dataclass(frozen=True, repr=False)
@@ -382,8 +440,7 @@ def certify_dare(A, B, Q, R, S=None, *, P=None, sdp: bool = True, solver: str = 
         # checks run where round-off is benign: at E_u = 1e-7, ‖A + BK‖ ~ 1e6 in the user's
         # basis and the Lyapunov residual evaluated there is 1e-9 of round-off, 3e-16 after
         # balancing.  Every quantity below is invariant under this congruence.
-        _, (d, _) = scipy.linalg.matrix_balance(A + B @ K, permute=False, separate=True)
-        e = 2.0 ** np.round(-0.5 * np.log2(np.maximum(np.diag(Gm), 1e-300)))
+        d, e = balancing_scales(A, B, R, S, P)
         A, B = A * d[None, :] / d[:, None], B * e[None, :] / d[:, None]
         Q, S, R = Q * np.outer(d, d), S * np.outer(d, e), R * np.outer(e, e)
         P, K = P * np.outer(d, d), K * d[None, :] / e[:, None]
@@ -425,15 +482,6 @@ def certify_dare(A, B, Q, R, S=None, *, P=None, sdp: bool = True, solver: str = 
         # balanced one.
         sdp_result = sdp_dare(A0, B0, Q0, R0, S0, P_ref=P0, formulation=formulation,
                               solver=solver, tol=sdp_tol)
-        if formulation == "auto" and sdp_result.status != "optimal":
-            # The solver did not converge to its tolerances: the other conditioned basis.
-            other = "whitened" if sdp_result.formulation == "structured" else "structured"
-            retry = sdp_dare(A0, B0, Q0, R0, S0, P_ref=P0, formulation=other, solver=solver,
-                             tol=sdp_tol)
-            first = sdp_result
-            sdp_result = retry if retry.status == "optimal" else first
-            sdp_result = SdpResult(**{**sdp_result.__dict__, "attempts": (
-                f"{first.formulation}: {first.status}", f"{retry.formulation}: {retry.status}")})
         if sdp_result.P is None:
             failures.append(f"the SDP returned no solution ({sdp_result.status})")
         else:

@@ -20,7 +20,9 @@ defect-correction form: with the current gain ``K`` and residual ``Res(X)`` solv
 equation ``(A + BK)^T Δ (A + BK) − Δ + Res(X) = 0`` and set ``X ← X + Δ`` (NOTES §3:
 recomputing X from scratch each step stalls, the correction form converges to round-off).  The
 next solver is tried only when a solver raises, returns a non-stabilizing solution or cannot be
-refined to a relative residual of 1e-13; the best solution found is returned.  When none is
+refined to a relative residual of 1e-13; when all three fail on the user's basis they are tried
+again on an exactly balanced one (power-of-two state scaling from LAPACK's balancing of A); the
+best solution found is returned.  When none is
 stabilizing, :func:`diagnose_no_solution` says why.
 """
 
@@ -255,35 +257,50 @@ def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
                          f"regular problem); its smallest eigenvalue is {r_min:.3g}.")
     best = None
     attempts = []
-    for label, scaling, solver in _SOLVERS:
-        try:
-            X0, note = solver(A, B, Q, R, S)
-        except ImportError:  # pragma: no cover - slycot is a dependency
-            attempts.append(f"{label}: not installed")
-            continue
-        except Exception as err:  # scipy raises LinAlgError/ValueError, slycot its own classes
-            attempts.append(f"{label}: {' '.join(str(err).split())}")
-            continue
-        if not np.all(np.isfinite(X0)):
-            attempts.append(f"{label}: returned NaN or Inf")
-            continue
-        X0 = (X0 + X0.T) / 2
-        try:
-            if refine:
-                X, res, rel, steps = _refine(A, B, Q, R, S, X0, max_refinement_steps)
-            else:
-                (res, rel), X, steps = dare_residual(A, B, Q, R, S, X0), X0, 0
-            K = _gain(A, B, R, S, X)
-        except np.linalg.LinAlgError:
-            attempts.append(f"{label}: R + BᵀXB is singular at the solution found")
-            continue
-        rho = float(max(abs(np.linalg.eigvals(A + B @ K))))
-        attempts.append(f"{label}: relative residual {rel:.1e}, spectral radius {rho:.12f}")
-        candidate = (rho < 1, -rel, X, K, rho, res, rel, steps, label + note, scaling)
-        if best is None or candidate[:2] > best[:2]:
-            best = candidate
-        if rho < 1 and rel <= 1e-13:
-            break  # accurate and stabilizing: no need to try the next solver
+    _, (d_bal, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    bases = [("", np.ones(n))]
+    if not np.all(d_bal == 1):
+        bases.append((" on the balanced state basis", d_bal))
+    done = False
+    for basis_label, d in bases:
+        # x = D ξ with D = diag(d), powers of two: the transformation is exact.
+        Ab, Bb = A * d[None, :] / d[:, None], B / d[:, None]
+        Qb, Sb = Q * np.outer(d, d), S * d[:, None]
+        for label, scaling, solver in _SOLVERS:
+            label = label + basis_label
+            try:
+                Xb, note = solver(Ab, Bb, Qb, R, Sb)
+            except ImportError:  # pragma: no cover - slycot is a dependency
+                attempts.append(f"{label}: not installed")
+                continue
+            except Exception as err:  # scipy: LinAlgError/ValueError; slycot: its own classes
+                attempts.append(f"{label}: {' '.join(str(err).split())}")
+                continue
+            if not np.all(np.isfinite(Xb)):
+                attempts.append(f"{label}: returned NaN or Inf")
+                continue
+            X0 = Xb / np.outer(d, d)
+            X0 = (X0 + X0.T) / 2
+            try:
+                if refine:
+                    X, res, rel, steps = _refine(A, B, Q, R, S, X0, max_refinement_steps)
+                else:
+                    (res, rel), X, steps = dare_residual(A, B, Q, R, S, X0), X0, 0
+                K = _gain(A, B, R, S, X)
+            except np.linalg.LinAlgError:
+                attempts.append(f"{label}: R + BᵀXB is singular at the solution found")
+                continue
+            rho = float(max(abs(np.linalg.eigvals(A + B @ K))))
+            attempts.append(f"{label}: relative residual {rel:.1e}, spectral radius {rho:.12f}")
+            sc = scaling + (" + state balancing" if basis_label else "")
+            candidate = (rho < 1, -rel, X, K, rho, res, rel, steps, label + note, sc)
+            if best is None or candidate[:2] > best[:2]:
+                best = candidate
+            if rho < 1 and rel <= 1e-13:
+                done = True  # accurate and stabilizing: no need to try further
+                break
+        if done:
+            break
     if best is None:
         raise NumericalError(f"{name}: no DARE solution was found ("
                              + "; ".join(attempts) + "); "
@@ -308,7 +325,10 @@ def dare_reference(A, B, Q, R, S=None, X0=None, *, digits: int = 40, steps: int 
     error is κ·eps of a small quantity, so the iteration converges to the solution of the
     float64 data rounded to double, even where the double-precision residual stalls at
     round-off.  Returns ``(X, history)``: the residual norm relative to ‖X‖, evaluated in
-    extended precision, before each step and after the last.  Slow (n³ multiprecision products); for studies and tests.
+    extended precision, before each step and after the last.  That residual does not fall
+    below the effect of rounding X itself to double (‖AᵀEA‖ for the rounding E, 1e-13 of ‖X‖
+    on the paper's E_u = 1e-6 control equation), while X keeps converging.  Slow (n³
+    multiprecision products); for studies and tests.
     """
     import mpmath
 

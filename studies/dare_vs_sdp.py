@@ -167,6 +167,68 @@ def run_case(case: dict, sc: Scenario) -> dict:
     return row
 
 
+def _interior_width(A, B, Q, R, S, P):
+    """Largest t with M(P') ⪰ t I and −2I ⪯ P' ⪯ 2I, in the conditioned (whitened) basis.
+
+    A measure of how thin the LMI's feasible set is around its maximal point.
+    """
+    import cvxpy as cp
+
+    from workbench.certificates import _complement, zero_cost_subspace
+
+    n, m = B.shape
+    V = zero_cost_subspace(A, Q, S)
+    Tc = _complement(V, n)
+    Ar, Br, Qr, Sr, Pr = Tc.T @ A @ Tc, Tc.T @ B, Tc.T @ Q @ Tc, Tc.T @ S, Tc.T @ P @ Tc
+    w, U = np.linalg.eigh((Pr + Pr.T) / 2)
+    w = np.abs(w)
+    T = U / np.sqrt(np.maximum(w, 1e-9 * w.max()))
+    G = R + Br.T @ Pr @ Br
+    Uu = np.linalg.inv(np.linalg.cholesky((G + G.T) / 2)).T
+    Ti = np.linalg.inv(T)
+    Ah, Bh, Qh, Sh, Rh = Ti @ Ar @ T, Ti @ Br @ Uu, T.T @ Qr @ T, T.T @ Sr @ Uu, Uu.T @ R @ Uu
+    nr = Ah.shape[0]
+    X = cp.Variable((nr, nr), symmetric=True)
+    t = cp.Variable()
+    M12 = Ah.T @ X @ Bh + Sh
+    M = cp.bmat([[Ah.T @ X @ Ah - X + Qh, M12], [M12.T, Rh + Bh.T @ X @ Bh]])
+    prob = cp.Problem(cp.Maximize(t), [(M + M.T) / 2 >> t * np.eye(nr + m),
+                                       X << 2 * np.eye(nr), X >> -2 * np.eye(nr)])
+    prob.solve(solver="CLARABEL")
+    return {"status": str(prob.status), "t_max": None if t.value is None else float(t.value)}
+
+
+def estimator_analysis(sc: Scenario) -> dict:
+    """Why the paper's estimator SDP fails: thin LMI interior, ill-conditioned equation."""
+    _, model, comp = _paper_model(sc.id_seed)
+    d = wb.design_lqg(model, comp, E_u=1e-6, eps=1e-3)
+    pr = d.problem
+    est = (pr.A.T, pr.C.T, pr.V, pr.W, pr.N)
+    out = {"estimator_rho": d.estimator_riccati.spectral_radius,
+           "control_rho": d.control_riccati.spectral_radius,
+           "interior_estimator": _interior_width(*est, d.Y),
+           "interior_control_E_u_1e-6": _interior_width(pr.A, pr.B, pr.Q, pr.R, pr.S, d.P),
+           "estimator_accuracy_estimate": d.estimator_riccati.accuracy_estimate}
+    # Sensitivity: relative data perturbations of 1e-10 (V on its support, W scaled).
+    rng = np.random.default_rng(0)
+    E = rng.standard_normal(pr.V.shape)
+    E = (E + E.T) / 2 * (np.abs(pr.V) > 0)
+    V2 = pr.V + 1e-10 * np.linalg.norm(pr.V) * E / np.linalg.norm(E)
+    Y1 = wb.solve_dare(pr.A.T, pr.C.T, V2, pr.W, pr.N).X
+    Y2 = wb.solve_dare(pr.A.T, pr.C.T, pr.V, pr.W * (1 + 1e-10), pr.N).X
+    nY = np.linalg.norm(d.Y)
+    out["sensitivity_1e-10"] = {"V_perturbed": float(np.linalg.norm(Y1 - d.Y) / nY),
+                                "W_scaled": float(np.linalg.norm(Y2 - d.Y) / nY)}
+    attempts = []
+    for form, solver in (("auto", "CLARABEL"), ("naive", "CLARABEL"), ("auto", "SCS")):
+        res = sdp_dare(*est, P_ref=d.Y, formulation=form, solver=solver)
+        err = (float(np.linalg.norm(res.P - d.Y) / nY) if res.P is not None else None)
+        attempts.append({"formulation": form, "solver": solver, "status": res.status,
+                         "tried": list(res.attempts) or [res.formulation], "P_error": err})
+    out["sdp_attempts"] = attempts
+    return out
+
+
 def _random_problem(n, seed):
     rng = np.random.default_rng(seed)
     A = rng.standard_normal((n, n))
@@ -240,7 +302,7 @@ def _figures(out: Path, suite: list, tim: dict):
     ax.set_ylabel("‖P − P_ref‖ / ‖P_ref‖")
     ax.set_ylim(1e-17, 10)
     ax.set_title("P error on the hard suite (open markers at 3: the method failed)")
-    ax.legend(fontsize=7, ncol=3, loc="upper left")
+    ax.legend(fontsize=7, ncol=3, loc="lower left")
     save_figure(fig, out / "fig_suite_errors.png")
 
     fig, ax = plt.subplots(figsize=(7, 4.2), layout="constrained")
@@ -319,6 +381,11 @@ def _report(sc, s) -> str:
     paper_sdp = [r for r in suite if r["group"] == "paper"]
     ctrl = [r for r in paper_sdp if r["name"].endswith("control")]
     est = [r for r in paper_sdp if r["name"].endswith("estimator")]
+    ea = s["estimator_analysis"]
+    att = "; ".join(f"{a['solver']} {a['formulation']}: {a['status'].split(':')[0]}"
+                    + (f" (P error {fmt(a['P_error'], 2)})" if a["P_error"] is not None else "")
+                    + f" [{', '.join(t.split(':')[0] for t in a['tried'])}]"
+                    for a in ea["sdp_attempts"])
     lines += [
         "## The paper's problems",
         "",
@@ -331,17 +398,21 @@ def _report(sc, s) -> str:
         "(cvxpy compilation included). The naive SDP fails on "
         f"{sum(1 for r in ctrl if r['sdp_naive'].get('error'))} of them.",
         "",
-        f"Estimator equations ({len(est)} cases): every SDP fails "
-        f"({'; '.join(sorted({(r['sdp_clarabel'].get('error') or '')[:60] for r in est}))}). "
-        "The estimator's closed loop has a pole at 1 − 2.5e-9 (the W_r zero at z = 1 seen "
-        "through ε = 1e-3 measurement noise). Along that mode the LMI's interior is thin: the "
-        "largest t with M(P) ⪰ t I and −2I ⪯ P ⪯ 2I (whitened basis) is 2.2e-9, against "
-        "1.4e-6 for the control equation at E_u = 1e-6, and no formulation tried (naive, "
-        "whitened, block-diagonal, the Lyapunov-weighted objective, the dual SDP, SCS) "
-        "converged on it. The equation itself is ill-conditioned: a relative perturbation of "
-        "1e-10 in its data moves Y by 3e-7 to 6e-7. These solutions are certified by the "
-        "closed-form dual certificate instead (table above): feasible to round-off and optimal "
-        "up to the reported gap.",
+        f"Estimator equations ({len(est)} cases): no SDP returns an accurate P. On the "
+        f"consistent design at E_u = 1e-6: {att}. The estimator's closed loop has a pole at "
+        f"{ea['estimator_rho']:.10f} (the W_r zero at z = 1 seen through ε = 1e-3 measurement "
+        "noise). Along that mode the LMI's interior is thin: the largest t with M(P) ⪰ t I and "
+        "−2I ⪯ P ⪯ 2I (whitened basis) is "
+        f"{fmt(ea['interior_estimator']['t_max'], 2)}, against "
+        f"{fmt(ea['interior_control_E_u_1e-6']['t_max'], 2)} for the control equation at "
+        "E_u = 1e-6 (closed-loop pole "
+        f"{ea['control_rho']:.4f}). The equation itself is ill-conditioned: relative "
+        "perturbations of 1e-10 in its data move Y by "
+        f"{fmt(ea['sensitivity_1e-10']['V_perturbed'], 2)} (V) and "
+        f"{fmt(ea['sensitivity_1e-10']['W_scaled'], 2)} (W), and solve_dare's own accuracy "
+        f"estimate is {fmt(ea['estimator_accuracy_estimate'], 2)}. These solutions are "
+        "certified by the closed-form dual certificate instead (table above): feasible to "
+        "round-off and optimal up to the reported gap.",
         "",
         "## Cost against size",
         "",
@@ -383,7 +454,9 @@ def _report(sc, s) -> str:
         "## Why the workbench formulation works",
         "",
         "The primal LMI `M(P) ⪰ 0` is singular at the solution. Three things make it solvable "
-        "to 1e-8 on the paper's problems: removing the states with zero cost-to-go (the largest "
+        "on the paper's control equations (P error ≤ "
+        + fmt(max(r["sdp_clarabel"].get("P_error", np.inf) for r in ctrl), 2)
+        + " above): removing the states with zero cost-to-go (the largest "
         "A-invariant subspace in ker [Q; Sᵀ]: the G_bp and W_b states of the control equation), "
         "where P = 0 and the LMI has no interior; a basis in which the reference solution is "
         "of order one (whitening P_ref for small problems, a block-diagonal basis of A with "
@@ -415,8 +488,10 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     suite = [run_case(c, sc) for c in hard_suite(sc)]
+    est = estimator_analysis(sc)
     tim = timing(sc, args.quick)
-    s = {"scenario": asdict(sc), "suite": suite, "timing": tim, "environment": environment(),
+    s = {"scenario": asdict(sc), "suite": suite, "timing": tim, "estimator_analysis": est,
+         "environment": environment(),
          "quick": args.quick, "wall_time_s": time.perf_counter() - t0}
     _figures(out, suite, tim)
     write_json(out / "summary.json", s)

@@ -77,6 +77,8 @@ class Scenario:
     E_u_sweep: tuple = (1e-4, 1e-5, 1e-6, 1e-7)
     # extension: force-disturbance intensities that make the LQG feed back the accelerometers
     force_noise_sweep: tuple = (0.0, 0.1, 1.0, 10.0)
+    # quadratic-stability polytopes: ±spread on m1, m2, k1, k2 around the true plant
+    polytope_spreads: tuple = (0.001, 0.01, 0.1)
 
 
 BAND_HZ = (0.1, 1.0)
@@ -159,6 +161,44 @@ def _design_summary(design: wb.LQGDesign, cl: wb.ClosedLoop, run: wb.TrackingRun
                         "time_constant_s": m.time_constant_s, "block": m.dominant_block,
                         "share": m.shares[m.dominant_block]} for m in cl.slow_modes[:3]],
     }
+
+
+_TIMING_KEYS = ("closed_form_time_s", "sdp_solve_time_s", "sdp_wall_time_s", "lmi_time_s",
+                "sdp_time_s")
+
+
+def _strip_times(d: dict, prefix: str, times: dict) -> dict:
+    """Move wall-clock times out of a certificate summary (they go to timings.json)."""
+    out = {}
+    for k, v in d.items():
+        if k in _TIMING_KEYS:
+            times[f"{prefix}.{k}"] = v
+        else:
+            out[k] = v
+    return out
+
+
+def _certificates(sc: Scenario, plant: wb.Plant, design: wb.LQGDesign):
+    """Convex certificates of the study's design (issue: DARE vs SDP; workbench.stability)."""
+    times = {}
+    cert = wb.certify_design(design, plant, h2=False)
+    loop_sys = wb.stability.design_closed_loop(design)
+    h2 = wb.certify_h2(loop_sys, digits=DIGITS)
+    qs = {}
+    for spread in sc.polytope_spreads:
+        q = wb.certify_stability(wb.close_loop(plant, design).A_cl,
+                                 [wb.close_loop(pl, design).A_cl
+                                  for pl in wb.plant_polytope(spread)])
+        qs[f"{spread:g}"] = _strip_times(q.summary(), f"quadratic_stability_{spread:g}", times)
+    open_loop = wb.certify_stability(plant.A, [pl.A for pl in wb.plant_polytope(0.1)])
+    out = {"control": _strip_times(cert.control.summary(), "control", times),
+           "estimator": _strip_times(cert.estimator.summary(), "estimator", times),
+           "stability": _strip_times(cert.stability.summary(), "stability", times),
+           "h2": _strip_times(h2.summary(), "h2", times),
+           "quadratic_stability": qs,
+           "open_loop_plant_quadratic_stability_0.1": _strip_times(open_loop.summary(),
+                                                                   "open_loop", times)}
+    return out, times
 
 
 def run(sc: Scenario, out: Path) -> dict:
@@ -274,6 +314,10 @@ def run(sc: Scenario, out: Path) -> dict:
                       "control_residual": d.control_riccati.relative_residual,
                       "control_method": d.control_riccati.method,
                       "closed_loop_rho": c.spectral_radius})
+    t1 = time.perf_counter()
+    certificates, cert_times = _certificates(sc, plant, designs["consistent"][0])
+    timings["certificates_s"] = time.perf_counter() - t1
+    timings.update(cert_times)
     timings["total_s"] = time.perf_counter() - t0
 
     summary = {
@@ -286,6 +330,7 @@ def run(sc: Scenario, out: Path) -> dict:
         "variants": variants,
         "baselines": baselines,
         "E_u_sweep": sweep,
+        "certificates": certificates,
         "figures": {},
         "frequency_checks": {},
         "environment": environment(),
@@ -501,6 +546,86 @@ def _figures(out, sc, plant, model, comps, filt, cl, trk, nogbp_trk, true_trk, p
 
 def _pct(xs):
     return " / ".join(f"{100 * x:.2f} %" for x in xs)
+
+
+def _certificate_section(c: dict) -> list:
+    """The report's convex-certificate section (workbench.certificates, workbench.stability)."""
+    rows = []
+    for key in ("control", "estimator"):
+        e = c[key]
+        rows.append([key, fmt(e["residual"]), f"{e['spectral_radius']:.12f}",
+                     fmt(e["min_eig_rel"]), fmt(e["relative_gap"]), fmt(e["dual_residual"]),
+                     e.get("sdp_status", "—"), fmt(e["sdp_difference"]),
+                     "certified" if e["certified"] else e["verdict"].replace("rejected: ",
+                                                                              "rejected — ")])
+    st, h2 = c["stability"], c["h2"]
+    qrows = [[f"±{100 * float(k):g} %", v["n_vertices"], f"{max(v['spectral_radii']):.12f}",
+              fmt(v["margin"]), fmt(v["min_eig_X"]), fmt(v["min_eig_decrease"]),
+              v["sdp_status"], "certified" if v["certified"] else "not certified"]
+             for k, v in c["quadratic_stability"].items()]
+    ol = c["open_loop_plant_quadratic_stability_0.1"]
+    qrows.append(["±10 %, open-loop plant alone", ol["n_vertices"],
+                  f"{max(ol['spectral_radii']):.12f}", fmt(ol["margin"]), fmt(ol["min_eig_X"]),
+                  fmt(ol["min_eig_decrease"]), ol["sdp_status"],
+                  "certified" if ol["certified"] else "not certified"])
+    return [
+        "## Convex certificates of the design",
+        "",
+        "Each Riccati solution is checked by the closed-form dual certificate (Z from the "
+        "closed-loop Lyapunov equation; λ_min of the LMI matrix M(P) and the duality gap "
+        "tr(W Res)/tr P, evaluated in numpy) and by the primal SDP (cvxpy + Clarabel, the "
+        "workbench's conditioned formulation), `workbench.certify_design`:",
+        "",
+        markdown_table(["equation", "DARE residual", "ρ(closed loop)", "λ_min(M(P))/‖M‖",
+                        "gap / tr P", "dual residual", "SDP status", "‖P_sdp − P‖/‖P‖",
+                        "verdict"], rows),
+        "",
+        "The estimator equation's SDP does not converge: its closed loop has a pole at "
+        "1 − 2.5e-9, and the LMI's interior is only ~2e-9 wide there (reports/dare_vs_sdp). Its "
+        "solution is certified by the dual certificate alone: feasible to round-off and within "
+        "the stated gap of the maximal solution.",
+        "",
+        f"Closed-loop stability with the true plant: Lyapunov equation certificate "
+        f"{'passed' if st['equation_certified'] else 'failed'} (residual "
+        f"{fmt(st['equation_residual'])}); Lyapunov LMI in the whitened basis: {st['sdp_status']},"
+        f" margin t = {fmt(st['margin'])}, λ_min(X − AᵀXA)/‖X‖ = {fmt(st['min_eig_decrease'])}"
+        f" (independent check): {'certified' if st['certified'] else 'not certified'}.",
+        "",
+        "H2 norm of the design loop (w → z, the LQG cost):",
+        "",
+        markdown_table(["method", "‖T_zw‖₂"],
+                       [["Lyapunov equation (SLICOT SB03MD, balanced)", f"{h2['lyapunov']:.10g}"],
+                        ["LMI (cvxpy + Clarabel, whitened basis)", f"{h2['lmi']:.10g}"],
+                        ["python-control `norm(sys, 2)`", f"{h2['python_control']:.10g}"],
+                        ["python-control `dlyap`", f"{h2['python_control_dlyap']:.10g}"],
+                        ["Smith doubling in 40-digit arithmetic", f"{h2['extended']:.10g}"]]),
+        "",
+        "The 40-digit doubling sums the impulse response exactly for the float64 matrices; the "
+        f"LMI agrees with it to {fmt(abs(h2['lmi'] / h2['extended'] - 1))}, the Lyapunov "
+        f"equation to {fmt(abs(h2['lyapunov'] / h2['extended'] - 1))} and python-control's "
+        f"dlyap to {fmt(abs(h2['python_control_dlyap'] / h2['extended'] - 1))}: the loop has "
+        "eigenvalue pairs with λ_i λ_j ≈ 1, which makes the Stein equation ill-conditioned. "
+        "python-control's `norm` returns inf because a pole lies within its 1e-5 tolerance of "
+        "the unit circle.",
+        "",
+        "Quadratic stability of the loop (the controller designed on the identified model) over "
+        "the polytope of plants with ±spread on m1, m2, k1 and k2 (16 vertices and the true "
+        "plant), by a common Lyapunov LMI and the independent eigenvalue check:",
+        "",
+        markdown_table(["spread", "vertices", "max ρ over vertices", "LMI margin t",
+                        "λ_min(X)/‖X‖", "λ_min(X − AᵢᵀXAᵢ)/‖X‖", "SDP status", "verdict"],
+                       qrows),
+        "",
+        "Every vertex is stable on its own. At ±10 % the LMI finds no common quadratic "
+        f"Lyapunov function even for the open-loop plant family (best margin t = "
+        f"{fmt(ol['margin'])}, solver status {ol['sdp_status']}: evidence, not a proof of "
+        "infeasibility); the paper's controller leaves the plant dynamics as they are (it feeds "
+        "back nothing), so its loop cannot be certified that way either. At ±1 % the LMI's "
+        "margin is positive but its X fails the independent check by round-off: margins of "
+        "1e-9 relative to ‖X‖ (the controller's slow modes) are at the edge of what a "
+        "double-precision check can confirm.",
+        "",
+    ]
 
 
 def _report(sc: Scenario, s: dict, figs: dict) -> str:
@@ -810,6 +935,7 @@ def _report(sc: Scenario, s: dict, figs: dict) -> str:
         f"{fmt(base['force_noise_sweep'][0]['with_G_bp']['peak_force_N_no_bias'])} N, "
         "since this controller does not feed back the accelerometers.",
         "",
+        *_certificate_section(s["certificates"]),
         "## Reproducibility",
         "",
         f"Seeds: identification record {sc.id_seed}. Python {env['python']} on {env['machine']}; "

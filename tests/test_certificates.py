@@ -109,7 +109,7 @@ def test_paper_estimator_equation_certified_in_closed_form(paper_problems, varia
 
 
 @pytest.mark.xfail(strict=True, reason="known limitation: the paper's estimator LMI has an "
-                   "interior only 2e-9 wide (closed-loop pole at 1 - 2.5e-9), and Clarabel "
+                   "interior only 2.3e-9 wide (closed-loop pole at 1 - 2.5e-9), and Clarabel "
                    "does not converge on it in any basis tried; see reports/dare_vs_sdp")
 @pytest.mark.parametrize("variant", ["consistent", "as-printed"])
 def test_paper_estimator_equation_sdp(paper_problems, variant):

@@ -46,6 +46,7 @@ its Riccati residual, its distance to the DARE solution).
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -277,10 +278,12 @@ def _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, m
     elif formulation != "naive" and solver == "SCS":
         opts = dict(eps_abs=tol, eps_rel=tol, max_iters=20_000)
     try:
-        prob.solve(solver=solver, verbose=verbose, **opts)
+        with warnings.catch_warnings():  # the status records it
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            prob.solve(solver=solver, verbose=verbose, **opts)
         status = prob.status
-    except cp.error.SolverError as err:
-        status = f"solver error: {' '.join(str(err).split())[:120]}"
+    except cp.error.SolverError:
+        status = f"solver_error ({solver} stopped without a solution)"  # cvxpy's text is generic
     stats = prob.solver_stats
     solve_time = float(stats.solve_time) if stats is not None and stats.solve_time else float("nan")
     iters = getattr(stats, "num_iters", None) if stats is not None else None

@@ -17,6 +17,7 @@ inertia makes the check basis-independent), never the solver status.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import control
@@ -162,11 +163,13 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
         prob = cp.Problem(cp.Maximize(t), cons)
         t0 = time.perf_counter()
         try:
-            prob.solve(solver="CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol,
-                       max_iter=400)
+            with warnings.catch_warnings():  # the status records it
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                prob.solve(solver="CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol,
+                           max_iter=400)
             status = str(prob.status)
-        except cp.error.SolverError as err:
-            status = f"solver error: {' '.join(str(err).split())[:100]}"
+        except cp.error.SolverError:
+            status = "solver_error (Clarabel stopped without a solution)"
         t_sdp = time.perf_counter() - t0
         if X.value is None:
             failures.append(f"the LMI returned no solution ({status})")
@@ -300,11 +303,13 @@ def certify_h2(sys: control.StateSpace, *, rtol: float = 1e-6, tol: float = 1e-1
     prob = cp.Problem(cp.Minimize(cp.trace(Ch @ X @ Ch.T)), [(G + G.T) / 2 >> 0])
     t0 = time.perf_counter()
     try:
-        prob.solve(solver="CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol,
-                   max_iter=400)
+        with warnings.catch_warnings():  # the status records it
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            prob.solve(solver="CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol,
+                       max_iter=400)
         status = str(prob.status)
-    except cp.error.SolverError as err:
-        status = f"solver error: {' '.join(str(err).split())[:100]}"
+    except cp.error.SolverError:
+        status = "solver_error (Clarabel stopped without a solution)"
     t_lmi = time.perf_counter() - t0
     if X.value is not None:
         Xv = (X.value + X.value.T) / 2

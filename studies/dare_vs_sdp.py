@@ -290,7 +290,7 @@ def _figures(out: Path, suite: list, tim: dict):
     markers = "osD^vx"
     for k, (key, label) in enumerate(METHODS):
         ys = [r[key].get("P_error", np.nan) if not r[key].get("error") else np.nan for r in suite]
-        ys = np.maximum(np.asarray(ys, dtype=float), 1e-17)
+        ys = np.clip(np.asarray(ys, dtype=float), 1e-17, 1.0)  # > 1 drawn at 1
         ax.semilogy(x + (k - 2.5) * 0.1, ys, markers[k], ms=4, label=label)
         fails = [i for i, r in enumerate(suite) if r[key].get("error")]
         if fails:
@@ -301,7 +301,7 @@ def _figures(out: Path, suite: list, tim: dict):
     ax.set_xlabel("case (numbered as in the report's table)")
     ax.set_ylabel("‖P − P_ref‖ / ‖P_ref‖")
     ax.set_ylim(1e-17, 10)
-    ax.set_title("P error on the hard suite (open markers at 3: the method failed)")
+    ax.set_title("P error on the hard suite (errors > 1 drawn at 1; open markers at 3: failed)")
     ax.legend(fontsize=7, ncol=3, loc="lower left")
     save_figure(fig, out / "fig_suite_errors.png")
 
@@ -357,8 +357,9 @@ def _report(sc, s) -> str:
         "",
         "![P errors](fig_suite_errors.png)",
         "",
-        "*P error of each method on each case of the table (log scale; dotted: 1e-7). Open "
-        "markers at the top: the method failed on that case.*",
+        "*P error of each method on each case of the table (log scale; dotted: 1e-7; errors "
+        "above 1, such as SCS's 'optimal_inaccurate' answers on the estimator equations, are "
+        "drawn at 1). Open markers at the top: the method failed on that case.*",
         "",
         "### Failures, every one",
         "",

@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: reproduce test lint venv clean
+.PHONY: reproduce studies test lint venv clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,6 +19,10 @@ venv: $(STAMP)
 ## Run the paper study; writes reports/paper_two_mass/
 reproduce: $(STAMP)
 	$(BIN)/python -m studies.paper_two_mass
+
+## Run every study (the paper study, then the DARE-vs-SDP comparison: a few minutes)
+studies: reproduce
+	$(BIN)/python -m studies.dare_vs_sdp
 
 ## Run the test suite
 test: $(STAMP)

@@ -112,3 +112,15 @@ def as_discrete_system(value, name: str, *, ts: float | None = None,
     if ts is not None and value.dt is True:
         value = control.ss(value.A, value.B, value.C, value.D, ts)
     return value
+
+
+def as_dare_data(A, B, Q, R, S=None):
+    """Validated ``(A, B, Q, R, S, n, m)`` of a DARE; S defaults to zeros."""
+    A = as_matrix(A, "A", square=True)
+    n = A.shape[0]
+    B = as_matrix(B, "B", shape=(n, None))
+    m = B.shape[1]
+    Q = as_matrix(Q, "Q", shape=(n, n))
+    R = as_matrix(R, "R", shape=(m, m))
+    S = np.zeros((n, m)) if S is None else as_matrix(S, "S", shape=(n, m))
+    return A, B, Q, R, S, n, m

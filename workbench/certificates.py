@@ -53,7 +53,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 
-from ._validation import as_matrix, as_positive_scalar
+from ._validation import as_dare_data, as_matrix, as_positive_scalar
 from .errors import InputError
 from .lyapunov import solve_stein, stein_residual
 from .riccati import dare_residual, solve_dare
@@ -73,6 +73,26 @@ TOLERANCES = {
     # ‖P_sdp − P‖_F / ‖P‖_F: the issue's target for the SDP cross-check.
     "sdp_difference": 1e-7,
 }
+
+
+def solve_problem(prob, solver: str = "CLARABEL", **opts) -> tuple[str, float]:
+    """Solve a cvxpy problem; return its status and the wall time.
+
+    A solver that stops without a solution gives the status ``"solver_error (...)"`` instead of
+    an exception (cvxpy's message is generic), and cvxpy's "inaccurate" warning is dropped:
+    the status records it, and the callers check every answer independently.
+    """
+    import cvxpy as cp
+
+    t0 = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            prob.solve(solver=solver, **opts)
+        status = str(prob.status)
+    except cp.error.SolverError:
+        status = f"solver_error ({solver} stopped without a solution)"
+    return status, time.perf_counter() - t0
 
 
 def lmi_matrix(A, B, Q, R, S, P) -> np.ndarray:
@@ -277,13 +297,7 @@ def _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, m
                     max_iter=max_iter)
     elif formulation != "naive" and solver == "SCS":
         opts = dict(eps_abs=tol, eps_rel=tol, max_iters=20_000)
-    try:
-        with warnings.catch_warnings():  # the status records it
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            prob.solve(solver=solver, verbose=verbose, **opts)
-        status = prob.status
-    except cp.error.SolverError:
-        status = f"solver_error ({solver} stopped without a solution)"  # cvxpy's text is generic
+    status, _ = solve_problem(prob, solver, verbose=verbose, **opts)
     stats = prob.solver_stats
     solve_time = float(stats.solve_time) if stats is not None and stats.solve_time else float("nan")
     iters = getattr(stats, "num_iters", None) if stats is not None else None
@@ -412,13 +426,7 @@ def certify_dare(A, B, Q, R, S=None, *, P=None, sdp: bool = True, solver: str = 
     -------
     DareCertificate
     """
-    A = as_matrix(A, "A", square=True)
-    n = A.shape[0]
-    B = as_matrix(B, "B", shape=(n, None))
-    m = B.shape[1]
-    Q = as_matrix(Q, "Q", shape=(n, n))
-    R = as_matrix(R, "R", shape=(m, m))
-    S = np.zeros((n, m)) if S is None else as_matrix(S, "S", shape=(n, m))
+    A, B, Q, R, S, n, m = as_dare_data(A, B, Q, R, S)
     Q, R = (Q + Q.T) / 2, (R + R.T) / 2
     tol = dict(TOLERANCES, **(tolerances or {}))
     for key, value in tol.items():

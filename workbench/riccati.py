@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ._validation import as_matrix
+from ._validation import as_dare_data
 from .errors import InputError, NumericalError
 from .lyapunov import solve_stein
 
@@ -240,13 +240,7 @@ def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
     NumericalError
         If no stabilizing solution is found.
     """
-    A = as_matrix(A, "A", square=True)
-    n = A.shape[0]
-    B = as_matrix(B, "B", shape=(n, None))
-    m = B.shape[1]
-    Q = as_matrix(Q, "Q", shape=(n, n))
-    R = as_matrix(R, "R", shape=(m, m))
-    S = np.zeros((n, m)) if S is None else as_matrix(S, "S", shape=(n, m))
+    A, B, Q, R, S, n, m = as_dare_data(A, B, Q, R, S)
     for mat, label in ((Q, "Q"), (R, "R")):
         if not np.allclose(mat, mat.T, rtol=1e-10, atol=1e-14 * max(1.0, np.linalg.norm(mat))):
             raise InputError(f"{name}: matrix {label} should be symmetric.")

@@ -16,14 +16,18 @@ inertia makes the check basis-independent), never the solver status.
 
 from __future__ import annotations
 
-import time
-import warnings
 from dataclasses import dataclass, field
 
 import control
 import numpy as np
 
-from .certificates import DareCertificate, _complement, certify_dare, zero_cost_subspace
+from .certificates import (
+    DareCertificate,
+    _complement,
+    certify_dare,
+    solve_problem,
+    zero_cost_subspace,
+)
 from .errors import InputError
 from .lyapunov import solve_stein, stein_residual
 
@@ -161,16 +165,8 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
             D = X - M.T @ X @ M - t * N
             cons.append((D + D.T) / 2 >> 0)
         prob = cp.Problem(cp.Maximize(t), cons)
-        t0 = time.perf_counter()
-        try:
-            with warnings.catch_warnings():  # the status records it
-                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-                prob.solve(solver="CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol,
-                           max_iter=400)
-            status = str(prob.status)
-        except cp.error.SolverError:
-            status = "solver_error (Clarabel stopped without a solution)"
-        t_sdp = time.perf_counter() - t0
+        status, t_sdp = solve_problem(prob, "CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol,
+                                      tol_feas=tol, max_iter=400)
         if X.value is None:
             failures.append(f"the LMI returned no solution ({status})")
         else:
@@ -301,16 +297,8 @@ def certify_h2(sys: control.StateSpace, *, rtol: float = 1e-6, tol: float = 1e-1
     X = cp.Variable((n, n), symmetric=True)
     G = X - Ah @ X @ Ah.T - Bh @ Bh.T
     prob = cp.Problem(cp.Minimize(cp.trace(Ch @ X @ Ch.T)), [(G + G.T) / 2 >> 0])
-    t0 = time.perf_counter()
-    try:
-        with warnings.catch_warnings():  # the status records it
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            prob.solve(solver="CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol,
-                       max_iter=400)
-        status = str(prob.status)
-    except cp.error.SolverError:
-        status = "solver_error (Clarabel stopped without a solution)"
-    t_lmi = time.perf_counter() - t0
+    status, t_lmi = solve_problem(prob, "CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol,
+                                  tol_feas=tol, max_iter=400)
     if X.value is not None:
         Xv = (X.value + X.value.T) / 2
         Gv = Xv - Ah @ Xv @ Ah.T - Bh @ Bh.T

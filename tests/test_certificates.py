@@ -183,6 +183,7 @@ def test_certificate_reports_non_stabilizing_solution():
     (dict(A=np.ones((2, 3))), "should be square"),
     (dict(P=np.ones((3, 3))), "P"),
     (dict(tolerances={"gap": -1.0}), "gap"),
+    (dict(tolerances={"gapp": 1e-7}), "unknown tolerance"),
 ])
 def test_certify_bad_input(kwargs, match):
     args = dict(A=np.eye(2) * 0.5, B=np.ones((2, 1)), Q=np.eye(2), R=np.eye(1))

@@ -1,4 +1,5 @@
-"""Convex certificates for Riccati solutions and closed loops (cvxpy + Clarabel).
+"""Convex certificates for DARE solutions (cvxpy + Clarabel); design-level ones are in
+:mod:`workbench.stability`.
 
 A stabilizing DARE solution ``P`` is the maximal element of the LMI set
 
@@ -28,13 +29,16 @@ class, found by measurement on the paper's 12-state augmented problems, where th
    ``ker [Q; Sᵀ]`` (G_bp and bias-model states in the control equation, plant states in the
    estimator equation, which no noise drives) carries P = 0 exactly, so the LMI there has only
    zero rows and the SDP has no interior.  It is found from (A, Q, S) alone by an orthogonal
-   staircase, not from P.
-2. *A basis change whitens the reference solution* (``Tᵀ P_ref T = I``, eigenvalues floored at
-   ``floor · λ_max``), so every direction of P is of order one, and *the inputs are scaled* so
-   that ``R + Bᵀ P_ref B = I``: the cheap-control weight E_u² = 1e-14 and the state weights meet
-   at one scale.  The reference is the DARE solution being certified; this only conditions the
-   problem (the SDP is exact in any basis), and the answer is mapped back and checked in the
-   original coordinates, so a wrong reference cannot produce a false certificate.
+   staircase, and only double-checked against P_ref (if P_ref does not vanish there, nothing
+   is removed).
+2. *A basis change makes the reference solution of order one*: whitening it
+   (``Tᵀ P_ref T = I``, eigenvalues floored at ``floor · λ_max``) for small problems, or a
+   block-diagonal basis of A with Jacobi scaling, whose sparse LMI is 10× faster at n = 48; and
+   *the inputs are scaled* so that ``R + Bᵀ P_ref B = I``: the cheap-control weight
+   E_u² = 1e-14 and the state weights meet at one scale.  The reference is the DARE solution
+   being certified; it only conditions the problem (the SDP is exact in any basis), and the
+   answer is mapped back and checked in the original coordinates, so a wrong reference cannot
+   produce a false certificate (a 1 % wrong reference still gives the right P).
 3. *Clarabel at tight tolerances* (1e-10 gap and feasibility): its iterates are infeasible by the
    feasibility tolerance, and along closed-loop modes near the unit circle that error is
    amplified by 1/(1 − ρ²).
@@ -58,7 +62,8 @@ from .errors import InputError
 from .lyapunov import solve_stein, stein_residual
 from .riccati import dare_residual, solve_dare
 
-__all__ = ["DareCertificate", "certify_dare", "lmi_matrix", "zero_cost_subspace", "sdp_dare"]
+__all__ = ["DareCertificate", "SdpResult", "certify_dare", "lmi_matrix", "zero_cost_subspace",
+           "sdp_dare", "solve_problem", "balancing_scales", "TOLERANCES", "FORMULATIONS"]
 
 #: Default acceptance tolerances of a certificate, with their reasons.
 TOLERANCES = {
@@ -428,6 +433,10 @@ def certify_dare(A, B, Q, R, S=None, *, P=None, sdp: bool = True, solver: str = 
     """
     A, B, Q, R, S, n, m = as_dare_data(A, B, Q, R, S)
     Q, R = (Q + Q.T) / 2, (R + R.T) / 2
+    unknown = set(tolerances or {}) - set(TOLERANCES)
+    if unknown:
+        raise InputError(f"unknown tolerance(s) {sorted(unknown)}; expected keys from "
+                         f"{sorted(TOLERANCES)}.")
     tol = dict(TOLERANCES, **(tolerances or {}))
     for key, value in tol.items():
         as_positive_scalar(value, f"tolerances[{key!r}]")

@@ -725,6 +725,14 @@ def _report(sc: Scenario, s: dict, figs: dict) -> str:
         "compliance, the loop tracks with "
         + _pct(base["printed_compliance_design_steady_rms_relative"]) + " steady-state RMS error.",
         "",
+        "Beyond the paper (NOTES §3): the exact continuous-time relation C_pos = C_acc A_ct⁻² "
+        "(`method=\"continuous\"`) gives an impulse error of "
+        f"{fmt(comp['continuous']['impulse_rel_error'])}, and the CasADi constrained fit "
+        "(`method=\"casadi\"`, the relation as a hard constraint, qpOASES) "
+        f"{fmt(comp['casadi']['impulse_rel_error'])}, against "
+        f"{fmt(comp['zoh']['impulse_rel_error'])} for the ZOH fit. The floor is the identified "
+        "model's own accuracy; the design here keeps the paper's (3.13).",
+        "",
         f"![Fig. 5]({figs['fig5']})",
         "",
         "*Fig. 5: position of m1 for a unit impulse on u1 (u2 = 0): true compliance and the "

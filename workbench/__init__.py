@@ -9,7 +9,9 @@ The pipeline, one module per stage (equation numbers are the paper's):
 - :mod:`workbench.plant` — the true plant (5.1)–(5.13)
 - :mod:`workbench.experiment` — seeded identification experiments
 - :mod:`workbench.identification` — inertance and bias by subspace identification (3.1)–(3.6)
-- :mod:`workbench.compliance` — compliance from the inertance (3.11)–(3.24)
+- :mod:`workbench.multirate` — identification at the hold rate, order selection, validation
+- :mod:`workbench.pem` — prediction-error refinement with CasADi + IPOPT
+- :mod:`workbench.compliance` — compliance from the inertance (3.11)–(3.24), exact and CasADi fits
 - :mod:`workbench.filters` — W_r (5.14), W_b, G_bp (5.15)
 - :mod:`workbench.standard_problem` — the augmented plant (2.14)–(2.18)
 - :mod:`workbench.riccati` — the DARE path with diagnostics
@@ -24,7 +26,12 @@ Sign convention, once: ``u = K x̂`` as in the paper; closed loops are ``A + B K
 
 from .certificates import DareCertificate, certify_dare
 from .closed_loop import ClosedLoop, SlowMode, close_loop
-from .compliance import ComplianceModel, compliance_from_inertance, double_integrator
+from .compliance import (
+    ComplianceModel,
+    compliance_from_inertance,
+    continuous_model,
+    double_integrator,
+)
 from .errors import AssumptionError, InputError, NumericalError, SolverError, WorkbenchError
 from .experiment import ExperimentData, bias_signal, simulate_experiment
 from .filters import (
@@ -45,6 +52,14 @@ from .identification import (
     relative_markov_error,
 )
 from .lyapunov import solve_stein
+from .multirate import (
+    ValidationResult,
+    identify_multirate,
+    resample_model,
+    suggest_order,
+    validate_model,
+)
+from .pem import refine_pem
 from .plant import Plant, mechanical_plant, two_mass_plant
 from .riccati import RiccatiSolution, solve_dare
 from .simulation import (
@@ -74,12 +89,14 @@ __all__ = [
     "ExperimentData", "H2Certificate", "InertanceModel", "InputError", "LQGDesign",
     "LyapunovCertificate", "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant",
     "RiccatiSolution", "Sinusoid", "SlowMode", "SolverError", "StandardProblem", "TrackingRun",
-    "VARIANTS", "WorkbenchError", "bias_signal", "certify_dare", "certify_design", "certify_h2",
-    "certify_stability", "close_loop", "compliance_from_inertance", "continuous_poles", "dc_gain",
-    "default_bias_filter", "design_lqg", "double_integration_estimate", "double_integrator",
-    "frequency_response", "hankel_singular_values", "identify_inertance", "identity_filter",
+    "VARIANTS", "ValidationResult", "WorkbenchError", "bias_signal", "certify_dare",
+    "certify_design", "certify_h2", "certify_stability", "close_loop", "compliance_from_inertance",
+    "continuous_model", "continuous_poles", "dc_gain", "default_bias_filter", "design_lqg",
+    "double_integration_estimate", "double_integrator", "frequency_response",
+    "hankel_singular_values", "identify_inertance", "identify_multirate", "identity_filter",
     "magnitude_db", "markov_parameters", "mechanical_plant", "paper_backward_path_filter",
-    "paper_reference_filter", "plant_polytope", "pole_error", "relative_markov_error",
-    "simulate_experiment", "simulate_tracking", "solve_dare", "solve_stein", "standard_problem",
-    "two_mass_plant",
+    "paper_reference_filter", "plant_polytope", "pole_error", "refine_pem",
+    "relative_markov_error", "resample_model", "simulate_experiment", "simulate_tracking",
+    "solve_dare", "solve_stein", "standard_problem", "suggest_order", "two_mass_plant",
+    "validate_model",
 ]

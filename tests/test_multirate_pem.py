@@ -1,0 +1,91 @@
+"""Multirate identification, order selection, validation and PEM refinement."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import workbench as wb
+from workbench.multirate import identify_multirate, resample_model, suggest_order, validate_model
+from workbench.pem import refine_pem
+
+HOLD = 100
+
+
+@pytest.fixture(scope="module")
+def noisy(plant):
+    # 5 % sensor noise, 300 s, excitation held for 100 samples (NOTES §3).
+    fit = wb.simulate_experiment(plant, duration=300.0, seed=3, hold=HOLD, noise_std=0.05)
+    val = wb.simulate_experiment(plant, duration=60.0, seed=99, hold=HOLD, noise_std=0.05)
+    return fit, val
+
+
+@pytest.fixture(scope="module")
+def multirate_model(plant, noisy):
+    fit, _ = noisy
+    return identify_multirate(fit.u, fit.y_acc, plant.ts, HOLD, 4, block_rows=40)
+
+
+def test_resampling_the_true_plant_is_exact(plant, multirate_model):
+    # ZOH at 0.1 s, then back to 1 ms through logm: the control-rate matrices return to
+    # round-off (logm and expm lose ~1e-13 relative).
+    slow = wb.two_mass_plant(ts=0.1)
+    model = replace(multirate_model, A=slow.A, B=slow.B, C_acc=slow.C_acc, D_acc=slow.D_acc,
+                    ts=slow.ts)
+    fast = resample_model(model, plant.ts)
+    assert np.abs(fast.A - plant.A).max() < 1e-11
+    assert np.abs(fast.B - plant.B).max() < 1e-11 * np.abs(plant.B).max()
+
+
+def test_multirate_meets_the_noisy_targets(plant, multirate_model):
+    # Measured: pole error 1.2e-3 rad/s, bias error 2e-3; targets 2e-3 rad/s (issue 4).
+    assert wb.pole_error(multirate_model.A, plant.A_ct, plant.ts) < 2e-3
+    assert np.abs(multirate_model.v - [5.0, 3.0]).max() < 1e-2
+    assert multirate_model.ts == plant.ts and multirate_model.settings["hold"] == HOLD
+
+
+def test_suggested_order_is_four(multirate_model):
+    assert suggest_order(multirate_model.settings["slow_model"].singular_values) == 4
+
+
+def test_validation_metrics(plant, noisy, multirate_model):
+    _, val = noisy
+    truth = replace(multirate_model, A=plant.A, B=plant.B, C_acc=plant.C_acc, D_acc=plant.D_acc)
+    vt = validate_model(truth, val.u, val.y_acc)
+    vm = validate_model(multirate_model, val.u, val.y_acc)
+    # With 5 % white noise the true model's fit is 95 % and its residual white.
+    assert np.all(np.abs(vt.fit_percent - 95.0) < 0.5)
+    assert np.all(vt.whiteness > 0.9)
+    assert np.all(vm.residual_rms >= vt.residual_rms * (1 - 1e-3))
+    assert np.abs(vt.v - [5.0, 3.0]).max() < 1e-2
+    assert "ValidationResult" in repr(vm)
+
+
+def test_pem_lowers_validation_error_to_the_noise_floor(plant, noisy, multirate_model):
+    fit, val = noisy
+    slow = multirate_model.settings["slow_model"]
+    refined = resample_model(refine_pem(slow, fit.u[::HOLD], fit.y_acc[::HOLD]), plant.ts)
+    truth = replace(multirate_model, A=plant.A, B=plant.B, C_acc=plant.C_acc, D_acc=plant.D_acc)
+    floor = validate_model(truth, val.u, val.y_acc).residual_rms
+    before = validate_model(multirate_model, val.u, val.y_acc).residual_rms
+    after = validate_model(refined, val.u, val.y_acc).residual_rms
+    # Measured: subspace 0.7 % / 1.2 % above the floor, PEM 0.13 % / 0.13 %.
+    assert np.all(after < before)
+    assert np.all(after <= 1.05 * floor)
+    assert wb.pole_error(refined.A, plant.A_ct, plant.ts) < wb.pole_error(
+        multirate_model.A, plant.A_ct, plant.ts)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(hold=7), "not held constant"),
+])
+def test_multirate_bad_input(plant, noisy, kwargs, match):
+    fit, _ = noisy
+    with pytest.raises(wb.InputError, match=match):
+        identify_multirate(fit.u, fit.y_acc, plant.ts, kwargs["hold"], 4)
+
+
+def test_pem_rejects_mismatched_record(multirate_model, noisy):
+    fit, _ = noisy
+    with pytest.raises(wb.InputError, match="same number of samples"):
+        refine_pem(multirate_model.settings["slow_model"], fit.u[::HOLD], fit.y_acc[:10])

@@ -1,0 +1,175 @@
+"""Multirate identification, order selection and validation (NOTES §3).
+
+At t_s = 1 ms the 0.1–0.3 Hz modes move by a few 1e-4 of the unit circle per sample, and with
+1 % sensor noise subspace identification at the control rate misses the poles by hundreds of
+rad/s.  Holding the excitation for `hold` samples makes the record, sampled at the hold
+instants, the exact zero-order-hold discretization at ``hold · t_s``: identify there, convert
+to continuous time (``logm``, the inverse of ZOH) and discretize again at the control rate
+(scipy's ``cont2discrete``).  Output matrices and the bias are rate-independent.
+
+Validation on held-out data follows MATLAB's ``compare`` and ``resid``: the initial state and
+the bias are re-estimated by least squares on the validation record, the fit is
+``100 (1 − ‖y − ŷ‖ / ‖y − mean y‖)`` per channel, and the residual autocorrelation for lags
+1…L is compared with the 99 % band ``±2.58/√N`` of white noise.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import control
+import numpy as np
+import scipy.signal
+
+from ._validation import as_int, as_positive_scalar, as_signal
+from .errors import InputError
+from .identification import InertanceModel, identify_inertance, markov_parameters
+
+__all__ = ["identify_multirate", "suggest_order", "ValidationResult", "validate_model",
+           "resample_model"]
+
+
+def suggest_order(singular_values, *, max_order: int | None = None) -> int:
+    """The order at the largest gap ``σ_k / σ_{k+1}`` of the Hankel singular values."""
+    sv = np.asarray(singular_values, dtype=float)
+    sv = sv[sv > 0]
+    if sv.size < 2:
+        raise InputError("need at least two positive singular values to suggest an order.")
+    k_max = sv.size - 1 if max_order is None else min(as_int(max_order, "max_order"),
+                                                      sv.size - 1)
+    ratios = sv[:k_max] / sv[1:k_max + 1]
+    return int(np.argmax(ratios) + 1)
+
+
+def resample_model(model: InertanceModel, ts_new: float) -> InertanceModel:
+    """The same continuous-time model sampled at `ts_new` (ZOH): through ``logm`` and back."""
+    from .compliance import continuous_model
+
+    ts_new = as_positive_scalar(ts_new, "ts_new")
+    A_ct, B_ct = continuous_model(model)
+    p, m = model.C_acc.shape[0], B_ct.shape[1]
+    A, B, *_ = scipy.signal.cont2discrete((A_ct, B_ct, model.C_acc, model.D_acc), ts_new,
+                                          method="zoh")
+    return replace(model, A=A, B=B, ts=ts_new, x0=np.zeros(A.shape[0]),
+                   settings={**model.settings, "resampled_from_ts": model.ts,
+                             "inputs": m, "outputs": p})
+
+
+def identify_multirate(u, y_acc, ts: float, hold: int, order: int, *, block_rows: int = 20,
+                       estimate_bias: bool = True) -> InertanceModel:
+    """Identify at the hold rate, return the model at the control rate `ts`.
+
+    Parameters
+    ----------
+    u, y_acc : (N, m), (N, p) array_like
+        Force (held constant over blocks of `hold` samples, starting at sample 0) and biased
+        acceleration at the control rate.
+    ts : float
+        Control-rate sampling time (s).
+    hold : int
+        Samples per held force value; the model is identified at ``hold · ts``.
+    order, block_rows, estimate_bias
+        As in :func:`~workbench.identification.identify_inertance`, at the slow rate.
+
+    Returns
+    -------
+    InertanceModel
+        At the control rate; ``settings["slow_model"]`` keeps the slow-rate identification.
+    """
+    t0 = time.perf_counter()
+    ts = as_positive_scalar(ts, "ts")
+    hold = as_int(hold, "hold")
+    u = as_signal(u, "u")
+    y = as_signal(y_acc, "y_acc")
+    if u.shape[0] != y.shape[0]:
+        raise InputError(f"u and y_acc should have the same number of samples; got "
+                         f"{u.shape[0]} and {y.shape[0]}.")
+    n_blocks = u.shape[0] // hold
+    blocks = u[: n_blocks * hold].reshape(n_blocks, hold, u.shape[1])
+    if hold > 1 and not np.all(blocks == blocks[:, :1, :]):
+        raise InputError(f"u is not held constant over blocks of {hold} samples starting at "
+                         "sample 0 (simulate_experiment(..., hold=...) produces such records).")
+    slow = identify_inertance(u[::hold][:n_blocks], y[::hold][:n_blocks], hold * ts, order,
+                              block_rows=block_rows, estimate_bias=estimate_bias)
+    fast = resample_model(slow, ts)
+    settings = {**slow.settings, "hold": hold, "slow_ts": hold * ts, "slow_model": slow,
+                "algorithm": slow.settings["algorithm"] + f"; identified at {hold} x ts, "
+                             "converted through continuous time"}
+    return replace(fast, settings=settings, elapsed_s=time.perf_counter() - t0)
+
+
+@dataclass(frozen=True, repr=False)
+class ValidationResult:
+    """How a model predicts a held-out record (MATLAB's ``compare`` and ``resid``).
+
+    Attributes
+    ----------
+    fit_percent : (p,) ndarray
+        ``100 (1 − ‖y − ŷ‖ / ‖y − mean y‖)`` per channel.
+    residual_rms : (p,) ndarray
+    whiteness : (p,) ndarray
+        Share of the residual autocorrelations at lags 1…`max_lag` inside ``±2.58/√N``
+        (0.99 expected for white residuals).
+    input_correlation : (p,) ndarray
+        The same share for the cross-correlation of residual and every input, lags 0…max_lag.
+    x0, v : ndarray
+        Initial state and bias re-estimated on the validation record.
+    """
+
+    fit_percent: np.ndarray
+    residual_rms: np.ndarray
+    whiteness: np.ndarray
+    input_correlation: np.ndarray
+    x0: np.ndarray
+    v: np.ndarray
+    residual: np.ndarray = field(repr=False, default=None)
+
+    def __repr__(self) -> str:
+        f = ", ".join(f"{x:.2f}" for x in self.fit_percent)
+        w = ", ".join(f"{x:.2f}" for x in self.whiteness)
+        return f"ValidationResult(fit=[{f}] %, whiteness=[{w}])"
+
+
+def _corr_share(a, b, lags, bound):
+    a = (a - a.mean()) / (a.std() or 1.0)
+    b = (b - b.mean()) / (b.std() or 1.0)
+    n = a.size
+    vals = np.array([np.dot(a[k:], b[:n - k]) / n for k in lags])
+    return float(np.mean(np.abs(vals) <= bound))
+
+
+def validate_model(model: InertanceModel, u, y_acc, *, max_lag: int = 25) -> ValidationResult:
+    """Simulate `model` on a held-out record and measure the fit and residual whiteness."""
+    u = as_signal(u, "u")
+    y = as_signal(y_acc, "y_acc", min_samples=max_lag + 2)
+    if u.shape[0] != y.shape[0]:
+        raise InputError(f"u and y_acc should have the same number of samples; got "
+                         f"{u.shape[0]} and {y.shape[0]}.")
+    A, B, C, D = model.A, model.B, model.C_acc, model.D_acc
+    n, p = A.shape[0], C.shape[0]
+    if u.shape[1] != B.shape[1] or y.shape[1] != p:
+        raise InputError(f"the model has {B.shape[1]} inputs and {p} outputs; the record has "
+                         f"{u.shape[1]} and {y.shape[1]}.")
+    _, y_forced, _ = scipy.signal.dlsim((A, B, C, D, model.ts), u)
+    # Free response C A^k (by doubling) and the constant bias: the regressors of x0 and v.
+    free = markov_parameters(control.ss(A, np.eye(n), C, np.zeros((p, n)), model.ts),
+                             y.shape[0] + 1)[1:]  # (N, p, n): C A^k
+    Phi_x0v = np.concatenate([free, np.broadcast_to(np.eye(p), (y.shape[0], p, p))],
+                             axis=2).reshape(y.shape[0] * p, n + p)
+    scale = np.linalg.norm(Phi_x0v, axis=0)
+    scale[scale == 0] = 1.0
+    theta = np.linalg.lstsq(Phi_x0v / scale, (y - y_forced).ravel(), rcond=None)[0] / scale
+    y_hat = y_forced + (Phi_x0v @ theta).reshape(y.shape)
+    e = y - y_hat
+    denom = np.linalg.norm(y - y.mean(axis=0), axis=0)
+    denom[denom == 0] = 1.0
+    fit = 100.0 * (1.0 - np.linalg.norm(e, axis=0) / denom)
+    bound = 2.58 / np.sqrt(y.shape[0])
+    white = np.array([_corr_share(e[:, i], e[:, i], range(1, max_lag + 1), bound)
+                      for i in range(p)])
+    cross = np.array([np.mean([_corr_share(e[:, i], u[:, j], range(0, max_lag + 1), bound)
+                               for j in range(u.shape[1])]) for i in range(p)])
+    return ValidationResult(fit_percent=fit, residual_rms=np.sqrt(np.mean(e**2, axis=0)),
+                            whiteness=white, input_correlation=cross, x0=theta[:n],
+                            v=theta[n:], residual=e)

@@ -20,9 +20,11 @@ venv: $(STAMP)
 reproduce: $(STAMP)
 	$(BIN)/python -m studies.paper_two_mass
 
-## Run every study (the paper study, then the DARE-vs-SDP comparison: a few minutes)
+## Run every study (the paper study, the DARE-vs-SDP comparison, the compliance methods:
+## a few minutes)
 studies: reproduce
 	$(BIN)/python -m studies.dare_vs_sdp
+	$(BIN)/python -m studies.compliance_methods
 
 ## Run the test suite
 test: $(STAMP)

@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: reproduce studies test lint venv clean
+.PHONY: reproduce studies bench test lint venv clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,11 @@ reproduce: $(STAMP)
 studies: reproduce
 	$(BIN)/python -m studies.dare_vs_sdp
 	$(BIN)/python -m studies.compliance_methods
+
+## The identification benchmark against public tools (installs the optional peers)
+bench: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[bench]'
+	$(BIN)/python -m studies.identification_benchmark
 
 ## Run the test suite
 test: $(STAMP)

@@ -59,7 +59,7 @@ import scipy.sparse
 
 from ._validation import as_dare_data, as_matrix, as_positive_scalar
 from .errors import InputError
-from .lyapunov import solve_stein, stein_residual
+from .lyapunov import balancing_scales_of, solve_stein, stein_residual
 from .riccati import dare_residual, solve_dare
 
 __all__ = ["DareCertificate", "SdpResult", "certify_dare", "lmi_matrix", "zero_cost_subspace",
@@ -156,7 +156,7 @@ def balancing_scales(A, B, R, S, P):
     """
     G = R + B.T @ P @ B
     K = -np.linalg.solve(G, B.T @ P @ A + S.T)
-    _, (d, _) = scipy.linalg.matrix_balance(A + B @ K, permute=False, separate=True)
+    d = balancing_scales_of(A + B @ K)
     e = 2.0 ** np.round(-0.5 * np.log2(np.maximum(np.abs(np.diag(G)), 1e-300)))
     return d, e
 

@@ -15,7 +15,20 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-__all__ = ["solve_stein", "stein_residual"]
+__all__ = ["solve_stein", "stein_residual", "balancing_scales_of"]
+
+
+def balancing_scales_of(A) -> np.ndarray:
+    """Power-of-two diagonal ``d`` with ``D⁻¹ A D`` balanced (LAPACK's xGEBAL, scaling only).
+
+    The scaling is exact in floating point.  scipy's ``matrix_balance(..., permute=False)``
+    casts an unset permutation array and warns; the warning is meaningless here and dropped.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="invalid value encountered in cast")
+        _, (d, _) = scipy.linalg.matrix_balance(np.asarray(A, dtype=float), permute=False,
+                                                separate=True)
+    return d
 
 
 def stein_residual(A, Q, X) -> float:
@@ -46,7 +59,7 @@ def solve_stein(A, Q, *, refine: bool = True, balance: bool = True) -> np.ndarra
     A = np.asarray(A, dtype=float)
     Q = (np.asarray(Q, dtype=float) + np.asarray(Q, dtype=float).T) / 2
     if balance and A.size:
-        _, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+        d = balancing_scales_of(A)
         Xb = solve_stein(A * d[None, :] / d[:, None], Q / np.outer(d, d), refine=refine,
                          balance=False)
         return Xb * np.outer(d, d)

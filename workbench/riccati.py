@@ -36,7 +36,7 @@ import scipy.linalg
 
 from ._validation import as_dare_data
 from .errors import InputError, NumericalError
-from .lyapunov import solve_stein
+from .lyapunov import balancing_scales_of, solve_stein
 
 __all__ = ["RiccatiSolution", "solve_dare", "dare_residual", "diagnose_no_solution",
            "dare_reference"]
@@ -251,7 +251,7 @@ def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
                          f"regular problem); its smallest eigenvalue is {r_min:.3g}.")
     best = None
     attempts = []
-    _, (d_bal, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    d_bal = balancing_scales_of(A)
     bases = [("", np.ones(n))]
     if not np.all(d_bal == 1):
         bases.append((" on the balanced state basis", d_bal))
@@ -336,8 +336,7 @@ def dare_reference(A, B, Q, R, S=None, X0=None, *, digits: int = 40, steps: int 
     # Work in the exactly (power-of-two) balanced basis of the closed loop: in the user's basis
     # ‖A + BK‖ can be 1e6, and the rounding of X alone then leaves a residual of 1e-13.
     G0 = R + B.T @ X @ B
-    _, (d, _) = scipy.linalg.matrix_balance(A + B @ _gain(A, B, R, S, X), permute=False,
-                                            separate=True)
+    d = balancing_scales_of(A + B @ _gain(A, B, R, S, X))
     e = 2.0 ** np.round(-0.5 * np.log2(np.maximum(np.abs(np.diag(G0)), 1e-300)))
     A, B = A * d[None, :] / d[:, None], B * e[None, :] / d[:, None]
     Q, S, R = Q * np.outer(d, d), S * np.outer(d, e), R * np.outer(e, e)

@@ -29,7 +29,7 @@ from .certificates import (
     zero_cost_subspace,
 )
 from .errors import InputError
-from .lyapunov import solve_stein, stein_residual
+from .lyapunov import balancing_scales_of, solve_stein, stein_residual
 
 __all__ = ["LyapunovCertificate", "H2Certificate", "DesignCertificate", "certify_stability",
            "certify_h2", "h2_extended", "certify_design", "design_closed_loop", "plant_polytope"]
@@ -92,10 +92,7 @@ def _balance(A) -> np.ndarray:
     The loops' controller gains reach 4e5 against plant entries of 1e-3, and a Lyapunov
     equation evaluated in that basis carries 1e-10 of round-off; balanced, 1e-16.
     """
-    import scipy.linalg
-
-    _, (d, _) = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-    return d
+    return balancing_scales_of(A)
 
 
 def _whitening(X0):

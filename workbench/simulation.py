@@ -12,7 +12,7 @@ import control
 import numpy as np
 import scipy.signal
 
-from ._validation import as_positive_scalar
+from ._validation import as_positive_scalar, as_signal
 from .closed_loop import ClosedLoop, close_loop
 from .compliance import double_integrator
 from .errors import InputError
@@ -136,7 +136,8 @@ def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration:
 def double_integration_estimate(y_acc: np.ndarray, ts: float) -> np.ndarray:
     """Position by double integration of measured acceleration, from rest, with (3.13)'s ZOH
     double integrator: the textbook estimate whose error grows like ``v t² / 2`` with a bias v."""
-    y_acc = np.asarray(y_acc, dtype=float)
+    y_acc = as_signal(y_acc, "y_acc")
+    ts = as_positive_scalar(ts, "ts")
     p = y_acc.shape[1]
     dint = double_integrator(p, ts, "zoh")
     _, pos, _ = scipy.signal.dlsim((dint.A, dint.B, dint.C, dint.D, ts), y_acc)

@@ -1,0 +1,156 @@
+"""Bad input gets the workbench's own exception with a message that says what was wrong.
+
+Each case calls the public API with one thing wrong and asserts the specific exception class and
+a fragment of its message; none may surface as a bare numpy, scipy, python-control or CasADi
+error.
+"""
+
+import numpy as np
+import pytest
+
+import workbench as wb
+
+PLANT = wb.two_mass_plant()
+GOOD = wb.simulate_experiment(PLANT, duration=2.0, seed=0)
+U, Y = GOOD.u, GOOD.y_acc
+
+
+def _nan(a):
+    a = np.array(a, dtype=float)
+    a[3, 0] = np.nan
+    return a
+
+
+def _inf(a):
+    a = np.array(a, dtype=float)
+    a[5, 1] = np.inf
+    return a
+
+
+@pytest.fixture(scope="module")
+def small_model():
+    d = wb.simulate_experiment(PLANT, duration=4.0, seed=1)
+    return wb.identify_inertance(d.u, d.y_acc, PLANT.ts, 4, block_rows=10)
+
+
+def _ident(**kw):
+    args = dict(u=U, y_acc=Y, ts=PLANT.ts, order=4, block_rows=10)
+    args.update(kw)
+    return lambda: wb.identify_inertance(args.pop("u"), args.pop("y_acc"), args.pop("ts"),
+                                         args.pop("order"), **args)
+
+
+CASES = [
+    # --- plant -----------------------------------------------------------------------------
+    ("mass zero", lambda: wb.two_mass_plant(m1=0.0), wb.InputError, "m1 should be finite"),
+    ("mass negative", lambda: wb.two_mass_plant(m2=-1.0), wb.InputError, "m2"),
+    ("spring NaN", lambda: wb.two_mass_plant(k1=float("nan")), wb.InputError, "k1"),
+    ("ts zero", lambda: wb.two_mass_plant(ts=0.0), wb.InputError, "ts should be finite"),
+    ("ts negative", lambda: wb.two_mass_plant(ts=-1e-3), wb.InputError, "ts"),
+    ("ts string", lambda: wb.two_mass_plant(ts="1ms"), wb.InputError, "real number"),
+    ("damping negative", lambda: wb.two_mass_plant(c1=-0.1), wb.InputError, "c1"),
+    ("mechanical M not square",
+     lambda: wb.mechanical_plant(np.ones((2, 3)), np.eye(2), np.eye(2), np.eye(2), 1e-3),
+     wb.InputError, "square"),
+    ("mechanical F wrong rows",
+     lambda: wb.mechanical_plant(np.eye(2), np.eye(2), np.eye(2), np.eye(3), 1e-3),
+     wb.InputError, "F"),
+    # --- experiment ------------------------------------------------------------------------
+    ("duration zero", lambda: wb.simulate_experiment(PLANT, duration=0.0), wb.InputError,
+     "duration"),
+    ("duration too short for hold", lambda: wb.simulate_experiment(PLANT, duration=0.01,
+                                                                   hold=100),
+     wb.InputError, "samples"),
+    ("noise negative", lambda: wb.simulate_experiment(PLANT, duration=1.0, noise_std=-0.1),
+     wb.InputError, "noise_std"),
+    ("force std zero", lambda: wb.simulate_experiment(PLANT, duration=1.0, force_std=0.0),
+     wb.InputError, "force_std"),
+    ("hold zero", lambda: wb.simulate_experiment(PLANT, duration=1.0, hold=0),
+     wb.InputError, "hold"),
+    # --- identification --------------------------------------------------------------------
+    ("u NaN", _ident(u=_nan(U)), wb.InputError, "NaN or Inf"),
+    ("y Inf", _ident(y_acc=_inf(Y)), wb.InputError, "NaN or Inf"),
+    ("length mismatch", _ident(y_acc=Y[:-5]), wb.InputError, "same number of samples"),
+    ("u 3-D", _ident(u=U[:, :, None]), wb.InputError, "(N, channels)"),
+    ("u strings", _ident(u=[["a", "b"]] * 10), wb.InputError, "numeric"),
+    ("ts zero in identify", _ident(ts=0.0), wb.InputError, "ts"),
+    ("order zero", _ident(order=0), wb.InputError, "order"),
+    ("order float", _ident(order=4.5), wb.InputError, "order"),
+    ("order the data cannot support", _ident(order=30, block_rows=10), wb.InputError,
+     "block_rows"),
+    ("too few samples", _ident(u=U[:50], y_acc=Y[:50]), wb.InputError, "too few"),
+    ("constant input", _ident(u=np.ones_like(U)), wb.InputError, "constant channel"),
+    ("block rows one", _ident(block_rows=1), wb.InputError, "block_rows"),
+    ("order above the data rank", _ident(order=18, block_rows=10), wb.NumericalError,
+     "support fewer"),
+    # --- compliance ------------------------------------------------------------------------
+    ("unknown compliance method",
+     lambda: wb.compliance_from_inertance(PLANT, method="magic"), wb.InputError,
+     "method should be one of"),
+    ("horizon too short", lambda: wb.compliance_from_inertance(PLANT, horizon=1),
+     wb.InputError, "horizon"),
+    ("casadi bad weights",
+     lambda: wb.compliance_from_inertance(PLANT, method="casadi", weights=[1.0]),
+     wb.InputError, "weights"),
+    # --- filters and design ----------------------------------------------------------------
+    ("G_bp(1) not zero", lambda: wb.design_lqg(PLANT, G_bp=wb.identity_filter(2, PLANT.ts)),
+     wb.AssumptionError, "G_bp(1) should be 0"),
+    ("E_u zero", lambda: wb.design_lqg(PLANT, E_u=0.0), wb.InputError, "E_u"),
+    ("eps negative", lambda: wb.design_lqg(PLANT, eps=-1.0), wb.InputError, "eps"),
+    ("unknown variant", lambda: wb.design_lqg(PLANT, variant="typo"), wb.InputError,
+     "variant"),
+    ("continuous-time G_bp",
+     lambda: wb.design_lqg(PLANT, G_bp=__import__("control").ss([[-1.0]], [[1.0]], [[1.0]],
+                                                                  [[0.0]])),
+     wb.InputError, "discrete"),
+    # --- Riccati and certificates ----------------------------------------------------------
+    ("DARE not stabilizable",
+     lambda: wb.solve_dare(np.diag([1.5, 0.5]), np.array([[0.0], [1.0]]), np.eye(2),
+                           np.eye(1)), wb.NumericalError, "not stabilizable"),
+    ("DARE Q asymmetric",
+     lambda: wb.solve_dare(np.eye(2) * 0.5, np.ones((2, 1)), np.array([[1.0, 2.0], [0.0, 1.0]]),
+                           np.eye(1)), wb.InputError, "symmetric"),
+    ("DARE R indefinite",
+     lambda: wb.solve_dare(np.eye(2) * 0.5, np.ones((2, 1)), np.eye(2), -np.eye(1)),
+     wb.InputError, "positive semidefinite"),
+    ("DARE B wrong rows",
+     lambda: wb.solve_dare(np.eye(2) * 0.5, np.ones((3, 1)), np.eye(2), np.eye(1)),
+     wb.InputError, "Incompatible dimensions of B"),
+    ("DARE absurd magnitude",
+     lambda: wb.solve_dare(np.eye(2) * 0.5, np.ones((2, 1)), np.eye(2) * 1e400, np.eye(1)),
+     wb.InputError, "NaN or Inf"),
+    ("certificate unknown tolerance",
+     lambda: wb.certify_dare(np.eye(2) * 0.5, np.ones((2, 1)), np.eye(2), np.eye(1), sdp=False,
+                             tolerances={"gapp": 1.0}), wb.InputError, "unknown tolerance"),
+    ("H2 of unstable system",
+     lambda: wb.certify_h2(__import__("control").ss([[1.2]], [[1.0]], [[1.0]], [[0.0]], 0.1)),
+     wb.InputError, "stable system"),
+    # --- simulation and frequency ----------------------------------------------------------
+    ("frequency above Nyquist",
+     lambda: wb.frequency_response(PLANT.inertance, [600.0]), wb.InputError, "Nyquist"),
+    ("frequency of continuous system",
+     lambda: wb.frequency_response(__import__("control").ss([[-1.0]], [[1.0]], [[1.0]],
+                                                            [[0.0]]), [1.0]),
+     wb.InputError, "discrete-time"),
+    ("double integration NaN",
+     lambda: wb.double_integration_estimate(_nan(Y), PLANT.ts), wb.InputError, "NaN"),
+]
+
+
+@pytest.mark.parametrize("name, call, exc, fragment", CASES, ids=[c[0] for c in CASES])
+def test_bad_input(name, call, exc, fragment):
+    with pytest.raises(exc) as info:
+        call()
+    assert fragment in str(info.value), str(info.value)
+
+
+def test_corpus_is_large_enough():
+    assert len(CASES) >= 40
+
+
+@pytest.mark.parametrize("kwargs, exc, fragment", [
+    (dict(u=U), wb.InputError, "the model has"),
+])
+def test_validation_bad_input(small_model, kwargs, exc, fragment):
+    with pytest.raises(exc, match=fragment):
+        wb.validate_model(small_model, np.hstack([U, U]), Y)

@@ -117,7 +117,7 @@ CASES = [
      lambda: wb.solve_dare(np.eye(2) * 0.5, np.ones((3, 1)), np.eye(2), np.eye(1)),
      wb.InputError, "Incompatible dimensions of B"),
     ("DARE absurd magnitude",
-     lambda: wb.solve_dare(np.eye(2) * 0.5, np.ones((2, 1)), np.eye(2) * 1e400, np.eye(1)),
+     lambda: wb.solve_dare(np.eye(2) * 0.5, np.ones((2, 1)), np.diag([1e400, 1.0]), np.eye(1)),
      wb.InputError, "NaN or Inf"),
     ("certificate unknown tolerance",
      lambda: wb.certify_dare(np.eye(2) * 0.5, np.ones((2, 1)), np.eye(2), np.eye(1), sdp=False,

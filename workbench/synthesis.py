@@ -58,6 +58,8 @@ class LQGDesign:
         The augmented plant the design solved.
     G_bp : control.StateSpace
         The backward-path filter the controller must be used with.
+    W_r, W_b : control.StateSpace
+        The command and bias models of the design.
     """
 
     K: np.ndarray
@@ -71,6 +73,8 @@ class LQGDesign:
     G_bp: control.StateSpace
     settings: dict = field(default_factory=dict)
     elapsed_s: float = 0.0
+    W_r: control.StateSpace | None = None
+    W_b: control.StateSpace | None = None
 
     @property
     def A_c(self) -> np.ndarray:
@@ -227,7 +231,7 @@ def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u
                     G_bp_dc_gain=float(np.linalg.norm(g1)))
     return LQGDesign(K=K, L=L, P=ctrl.X, Y=est.X, controller=controller, control_riccati=ctrl,
                      estimator_riccati=est, problem=prob, G_bp=gbp, settings=settings,
-                     elapsed_s=time.perf_counter() - start)
+                     elapsed_s=time.perf_counter() - start, W_r=W_r, W_b=W_b)
 
 
 def _check_assumptions(prob: StandardProblem) -> None:

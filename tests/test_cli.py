@@ -1,0 +1,119 @@
+"""The command line and the model/design files: same numbers as the Python API, clear errors."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import workbench as wb
+from workbench import cli, files
+
+
+@pytest.fixture(scope="module")
+def csv_record(tmp_path_factory, plant):
+    d = wb.simulate_experiment(plant, duration=20.0, seed=1)
+    path = tmp_path_factory.mktemp("cli") / "record.csv"
+    t = np.arange(d.u.shape[0]) * plant.ts
+    np.savetxt(path, np.column_stack([t, d.u, d.y_acc]), delimiter=",", fmt="%.17g",
+               header="t,u1,u2,y1,y2", comments="")
+    return path, d
+
+
+def _run(capsys, *argv):
+    code = cli.main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_identify_design_certify_match_the_api(tmp_path, csv_record, capsys):
+    path, d = csv_record
+    model_f, design_f = tmp_path / "model.npz", tmp_path / "design.npz"
+    code, _, err = _run(capsys, "identify", path, "--order", 4, "--out", model_f)
+    assert code == 0, err
+    api_model = wb.identify_inertance(d.u, d.y_acc, 1e-3, 4, block_rows=20)
+    model, comp, meta = files.load_model(model_f)
+    # The CSV holds the samples to 17 digits and the time column gives ts to ~1e-16: the CLI's
+    # model equals the API's to 1e-12 (measured: identical to round-off).
+    assert_allclose(model.A, api_model.A, rtol=0, atol=1e-12)
+    assert_allclose(model.v, api_model.v, rtol=0, atol=1e-12)
+    assert meta["provenance"]["config_sha256"] and meta["provenance"]["packages"]["numpy"]
+
+    cfg = tmp_path / "design.toml"
+    cfg.write_text('[design]\nE_u = 1e-6\neps = 1e-3\nvariant = "consistent"\n')
+    code, _, err = _run(capsys, "design", model_f, "--config", cfg, "--out", design_f)
+    assert code == 0, err
+    api_comp = wb.compliance_from_inertance(api_model, method="zoh")
+    api_design = wb.design_lqg(api_model, api_comp, E_u=1e-6, eps=1e-3)
+    design, *_ = files.load_design(design_f)
+    assert_allclose(design.K, api_design.K, rtol=1e-12, atol=1e-12 * np.abs(api_design.K).max())
+
+    code, out, _ = _run(capsys, "certify", design_f, "--no-sdp", "--json")
+    api_cert = wb.certify_design(api_design, sdp=False, h2=False)
+    assert code == (0 if api_cert.certified else cli.EXIT_NOT_CERTIFIED)
+    import json
+
+    result = json.loads(out)
+    assert result["control"]["verdict"] == api_cert.control.verdict
+    assert result["estimator"]["relative_gap"] == pytest.approx(api_cert.estimator.relative_gap,
+                                                                rel=1e-6)
+
+
+def test_load_design_rejects_a_tampered_file(tmp_path, paper_design, model, compliance):
+    path = files.save_design(tmp_path / "d.npz", paper_design, model, compliance)
+    z = dict(np.load(path))
+    z["controller_A"] = z["controller_A"] * (1 + 1e-6)
+    np.savez(path, **z)
+    with pytest.raises(wb.InputError, match="inconsistent"):
+        files.load_design(path)
+
+
+def test_interrupted_write_keeps_the_previous_model(tmp_path, model, compliance, monkeypatch):
+    import os
+
+    path = files.save_model(tmp_path / "m.npz", model, compliance)
+    before = path.read_bytes()
+
+    def boom(*a, **k):
+        raise OSError("killed")
+
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(OSError, match="killed"):
+        files.save_model(path, model, None)
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.npz"]
+
+
+@pytest.mark.parametrize("content, argv_extra, fragment", [
+    (None, [], "no such file"),
+    ("", [], "the file is empty"),
+    ("t,u1,u2,y1,y2\n0,1,2,3\n", [], "header names 5 columns"),
+    ("t,u1,y1\n0,a,2\n0.1,1,2\n", [], "malformed CSV"),
+    ("a,b\n1,2\n2,3\n", [], "force columns named u1"),
+    ("t,u1,y1\n0,1,2\n0.1,1,2\n0.3,1,2\n", [], "equal steps"),
+    ("u1,y1\n1,2\n1,2\n", [], "no sampling time"),
+])
+def test_identify_bad_data(tmp_path, capsys, content, argv_extra, fragment):
+    path = tmp_path / "data.csv"
+    if content is not None:
+        path.write_text(content)
+    code, out, err = _run(capsys, "identify", path, *argv_extra)
+    assert code == cli.EXIT_INPUT
+    assert fragment in err and "Traceback" not in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("toml, fragment", [
+    ("[design\nE_u = 1", "malformed TOML"),
+    ("[design]\nEu = 1e-6\n", "unknown key"),
+    ('[design]\nvariant = "typo"\n', "variant"),
+])
+def test_design_bad_config(tmp_path, capsys, model, compliance, toml, fragment):
+    model_f = files.save_model(tmp_path / "m.npz", model, compliance)
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(toml)
+    code, _, err = _run(capsys, "design", model_f, "--config", cfg, "--out", tmp_path / "d.npz")
+    assert code == cli.EXIT_INPUT and fragment in err and "Traceback" not in err
+
+
+def test_model_file_of_the_wrong_kind(tmp_path, capsys, model, compliance):
+    model_f = files.save_model(tmp_path / "m.npz", model, compliance)
+    code, _, err = _run(capsys, "certify", model_f)
+    assert code == cli.EXIT_INPUT and "expected a 'design'" in err

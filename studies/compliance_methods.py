@@ -32,6 +32,7 @@ from workbench.reporting import (  # noqa: E402
     fmt,
     markdown_table,
     save_figure,
+    write_html_report,
     write_json,
     write_text,
 )
@@ -284,6 +285,7 @@ def write(sc: Scenario, out) -> dict:
     _figures(out, s)
     write_json(out / "summary.json", s)
     write_text(out / "report.md", _report(sc, s))
+    write_html_report(out / "report.md")
     return s
 
 

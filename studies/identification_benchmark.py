@@ -38,6 +38,7 @@ from workbench.reporting import (  # noqa: E402
     fmt,
     markdown_table,
     save_figure,
+    write_html_report,
     write_json,
     write_text,
 )
@@ -316,6 +317,7 @@ def main(argv=None) -> int:
     _figure(out, s)
     write_json(out / "summary.json", s)
     write_text(out / "report.md", _report(sc, s))
+    write_html_report(out / "report.md")
     print(f"wrote {out} in {time.perf_counter() - t0:.0f} s")
     return 0
 

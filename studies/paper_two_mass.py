@@ -32,6 +32,7 @@ from workbench.reporting import (  # noqa: E402
     fmt,
     markdown_table,
     save_figure,
+    write_html_report,
     write_json,
     write_text,
 )
@@ -342,6 +343,7 @@ def run(sc: Scenario, out: Path) -> dict:
     write_json(out / "summary.json", summary)
     write_json(out / "timings.json", timings)
     write_text(out / "report.md", _report(sc, summary, figs))
+    write_html_report(out / "report.md")
     return summary
 
 

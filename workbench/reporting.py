@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["save_figure", "write_text", "write_json", "markdown_table", "environment",
-           "fmt", "to_jsonable"]
+           "fmt", "to_jsonable", "write_html_report"]
 
 _PACKAGES = ("numpy", "scipy", "control", "slycot", "matplotlib", "casadi", "cvxpy", "clarabel")
 
@@ -117,3 +117,61 @@ def environment() -> dict:
         versions["workbench"] = "not installed (source tree)"
     return {"python": platform.python_version(), "machine": platform.machine(),
             "packages": versions}
+
+
+_HTML_TEMPLATE = """<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{title}</title>
+<style>
+body {{ font-family: sans-serif; max-width: 60rem; margin: 2rem auto; line-height: 1.45;
+       color: #222; padding: 0 1rem; }}
+table {{ border-collapse: collapse; font-size: 0.85rem; margin: 1rem 0; }}
+th, td {{ border: 1px solid #ccc; padding: 0.25rem 0.5rem; text-align: left; }}
+th {{ background: #f3f3f3; }}
+img {{ max-width: 100%; }}
+code {{ background: #f6f6f6; padding: 0 0.2rem; }}
+</style></head>
+<body>
+{body}
+<script>
+window.addEventListener("load", function () {{
+  var imgs = Array.prototype.slice.call(document.images);
+  var ok = imgs.every(function (i) {{ return i.complete && i.naturalWidth > 0; }});
+  document.body.setAttribute("data-images", String(imgs.length));
+  document.body.setAttribute("data-images-loaded", String(ok));
+}});
+</script>
+</body></html>
+"""
+
+
+def write_html_report(markdown_path: str | os.PathLike, html_path=None) -> Path:
+    """A self-contained ``report.html`` beside a ``report.md``: figures embedded as data URIs.
+
+    Markdown is converted by the ``markdown`` package (tables extension).  A small script sets
+    ``data-images-loaded`` on the body once every image has decoded, which the browser test
+    checks.  Written atomically.
+    """
+    import base64
+    import html
+    import re
+
+    import markdown as md
+
+    markdown_path = Path(markdown_path)
+    html_path = markdown_path.with_suffix(".html") if html_path is None else Path(html_path)
+    text = markdown_path.read_text(encoding="utf-8")
+
+    def embed(match):
+        alt, src = match.group(1), match.group(2)
+        img = markdown_path.parent / src
+        if src.startswith(("http:", "https:", "data:")) or not img.is_file():
+            return match.group(0)
+        data = base64.b64encode(img.read_bytes()).decode("ascii")
+        return f"![{alt}](data:image/png;base64,{data})"
+
+    text = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", embed, text)
+    body = md.markdown(text, extensions=["tables"])
+    title = next((ln[2:].strip() for ln in text.splitlines() if ln.startswith("# ")), "Report")
+    page = _HTML_TEMPLATE.format(title=html.escape(title), body=body)
+    _atomic_write(html_path, page.encode("utf-8"))
+    return html_path

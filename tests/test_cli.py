@@ -10,11 +10,10 @@ from workbench import cli, files
 
 @pytest.fixture(scope="module")
 def csv_record(tmp_path_factory, plant):
+    # The CSV is written by the experiment simulator itself (issue 6).
     d = wb.simulate_experiment(plant, duration=20.0, seed=1)
-    path = tmp_path_factory.mktemp("cli") / "record.csv"
-    t = np.arange(d.u.shape[0]) * plant.ts
-    np.savetxt(path, np.column_stack([t, d.u, d.y_acc]), delimiter=",", fmt="%.17g",
-               header="t,u1,u2,y1,y2", comments="")
+    path = d.to_csv(tmp_path_factory.mktemp("cli") / "record.csv")
+    assert path.read_text().splitlines()[0] == "t,u1,u2,y1,y2"
     return path, d
 
 
@@ -117,3 +116,15 @@ def test_model_file_of_the_wrong_kind(tmp_path, capsys, model, compliance):
     model_f = files.save_model(tmp_path / "m.npz", model, compliance)
     code, _, err = _run(capsys, "certify", model_f)
     assert code == cli.EXIT_INPUT and "expected a 'design'" in err
+
+
+@pytest.mark.parametrize("make", [
+    lambda f: f["plant"], lambda f: f["model"], lambda f: f["compliance"],
+    lambda f: f["design"], lambda f: f["loop"],
+    lambda f: wb.certify_dare(np.eye(2) * 0.5, np.ones((2, 1)), np.eye(2), np.eye(1), sdp=False),
+])
+def test_results_render_in_a_notebook(plant, model, compliance, paper_design, paper_loop, make):
+    obj = make(dict(plant=plant, model=model, compliance=compliance, design=paper_design,
+                    loop=paper_loop))
+    html = obj._repr_html_()
+    assert html.startswith("<pre") and type(obj).__name__ in html

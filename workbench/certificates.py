@@ -86,6 +86,15 @@ def solve_problem(prob, solver: str = "CLARABEL", **opts) -> tuple[str, float]:
     A solver that stops without a solution gives the status ``"solver_error (...)"`` instead of
     an exception (cvxpy's message is generic), and cvxpy's "inaccurate" warning is dropped:
     the status records it, and the callers check every answer independently.
+
+    Parameters
+    ----------
+    prob : cvxpy.Problem
+        The problem.
+    solver : str
+        A cvxpy solver name.
+    **opts
+        Solver options.
     """
     import cvxpy as cp
 
@@ -101,7 +110,15 @@ def solve_problem(prob, solver: str = "CLARABEL", **opts) -> tuple[str, float]:
 
 
 def lmi_matrix(A, B, Q, R, S, P) -> np.ndarray:
-    """``M(P)`` of the DARE's LMI, symmetrized."""
+    """``M(P)`` of the DARE's LMI, symmetrized.
+
+    Parameters
+    ----------
+    A, B, Q, R, S : ndarray
+        The DARE's data.
+    P : ndarray
+        The symmetric matrix at which M is evaluated.
+    """
     H = A.T @ P @ B + S
     M = np.block([[A.T @ P @ A - P + Q, H], [H.T, R + B.T @ P @ B]])
     return (M + M.T) / 2
@@ -113,6 +130,15 @@ def zero_cost_subspace(A, Q, S, *, rtol: float = 1e-10) -> np.ndarray:
     From a state in this subspace the zero input keeps the state there at zero cost, so the
     DARE solution vanishes on it.  Computed by the orthogonal staircase
     ``V₀ = ker C``, ``V_{k+1} = V_k ∩ A⁻¹ V_k`` with SVD rank decisions at `rtol`.
+
+    Parameters
+    ----------
+    A : (n, n) ndarray
+        State matrix.
+    Q, S : ndarray
+        State and cross weights (the cost sees ``[Q; Sᵀ] x``).
+    rtol : float, keyword-only
+        Relative tolerance of the SVD rank decisions.
     """
     n = A.shape[0]
     C = np.vstack([Q, S.T])
@@ -153,6 +179,13 @@ def balancing_scales(A, B, R, S, P):
     ``d`` balances the closed loop ``A + BK`` (LAPACK's balancing), ``e`` brings the diagonal of
     ``R + BᵀPB`` near one.  With ``x = diag(d) ξ`` and ``u = diag(e) ν`` the transformation is
     exact in floating point and the DARE and its LMI transform by congruence.
+
+    Parameters
+    ----------
+    A, B, R, S : ndarray
+        The DARE's data.
+    P : ndarray
+        The solution at which the closed loop A + BK is balanced.
     """
     G = R + B.T @ P @ B
     K = -np.linalg.solve(G, B.T @ P @ A + S.T)
@@ -190,6 +223,10 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
 
     Parameters
     ----------
+    A, B, Q, R, S : array_like
+        The DARE's data (S optional).
+    P_ref : ndarray, optional
+        The DARE solution; it chooses the basis of the conditioned formulations.
     formulation : {"auto", "structured", "whitened", "naive"}
         ``"structured"``: zero-cost states removed, a block-diagonal basis of A scaled so that
         diag(P_ref) = 1, inputs scaled so that R + BᵀP_ref B = I, tight tolerances (see the
@@ -209,6 +246,10 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
         Gap and feasibility tolerances passed to the solver (conditioned formulation).
     floor : float
         Relative eigenvalue floor of `P_ref` in the whitening.
+    max_iter : int
+        Clarabel's iteration limit.
+    verbose : bool
+        Print the solver's log.
     """
     n = np.asarray(A).shape[0]
     if formulation != "auto":
@@ -389,6 +430,11 @@ class DareCertificate:
                        sdp_reduced_states=self.sdp.reduced_states)
         return out
 
+    def _repr_html_(self) -> str:
+        from .reporting import html_repr
+
+        return html_repr(self)
+
     def __repr__(self) -> str:
         s = (f"DareCertificate({self.name}: {self.verdict}\n"
              f"  residual={self.residual:.1e}, min eig M(P)/|M|={self.min_eig_rel:.1e}, "
@@ -424,6 +470,8 @@ def certify_dare(A, B, Q, R, S=None, *, P=None, sdp: bool = True, solver: str = 
         closed-form one alone (milliseconds).
     solver, formulation, sdp_tol :
         Passed to :func:`sdp_dare`.
+    name : str
+        The equation's name in the certificate and its messages.
     tolerances : dict, optional
         Overrides of :data:`TOLERANCES`.
 

@@ -46,7 +46,15 @@ DESIGN_DEFAULTS = {"E_u": 1e-6, "eps": 1e-3, "variant": "consistent", "force_noi
 
 
 def read_data(path, ts: float | None = None):
-    """``(u, y_acc, ts)`` from a CSV with named columns or an .npz file."""
+    """``(u, y_acc, ts)`` from a CSV with named columns or an .npz file.
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV with named columns (``t``, ``u1``…, ``y1``…) or ``.npz`` (``u``, ``y_acc``, ``ts``).
+    ts : float, optional
+        Sampling time (s), when the file has no time column.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no such file.")
@@ -97,7 +105,13 @@ def read_data(path, ts: float | None = None):
 
 
 def read_config(path) -> dict:
-    """The [design] table of a TOML file merged over :data:`DESIGN_DEFAULTS`."""
+    """The [design] table of a TOML file merged over :data:`DESIGN_DEFAULTS`.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        TOML file with a ``[design]`` table; None gives the defaults.
+    """
     if path is None:
         return dict(DESIGN_DEFAULTS)
     path = Path(path)
@@ -230,7 +244,13 @@ def _parser():
 
 
 def main(argv=None) -> int:
-    """Entry point of the ``workbench`` console script; returns the exit code."""
+    """Entry point of the ``workbench`` console script; returns the exit code.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default: ``sys.argv[1:]``).
+    """
     args = _parser().parse_args(argv)
     t0 = time.perf_counter()
     try:

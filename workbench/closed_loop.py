@@ -78,6 +78,11 @@ class ClosedLoop:
         """``G_sens,r(1)`` and ``G_sens,v(1)`` (Proposition 2.1 says the latter is 0)."""
         return dc_gain(self.G_sens_r), dc_gain(self.G_sens_v)
 
+    def _repr_html_(self) -> str:
+        from .reporting import html_repr
+
+        return html_repr(self)
+
     def __repr__(self) -> str:
         slow = self.slow_modes[0] if self.slow_modes else None
         s = (f"ClosedLoop(states={self.A_cl.shape[0]}, "
@@ -123,6 +128,8 @@ def close_loop(plant: Plant, design: LQGDesign, *, n_slow_modes: int = 5) -> Clo
         The true system (not the identified model).
     design : LQGDesign
         The controller and its G_bp.
+    n_slow_modes : int, keyword-only
+        How many of the slowest closed-loop modes to report.
 
     Returns
     -------

@@ -75,6 +75,11 @@ class ComplianceModel:
         p, m = self.C_pos.shape[0], self.B.shape[1]
         return control.ss(self.A, self.B, self.C_pos, np.zeros((p, m)), self.ts)
 
+    def _repr_html_(self) -> str:
+        from .reporting import html_repr
+
+        return html_repr(self)
+
     def __repr__(self) -> str:
         return (f"ComplianceModel(method={self.method!r}, horizon={self.horizon}, "
                 f"fit_residual={self.fit_residual:.3e}, n={self.A.shape[0]}, ts={self.ts:g} s)")
@@ -85,6 +90,15 @@ def double_integrator(p: int, ts: float, method: str = "zoh") -> control.StateSp
 
     ``"zoh"`` is (3.13): ``A = [[1, ts], [0, 1]]``, ``B = [ts²/2; ts]``, ``C = [1, 0]`` per channel.
     ``"printed"`` realizes (3.11), ``ts²/(z−1)²``: same A and C, ``B = [0; ts]``.
+
+    Parameters
+    ----------
+    p : int
+        Number of channels.
+    ts : float
+        Sampling time (s).
+    method : {"zoh", "printed"}
+        (3.13) or (3.11).
     """
     if method not in DOUBLE_INTEGRATORS:
         raise InputError(f"method should be one of {DOUBLE_INTEGRATORS}; got {method!r}.")
@@ -120,6 +134,11 @@ def continuous_model(model) -> tuple[np.ndarray, np.ndarray]:
 
     Raises :class:`AssumptionError` when A has an eigenvalue on the closed negative real axis
     (no real logarithm) or at 1 (the ZOH relation cannot be inverted).
+
+    Parameters
+    ----------
+    model : InertanceModel
+        Anything with ``A``, ``B`` and ``ts`` (an identified model or a `Plant`).
     """
     import scipy.linalg
 

@@ -58,6 +58,35 @@ class ExperimentData:
         """Sample times in seconds, shape (N,)."""
         return np.arange(self.n_samples) * self.ts
 
+    def to_csv(self, path):
+        """Write ``t, u1…, y1…`` (17 significant digits) for the command line, atomically.
+
+        Parameters
+        ----------
+        path : str or Path
+            Destination.
+        """
+        import io
+        from pathlib import Path
+
+        from .reporting import _atomic_write
+
+        m, p = self.u.shape[1], self.y_acc.shape[1]
+        header = ",".join(["t"] + [f"u{i + 1}" for i in range(m)]
+                          + [f"y{i + 1}" for i in range(p)])
+        t = np.arange(self.n_samples) * self.ts
+        buf = io.StringIO()
+        np.savetxt(buf, np.column_stack([t, self.u, self.y_acc]), delimiter=",", fmt="%.17g",
+                   header=header, comments="")
+        path = Path(path)
+        _atomic_write(path, buf.getvalue().encode("utf-8"))
+        return path
+
+    def _repr_html_(self) -> str:
+        from .reporting import html_repr
+
+        return html_repr(self)
+
     def __repr__(self) -> str:
         return (f"ExperimentData(N={self.n_samples}, duration={self.n_samples * self.ts:g} s, "
                 f"m={self.u.shape[1]}, p={self.y_acc.shape[1]}, seed={self.seed}, "
@@ -71,12 +100,18 @@ def bias_signal(n_samples: int, ts: float, bias, *, ramp=None, walk_std: float =
 
     Parameters
     ----------
+    n_samples : int
+        Number of samples N.
+    ts : float
+        Sampling time (s).
     bias : (p,) array_like
         Value at t = 0 (m/s²).
     ramp : (p,) array_like, optional
         Drift rate in m/s² per second.
     walk_std : float
         Random-walk intensity in m/s² per sqrt(second); needs `rng`.
+    rng : numpy.random.Generator, optional
+        Source of the random walk.
     """
     bias = np.atleast_1d(np.asarray(bias, dtype=float))
     if bias.ndim != 1 or not np.all(np.isfinite(bias)):

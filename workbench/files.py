@@ -35,7 +35,13 @@ FORMAT_VERSION = 1
 
 
 def config_hash(config) -> str:
-    """SHA-256 of a configuration (dict), canonical JSON."""
+    """SHA-256 of a configuration (dict), canonical JSON.
+
+    Parameters
+    ----------
+    config : dict
+        The configuration.
+    """
     text = json.dumps(to_jsonable(config), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
@@ -51,7 +57,15 @@ def _git_commit() -> str | None:
 
 
 def provenance(*, seed=None, config=None) -> dict:
-    """Versions, git commit, seed and configuration hash for a file or report."""
+    """Versions, git commit, seed and configuration hash for a file or report.
+
+    Parameters
+    ----------
+    seed : int, optional
+        The seed of the run.
+    config : dict, optional
+        The configuration, hashed.
+    """
     env = environment()
     return {"workbench": env["packages"].get("workbench"), "python": env["python"],
             "packages": env["packages"], "git_commit": _git_commit(), "seed": seed,
@@ -100,7 +114,19 @@ def _require(arrays, path, names):
 
 def save_model(path, model: InertanceModel, compliance: ComplianceModel | None = None, *,
                seed=None, config=None) -> Path:
-    """Write an identified inertance (and its compliance) to `path` (.npz)."""
+    """Write an identified inertance (and its compliance) to `path` (.npz).
+
+    Parameters
+    ----------
+    path : str or Path
+        Destination (``.npz``).
+    model : InertanceModel
+        The identified inertance.
+    compliance : ComplianceModel, optional
+        Its compliance.
+    seed, config : optional
+        Recorded in the provenance.
+    """
     arrays = {"A": model.A, "B": model.B, "C_acc": model.C_acc, "D_acc": model.D_acc,
               "v": model.v, "x0": model.x0, "singular_values": model.singular_values,
               "fit_percent": model.fit_percent}
@@ -115,7 +141,13 @@ def save_model(path, model: InertanceModel, compliance: ComplianceModel | None =
 
 
 def load_model(path) -> tuple[InertanceModel, ComplianceModel | None, dict]:
-    """Read a model file: ``(inertance, compliance or None, metadata)``."""
+    """Read a model file: ``(inertance, compliance or None, metadata)``.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.npz`` written by :func:`save_model`.
+    """
     arrays, meta = _read_npz(path, "model")
     _require(arrays, path, ["A", "B", "C_acc", "D_acc", "v", "x0"])
     model = InertanceModel(A=arrays["A"], B=arrays["B"], C_acc=arrays["C_acc"],
@@ -143,7 +175,19 @@ def _ss_from(arrays, prefix, ts):
 
 def save_design(path, design, model: InertanceModel, compliance: ComplianceModel, *,
                 seed=None, config=None) -> Path:
-    """Write a design, with the model it was built on, to `path` (.npz)."""
+    """Write a design, with the model it was built on, to `path` (.npz).
+
+    Parameters
+    ----------
+    path : str or Path
+        Destination (``.npz``).
+    design : LQGDesign
+        The design.
+    model, compliance : InertanceModel, ComplianceModel
+        The model it was designed on.
+    seed, config : optional
+        Recorded in the provenance.
+    """
     pr = design.problem
     arrays = {"A": model.A, "B": model.B, "C_acc": model.C_acc, "D_acc": model.D_acc,
               "C_pos": compliance.C_pos, "K": design.K, "L": design.L, "P": design.P,
@@ -160,6 +204,13 @@ def load_design(path, *, rtol: float = 1e-9):
 
     Raises :class:`InputError` when the stored controller differs from the rebuilt one by more
     than `rtol` (relative, Frobenius), i.e. the file is inconsistent.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.npz`` written by :func:`save_design`.
+    rtol : float, keyword-only
+        Accepted relative difference between the stored and rebuilt controller.
     """
     from .synthesis import design_lqg
 

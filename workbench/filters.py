@@ -28,14 +28,34 @@ def diagonal_filter(num, den, p: int, ts: float) -> control.StateSpace:
 
 def paper_reference_filter(p: int = 2, ts: float = 1e-3, *, poles=(0.995, 0.9995)
                            ) -> control.StateSpace:
-    """W_r(z) = (z − 1) / ((z − a)(z − b)) I_p, (5.14), with (a, b) = (0.995, 0.9995)."""
+    """W_r(z) = (z − 1) / ((z − a)(z − b)) I_p, (5.14), with (a, b) = (0.995, 0.9995).
+
+    Parameters
+    ----------
+    p : int
+        Number of channels.
+    ts : float
+        Sampling time (s).
+    poles : (2,) sequence of float
+        The poles of ``(z − 1)/((z − a)(z − b))`` (5.14).
+    """
     a, b = poles
     return diagonal_filter([1.0, -1.0], np.poly([a, b]), p, ts)
 
 
 def paper_backward_path_filter(p: int = 2, ts: float = 1e-3, *, pole: float = 0.99
                                ) -> control.StateSpace:
-    """G_bp(z) = (z − 1) / (z − a) I_p, (5.15), a = 0.99: stable with G_bp(1) = 0."""
+    """G_bp(z) = (z − 1) / (z − a) I_p, (5.15), a = 0.99: stable with G_bp(1) = 0.
+
+    Parameters
+    ----------
+    p : int
+        Number of channels.
+    ts : float
+        Sampling time (s).
+    pole : float
+        The pole of ``(z − 1)/(z − pole)`` (5.15).
+    """
     if not 0 <= abs(pole) < 1:
         raise InputError(f"the pole of G_bp should lie inside the unit circle; got {pole}.")
     return diagonal_filter([1.0, -1.0], [1.0, -pole], p, ts)
@@ -43,19 +63,45 @@ def paper_backward_path_filter(p: int = 2, ts: float = 1e-3, *, pole: float = 0.
 
 def default_bias_filter(p: int = 2, ts: float = 1e-3, *, pole: float = 0.999, gain: float = 0.1
                         ) -> control.StateSpace:
-    """W_b(z) = (1 + gain / (z − pole)) I_p: a stable, biproper low-pass bias model (NOTES §1)."""
+    """W_b(z) = (1 + gain / (z − pole)) I_p: a stable, biproper low-pass bias model (NOTES §1).
+
+    Parameters
+    ----------
+    p : int
+        Number of channels.
+    ts : float
+        Sampling time (s).
+    pole : float
+        Pole of the low-pass part.
+    gain : float
+        Gain of the low-pass part, ``1 + gain/(z − pole)``.
+    """
     if not 0 <= abs(pole) < 1:
         raise InputError(f"the pole of W_b should lie inside the unit circle; got {pole}.")
     return diagonal_filter([1.0, gain - pole], [1.0, -pole], p, ts)
 
 
 def identity_filter(p: int = 2, ts: float = 1e-3) -> control.StateSpace:
-    """A static identity, ``G_bp = I`` (the 'no backward-path filter' baseline)."""
+    """A static identity, ``G_bp = I`` (the 'no backward-path filter' baseline).
+
+    Parameters
+    ----------
+    p : int
+        Number of channels.
+    ts : float
+        Sampling time (s).
+    """
     return control.ss(np.zeros((0, 0)), np.zeros((0, p)), np.zeros((p, 0)), np.eye(p), ts)
 
 
 def dc_gain(system: control.StateSpace) -> np.ndarray:
-    """G(1) = C (I − A)^{-1} B + D of a discrete system, by a linear solve."""
+    """G(1) = C (I − A)^{-1} B + D of a discrete system, by a linear solve.
+
+    Parameters
+    ----------
+    system : control.StateSpace
+        Discrete-time system; its transfer matrix is evaluated at z = 1.
+    """
     n = system.nstates
     if n == 0:
         return np.asarray(system.D, dtype=float)

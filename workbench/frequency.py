@@ -70,6 +70,18 @@ def frequency_response(sys: control.StateSpace, freq_hz, *, digits: int | None =
 
 def magnitude_db(sys: control.StateSpace, freq_hz, i: int = 0, j: int = 0, *,
                  digits: int | None = None) -> np.ndarray:
-    """``20 log10 |G_ij|`` at `freq_hz` (floored at −1000 dB for an exact zero)."""
+    """``20 log10 |G_ij|`` at `freq_hz` (floored at −1000 dB for an exact zero).
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        Discrete-time system.
+    freq_hz : array_like
+        Frequencies (Hz), below Nyquist.
+    i, j : int
+        Output and input of the entry.
+    digits : int, optional
+        Extended precision, see :func:`frequency_response`.
+    """
     H = frequency_response(sys[i, j], freq_hz, digits=digits)[:, 0, 0]
     return 20 * np.log10(np.maximum(np.abs(H), 1e-50))

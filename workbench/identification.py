@@ -86,6 +86,11 @@ class InertanceModel:
         """The identified inertance (3.10) as a `control.StateSpace`."""
         return control.ss(self.A, self.B, self.C_acc, self.D_acc, self.ts)
 
+    def _repr_html_(self) -> str:
+        from .reporting import html_repr
+
+        return html_repr(self)
+
     def __repr__(self) -> str:
         fit = ", ".join(f"{f:.6g}" for f in self.fit_percent)
         v = ", ".join(f"{x:.6g}" for x in self.v)
@@ -120,7 +125,17 @@ def _projected_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray:
 
 
 def hankel_singular_values(u, y_acc, *, block_rows: int = 20) -> np.ndarray:
-    """Singular values of the PO-MOESP projected Hankel matrix, largest first (order selection)."""
+    """Singular values of the PO-MOESP projected Hankel matrix, largest first (order selection).
+
+    Parameters
+    ----------
+    u : (N, m) array_like
+        Force samples.
+    y_acc : (N, p) array_like
+        Biased acceleration samples.
+    block_rows : int
+        Block rows of the Hankel matrices.
+    """
     u = as_signal(u, "u")
     y = as_signal(y_acc, "y_acc", min_samples=u.shape[0])
     return np.linalg.svd(_projected_factor(u, y, block_rows), compute_uv=False)
@@ -262,6 +277,13 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
 def markov_parameters(system, n: int) -> np.ndarray:
     """First `n` Markov parameters ``D, CB, CAB, ..., CA^(n-2)B`` of a discrete system.
 
+    Parameters
+    ----------
+    system : control.StateSpace, Plant or InertanceModel
+        The system.
+    n : int
+        Number of Markov parameters (samples of the impulse response).
+
     Returns an array of shape (n, p, m): entry k is the response at sample k to a unit impulse
     at sample 0.  `system` is a `control.StateSpace` or anything with ``A, B, D`` and ``C`` or
     ``C_acc`` (a `Plant`, an `InertanceModel`).  The powers ``A^k B`` are formed by doubling
@@ -284,7 +306,15 @@ def markov_parameters(system, n: int) -> np.ndarray:
 
 
 def relative_markov_error(model, truth, n: int) -> float:
-    """``‖h_model − h_truth‖_F / ‖h_truth‖_F`` over the first `n` Markov parameters."""
+    """``‖h_model − h_truth‖_F / ‖h_truth‖_F`` over the first `n` Markov parameters.
+
+    Parameters
+    ----------
+    model, truth : control.StateSpace, Plant or InertanceModel
+        The two systems, same size and sampling time.
+    n : int
+        Number of Markov parameters compared.
+    """
     h_m, h_t = markov_parameters(model, n), markov_parameters(truth, n)
     if h_m.shape != h_t.shape:
         raise InputError(f"the systems differ in size: {h_m.shape[1:]} against {h_t.shape[1:]}.")
@@ -292,13 +322,31 @@ def relative_markov_error(model, truth, n: int) -> float:
 
 
 def continuous_poles(A, ts: float) -> np.ndarray:
-    """Eigenvalues of a sampled A mapped to continuous time, ``log(λ)/ts`` (rad/s), sorted."""
+    """Eigenvalues of a sampled A mapped to continuous time, ``log(λ)/ts`` (rad/s), sorted.
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+        Sampled state matrix.
+    ts : float
+        Its sampling time (s).
+    """
     return np.sort_complex(np.log(np.linalg.eigvals(np.asarray(A, dtype=float)).astype(complex))
                            / ts)
 
 
 def pole_error(A_model, A_ct_true, ts: float) -> float:
-    """Largest distance (rad/s) between matched continuous-time poles of a model and the truth."""
+    """Largest distance (rad/s) between matched continuous-time poles of a model and the truth.
+
+    Parameters
+    ----------
+    A_model : (n, n) array_like
+        Sampled state matrix of the model.
+    A_ct_true : (n, n) array_like
+        Continuous-time state matrix of the truth.
+    ts : float
+        The model's sampling time (s).
+    """
     from scipy.optimize import linear_sum_assignment
 
     est = continuous_poles(A_model, ts)

@@ -55,6 +55,16 @@ def solve_stein(A, Q, *, refine: bool = True, balance: bool = True) -> np.ndarra
     With `balance` (default) the equation is solved for ``D⁻¹ X D⁻¹`` with the balanced
     ``D⁻¹ A D`` (D a power-of-two diagonal, so the transformation is exact): closed loops of
     cheap-control designs have ‖A‖ ~ 1e6 in the user's basis, where the solver loses 1e-9.
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+    Q : (n, n) array_like
+        Symmetric right-hand side.
+    refine : bool
+        One step of iterative refinement (default).
+    balance : bool
+        Solve on the exactly balanced basis (default).
     """
     A = np.asarray(A, dtype=float)
     Q = (np.asarray(Q, dtype=float) + np.asarray(Q, dtype=float).T) / 2

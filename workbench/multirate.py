@@ -31,7 +31,15 @@ __all__ = ["identify_multirate", "suggest_order", "ValidationResult", "validate_
 
 
 def suggest_order(singular_values, *, max_order: int | None = None) -> int:
-    """The order at the largest gap ``σ_k / σ_{k+1}`` of the Hankel singular values."""
+    """The order at the largest gap ``σ_k / σ_{k+1}`` of the Hankel singular values.
+
+    Parameters
+    ----------
+    singular_values : array_like
+        Hankel singular values, largest first.
+    max_order : int, optional
+        Largest order considered.
+    """
     sv = np.asarray(singular_values, dtype=float)
     sv = sv[sv > 0]
     if sv.size < 2:
@@ -43,7 +51,15 @@ def suggest_order(singular_values, *, max_order: int | None = None) -> int:
 
 
 def resample_model(model: InertanceModel, ts_new: float) -> InertanceModel:
-    """The same continuous-time model sampled at `ts_new` (ZOH): through ``logm`` and back."""
+    """The same continuous-time model sampled at `ts_new` (ZOH): through ``logm`` and back.
+
+    Parameters
+    ----------
+    model : InertanceModel
+        The model at its own sampling time.
+    ts_new : float
+        The new sampling time (s).
+    """
     from .compliance import continuous_model
 
     ts_new = as_positive_scalar(ts_new, "ts_new")
@@ -140,7 +156,17 @@ def _corr_share(a, b, lags, bound):
 
 
 def validate_model(model: InertanceModel, u, y_acc, *, max_lag: int = 25) -> ValidationResult:
-    """Simulate `model` on a held-out record and measure the fit and residual whiteness."""
+    """Simulate `model` on a held-out record and measure the fit and residual whiteness.
+
+    Parameters
+    ----------
+    model : InertanceModel
+        The model to validate.
+    u, y_acc : (N, m), (N, p) array_like
+        The held-out record, at the model's sampling time.
+    max_lag : int
+        Largest lag of the residual correlations.
+    """
     u = as_signal(u, "u")
     y = as_signal(y_acc, "y_acc", min_samples=max_lag + 2)
     if u.shape[0] != y.shape[0]:

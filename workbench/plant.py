@@ -90,6 +90,11 @@ class Plant:
         w = np.abs(self.continuous_poles())
         return np.unique(np.round(w / (2 * np.pi), 12))
 
+    def _repr_html_(self) -> str:
+        from .reporting import html_repr
+
+        return html_repr(self)
+
     def __repr__(self) -> str:
         f = ", ".join(f"{v:.3g}" for v in self.natural_frequencies_hz())
         rho = max(abs(np.linalg.eigvals(self.A)))
@@ -163,6 +168,17 @@ def two_mass_plant(*, m1: float = 1.0, m2: float = 1.0, k1: float = 1.0, k2: flo
     masses (−u1 on m1, +u1 on m2), u2 acts on m2 alone, as in (5.1)–(5.2).  The defaults are the
     workbench's choice (the paper gives no values; NOTES §1): modes near 0.10 and 0.26 Hz, inside
     the 0.1–1 Hz command band, sampled at 1 kHz.
+
+    Parameters
+    ----------
+    m1, m2 : float
+        Masses (kg).
+    k1, k2 : float
+        Spring constants (N/m): k1 ties m1 to the ground, k2 joins the masses.
+    c1, c2 : float
+        Damping coefficients (N s/m), beside k1 and k2.
+    ts : float
+        Sampling time (s).
     """
     for name, val in dict(m1=m1, m2=m2, k1=k1, k2=k2, ts=ts).items():
         as_positive_scalar(val, name)

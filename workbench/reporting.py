@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["save_figure", "write_text", "write_json", "markdown_table", "environment",
-           "fmt", "to_jsonable", "write_html_report"]
+           "fmt", "to_jsonable", "write_html_report", "html_repr"]
 
 _PACKAGES = ("numpy", "scipy", "control", "slycot", "matplotlib", "casadi", "cvxpy", "clarabel")
 
@@ -175,3 +175,29 @@ def write_html_report(markdown_path: str | os.PathLike, html_path=None) -> Path:
     page = _HTML_TEMPLATE.format(title=html.escape(title), body=body)
     _atomic_write(html_path, page.encode("utf-8"))
     return html_path
+
+
+def html_repr(obj) -> str:
+    """Notebook view of a result: its ``repr`` and, if it has ``summary()``, a table of its
+    scalar entries.  Used by the ``_repr_html_`` of the main result classes.
+
+    Parameters
+    ----------
+    obj : object
+        A workbench result.
+    """
+    import html
+
+    parts = [f"<pre style='white-space:pre-wrap'>{html.escape(repr(obj))}</pre>"]
+    summary = getattr(obj, "summary", None)
+    if callable(summary):
+        rows = [(k, v) for k, v in summary().items()
+                if isinstance(v, (int, float, str, bool, np.floating, np.integer))]
+        if rows:
+            def text(v):
+                return fmt(v) if isinstance(v, (float, np.floating)) else str(v)
+
+            cells = "".join(f"<tr><td>{html.escape(str(k))}</td><td>{html.escape(text(v))}"
+                            "</td></tr>" for k, v in rows)
+            parts.append(f"<table>{cells}</table>")
+    return "".join(parts)

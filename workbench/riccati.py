@@ -224,6 +224,8 @@ def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
         ``A.T, C.T, V, W, N`` and ``name="estimator"``).
     refine : bool, keyword-only
         Apply Newton refinement (default).
+    max_refinement_steps : int, keyword-only
+        Largest number of Newton corrections.
     require_stabilizing : bool, keyword-only
         Raise :class:`NumericalError` if the solution found is not stabilizing (default).  With
         False the solution is returned and its spectral radius tells the story (used to show the

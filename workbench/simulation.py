@@ -74,6 +74,11 @@ class TrackingRun:
     def error(self) -> np.ndarray:
         return self.y_pos - self.r
 
+    def _repr_html_(self) -> str:
+        from .reporting import html_repr
+
+        return html_repr(self)
+
     def __repr__(self) -> str:
         rel = ", ".join(f"{x:.2%}" for x in self.steady_rms_relative)
         return (f"TrackingRun(duration={self.t[-1] + self.t[1]:g} s, steady-state RMS error over "
@@ -135,7 +140,15 @@ def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration:
 
 def double_integration_estimate(y_acc: np.ndarray, ts: float) -> np.ndarray:
     """Position by double integration of measured acceleration, from rest, with (3.13)'s ZOH
-    double integrator: the textbook estimate whose error grows like ``v t² / 2`` with a bias v."""
+    double integrator: the textbook estimate whose error grows like ``v t² / 2`` with a bias v.
+
+    Parameters
+    ----------
+    y_acc : (N, p) array_like
+        Measured (biased) acceleration.
+    ts : float
+        Sampling time (s).
+    """
     y_acc = as_signal(y_acc, "y_acc")
     ts = as_positive_scalar(ts, "ts")
     p = y_acc.shape[1]

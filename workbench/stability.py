@@ -116,6 +116,8 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
         Further vertices of a polytope (the nominal one is always included).
     sdp : bool
         Solve the LMI (default); without it only the nominal equation certificate is formed.
+    tol : float
+        Clarabel's gap and feasibility tolerances.
     margin_shape : {"nominal", "uniform"}
         The matrix N of the decrease condition ``X − AᵢᵀXAᵢ ⪰ t N``: the nominal decrease
         (default; t = 1 is the nominal Lyapunov solution) or the identity (a uniform margin,
@@ -235,6 +237,15 @@ def h2_extended(sys: control.StateSpace, digits: int = 40, doublings: int = 48) 
     ``W_{2k} = W_k + A^k W_k (A^k)ᵀ`` sums ``Σ A^k B Bᵀ (A^k)ᵀ`` over 2^`doublings` samples, so
     modes with time constants up to ~1e14 samples are fully summed.  Exact for the float64
     matrices up to the digits carried: the arbiter when double-precision methods disagree.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        Stable discrete-time system.
+    digits : int
+        Significant digits (mpmath).
+    doublings : int
+        Number of doubling steps (2^doublings samples summed).
     """
     import mpmath
 
@@ -262,6 +273,17 @@ def certify_h2(sys: control.StateSpace, *, rtol: float = 1e-6, tol: float = 1e-1
     (eigenvalue pairs with λ_i λ_j ≈ 1) and the two equation solvers drift apart by up to 1e-3;
     the LMI, posed in the basis that whitens W, stays exact to ~1e-9.  ``digits=`` adds the
     extended-precision doubling of :func:`h2_extended` as the arbiter.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        Stable discrete-time system.
+    rtol : float
+        Agreement asked of the Lyapunov equation, the LMI and python-control's dlyap.
+    tol : float
+        Clarabel's gap and feasibility tolerances for the LMI.
+    digits : int, optional
+        Also evaluate :func:`h2_extended` with this many digits.
     """
     import cvxpy as cp
 
@@ -317,6 +339,11 @@ def design_closed_loop(design) -> control.StateSpace:
 
     ``x⁺ = 𝒜x + ℬu + 𝒟₁w``, ``y = 𝒞x + 𝒟u + 𝒟₂w``, ``z = ℰ₁x + ℰ₂u``, with the strictly
     proper controller ``x_c⁺ = A_c x_c + B_c y``, ``u = C_c x_c``.
+
+    Parameters
+    ----------
+    design : LQGDesign
+        The design; its standard problem and controller are closed.
     """
     pr = design.problem
     Ac, Bc, Cc = design.A_c, design.B_c, design.C_c
@@ -327,7 +354,15 @@ def design_closed_loop(design) -> control.StateSpace:
 
 
 def plant_polytope(spread: float = 0.1, **nominal):
-    """The 16 vertex plants of ±`spread` on m1, m2, k1, k2 of :func:`two_mass_plant`."""
+    """The 16 vertex plants of ±`spread` on m1, m2, k1, k2 of :func:`two_mass_plant`.
+
+    Parameters
+    ----------
+    spread : float
+        Relative spread (0.1 is ±10 %) on m1, m2, k1 and k2.
+    **nominal
+        Keyword arguments of :func:`~workbench.plant.two_mass_plant` for the nominal plant.
+    """
     import itertools
 
     from .plant import two_mass_plant
@@ -367,6 +402,11 @@ class DesignCertificate:
                 "h2": None if self.h2 is None else self.h2.summary(),
                 "quadratic_stability": (None if self.quadratic_stability is None
                                         else self.quadratic_stability.summary())}
+
+    def _repr_html_(self) -> str:
+        from .reporting import html_repr
+
+        return html_repr(self)
 
     def __repr__(self) -> str:
         lines = [f"DesignCertificate(certified={self.certified}",

@@ -102,6 +102,11 @@ class LQGDesign:
     def stabilizing(self) -> bool:
         return self.control_riccati.stabilizing and self.estimator_riccati.stabilizing
 
+    def _repr_html_(self) -> str:
+        from .reporting import html_repr
+
+        return html_repr(self)
+
     def __repr__(self) -> str:
         c, e = self.control_riccati, self.estimator_riccati
         return (f"LQGDesign(variant={self.problem.variant!r}, E_u={self.settings.get('E_u')}, "

@@ -128,3 +128,17 @@ def test_results_render_in_a_notebook(plant, model, compliance, paper_design, pa
                     loop=paper_loop))
     html = obj._repr_html_()
     assert html.startswith("<pre") and type(obj).__name__ in html
+
+
+def test_statespace_accepted_where_a_model_is(plant, model):
+    # A control.StateSpace (force → acceleration) works wherever an identified model does.
+    ss = model.inertance
+    c1 = wb.compliance_from_inertance(ss, method="zoh")
+    c2 = wb.compliance_from_inertance(model, method="zoh")
+    assert_allclose(c1.C_pos, c2.C_pos, rtol=0, atol=0)
+    d = wb.simulate_experiment(plant, duration=5.0, seed=2)
+    v1 = wb.validate_model(ss, d.u, d.y_acc)
+    v2 = wb.validate_model(model, d.u, d.y_acc)
+    assert_allclose(v1.fit_percent, v2.fit_percent, rtol=1e-12)
+    with pytest.raises(wb.InputError, match="discrete-time"):
+        wb.as_inertance_model(__import__("control").ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]))

@@ -71,3 +71,27 @@ def test_environment_lists_the_dependencies():
     env = reporting.environment()
     assert set(reporting._PACKAGES) <= set(env["packages"])
     assert env["packages"]["numpy"] == np.__version__
+
+
+def test_killed_writer_leaves_the_previous_report(tmp_path):
+    # A real kill (SIGKILL) in the middle of a report write: the child stops after writing the
+    # temporary file and before the rename; the report on disk is the previous one, whole.
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    target = tmp_path / "report.md"
+    target.write_text("previous report\n")
+    child = subprocess.Popen([sys.executable, "-c", (
+        "import os, time\n"
+        "from workbench import reporting\n"
+        "os.replace = lambda *a: time.sleep(60)\n"
+        f"reporting.write_text({str(target)!r}, 'new report' * 100000)\n")])
+    deadline = time.time() + 60
+    while time.time() < deadline and not list(tmp_path.glob(".report.md.*.tmp")):
+        time.sleep(0.05)
+    assert list(tmp_path.glob(".report.md.*.tmp")), "the child never started writing"
+    child.send_signal(signal.SIGKILL)
+    child.wait(timeout=30)
+    assert target.read_text() == "previous report\n"

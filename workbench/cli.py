@@ -129,6 +129,12 @@ def read_config(path) -> dict:
     return {**DESIGN_DEFAULTS, **table}
 
 
+def _progress(args, message: str):
+    """A progress line on stderr for a person at a terminal (not with --json, not in pipes)."""
+    if not args.json and sys.stderr.isatty():
+        print(f"workbench {args.command}: {message}…", file=sys.stderr, flush=True)
+
+
 def _emit(args, result: dict, text: str):
     from .reporting import to_jsonable
 
@@ -142,12 +148,15 @@ def _cmd_identify(args):
     import workbench as wb
     from workbench import files
 
+    _progress(args, f"reading {args.data}")
     u, y, ts = read_data(args.data, args.ts)
+    _progress(args, f"identifying order {args.order} from {u.shape[0]} samples")
     if args.hold > 1:
         model = wb.identify_multirate(u, y, ts, args.hold, args.order,
                                       block_rows=args.block_rows)
     else:
         model = wb.identify_inertance(u, y, ts, args.order, block_rows=args.block_rows)
+    _progress(args, f"fitting the compliance ({args.compliance})")
     comp = wb.compliance_from_inertance(model, method=args.compliance)
     config = {"order": args.order, "block_rows": args.block_rows, "hold": args.hold,
               "compliance": args.compliance, "data": str(args.data)}
@@ -167,6 +176,7 @@ def _cmd_design(args):
     cfg = read_config(args.config)
     if comp is None or cfg["compliance"] != comp.method:
         comp = wb.compliance_from_inertance(model, method=cfg["compliance"])
+    _progress(args, "solving the control and estimator Riccati equations")
     design = wb.design_lqg(model, comp, E_u=cfg["E_u"], eps=cfg["eps"], variant=cfg["variant"],
                            force_noise=cfg["force_noise"])
     files.save_design(args.out, design, model, comp, config=cfg)
@@ -184,6 +194,8 @@ def _cmd_certify(args):
     from workbench import files
 
     design, *_ = files.load_design(args.design)
+    _progress(args, "certifying both Riccati equations, stability" + ("" if args.no_sdp else
+                                                                      " and H2 (SDPs)"))
     cert = wb.certify_design(design, sdp=not args.no_sdp, h2=not args.no_sdp)
     result = cert.summary()
     _emit(args, result, repr(cert))
@@ -195,6 +207,7 @@ def _cmd_simulate(args):
     from workbench import files
 
     design, *_ = files.load_design(args.design)
+    _progress(args, f"simulating {args.duration:g} s")
     plant = wb.two_mass_plant()
     run = wb.simulate_tracking(plant, wb.close_loop(plant, design), duration=args.duration)
     result = {"steady_rms_relative": run.steady_rms_relative, "duration": args.duration}

@@ -31,7 +31,7 @@ import numpy as np
 
 from ._validation import as_int
 from .errors import AssumptionError, InputError
-from .identification import InertanceModel
+from .identification import InertanceModel, as_inertance_model
 
 __all__ = ["ComplianceModel", "compliance_from_inertance", "double_integrator",
            "COMPLIANCE_METHODS"]
@@ -194,8 +194,9 @@ def compliance_from_inertance(model: InertanceModel, *, method: str = "zoh",
 
     Parameters
     ----------
-    model : InertanceModel
-        The identified inertance (or anything with ``A, B, C_acc, D_acc, ts``).
+    model : InertanceModel, Plant or control.StateSpace
+        The identified inertance (anything with ``A, B, C_acc, D_acc, ts``, or a discrete
+        `control.StateSpace` force → acceleration).
     method : {"zoh", "printed", "continuous", "casadi"}, keyword-only
         The double integrator of the paper's fit, the exact continuous relation, or the
         CasADi constrained fit (see the module docstring).
@@ -230,6 +231,8 @@ def compliance_from_inertance(model: InertanceModel, *, method: str = "zoh",
     """
     if method not in COMPLIANCE_METHODS:
         raise InputError(f"method should be one of {COMPLIANCE_METHODS}; got {method!r}.")
+    if isinstance(model, control.StateSpace):
+        model = as_inertance_model(model)
     A, B, ts = model.A, model.B, model.ts
     n, m = B.shape
     h = n + 1 if horizon is None else as_int(horizon, "horizon", minimum=1)

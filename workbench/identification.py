@@ -274,6 +274,31 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
                           elapsed_s=time.perf_counter() - start)
 
 
+def as_inertance_model(model) -> InertanceModel:
+    """An :class:`InertanceModel` from a `control.StateSpace` (force → acceleration), a `Plant`
+    or an InertanceModel (returned as is); bias and initial state zero for the first two.
+
+    Parameters
+    ----------
+    model : InertanceModel, Plant or control.StateSpace
+        The inertance; a StateSpace must be discrete-time.
+    """
+    if isinstance(model, InertanceModel):
+        return model
+    if isinstance(model, control.StateSpace):
+        if not model.isdtime(strict=True):
+            raise InputError("the inertance should be a discrete-time control.StateSpace.")
+        A, B, C, D = (np.asarray(M, dtype=float) for M in (model.A, model.B, model.C, model.D))
+        ts = float(model.dt)
+    elif all(hasattr(model, k) for k in ("A", "B", "C_acc", "D_acc", "ts")):
+        A, B, C, D, ts = model.A, model.B, model.C_acc, model.D_acc, float(model.ts)
+    else:
+        raise InputError("expected an InertanceModel, a Plant or a discrete-time "
+                         f"control.StateSpace; got {type(model).__name__}.")
+    return InertanceModel(A=A, B=B, C_acc=C, D_acc=D, v=np.zeros(C.shape[0]),
+                          x0=np.zeros(A.shape[0]), ts=ts, singular_values=np.zeros(0))
+
+
 def markov_parameters(system, n: int) -> np.ndarray:
     """First `n` Markov parameters ``D, CB, CAB, ..., CA^(n-2)B`` of a discrete system.
 

@@ -24,7 +24,12 @@ import scipy.signal
 
 from ._validation import as_int, as_positive_scalar, as_signal
 from .errors import InputError
-from .identification import InertanceModel, identify_inertance, markov_parameters
+from .identification import (
+    InertanceModel,
+    as_inertance_model,
+    identify_inertance,
+    markov_parameters,
+)
 
 __all__ = ["identify_multirate", "suggest_order", "ValidationResult", "validate_model",
            "resample_model"]
@@ -62,6 +67,7 @@ def resample_model(model: InertanceModel, ts_new: float) -> InertanceModel:
     """
     from .compliance import continuous_model
 
+    model = as_inertance_model(model)
     ts_new = as_positive_scalar(ts_new, "ts_new")
     A_ct, B_ct = continuous_model(model)
     p, m = model.C_acc.shape[0], B_ct.shape[1]
@@ -156,7 +162,8 @@ def _corr_share(a, b, lags, bound):
 
 
 def validate_model(model: InertanceModel, u, y_acc, *, max_lag: int = 25) -> ValidationResult:
-    """Simulate `model` on a held-out record and measure the fit and residual whiteness.
+    """Simulate `model` (or a discrete `control.StateSpace`) on a held-out record and measure
+    the fit and residual whiteness.
 
     Parameters
     ----------
@@ -167,6 +174,7 @@ def validate_model(model: InertanceModel, u, y_acc, *, max_lag: int = 25) -> Val
     max_lag : int
         Largest lag of the residual correlations.
     """
+    model = as_inertance_model(model)
     u = as_signal(u, "u")
     y = as_signal(y_acc, "y_acc", min_samples=max_lag + 2)
     if u.shape[0] != y.shape[0]:

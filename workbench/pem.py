@@ -25,7 +25,7 @@ import scipy.linalg
 
 from ._validation import as_signal
 from .errors import InputError, NumericalError, SolverError
-from .identification import InertanceModel
+from .identification import InertanceModel, as_inertance_model
 
 __all__ = ["refine_pem"]
 
@@ -60,6 +60,7 @@ def refine_pem(model: InertanceModel, u, y_acc, *, max_iter: int = 100, gauge: f
     import casadi as ca
 
     t0 = time.perf_counter()
+    model = as_inertance_model(model)
     u = as_signal(u, "u")
     y = as_signal(y_acc, "y_acc")
     if u.shape[0] != y.shape[0]:

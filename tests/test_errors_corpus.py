@@ -67,6 +67,12 @@ CASES = [
      wb.InputError, "force_std"),
     ("hold zero", lambda: wb.simulate_experiment(PLANT, duration=1.0, hold=0),
      wb.InputError, "hold"),
+    ("unstable mechanical plant",
+     lambda: wb.mechanical_plant(np.eye(2), np.zeros((2, 2)), np.diag([-1.0, 1.0]), np.eye(2),
+                                 1e-3), wb.AssumptionError, "asymptotically stable"),
+    ("experiment on an unstable plant",
+     lambda: wb.simulate_experiment(__import__("dataclasses").replace(PLANT, A=1.001 * PLANT.A),
+                                    duration=1.0), wb.AssumptionError, "not stable"),
     # --- identification --------------------------------------------------------------------
     ("u NaN", _ident(u=_nan(U)), wb.InputError, "NaN or Inf"),
     ("y Inf", _ident(y_acc=_inf(Y)), wb.InputError, "NaN or Inf"),
@@ -103,6 +109,13 @@ CASES = [
      lambda: wb.design_lqg(PLANT, G_bp=__import__("control").ss([[-1.0]], [[1.0]], [[1.0]],
                                                                   [[0.0]])),
      wb.InputError, "discrete"),
+    ("non-stabilizable design",
+     lambda: wb.design_lqg(wb.InertanceModel(
+         A=np.diag([1.001, 0.9, 0.8, 0.7]), B=np.vstack([np.zeros((1, 2)), np.eye(2),
+                                                         np.zeros((1, 2))]),
+         C_acc=np.ones((2, 4)), D_acc=np.zeros((2, 2)), v=np.zeros(2), x0=np.zeros(4),
+         ts=1e-3, singular_values=np.zeros(0)), np.ones((2, 4))), wb.AssumptionError,
+     "stabilizable"),
     # --- Riccati and certificates ----------------------------------------------------------
     ("DARE not stabilizable",
      lambda: wb.solve_dare(np.diag([1.5, 0.5]), np.array([[0.0], [1.0]]), np.eye(2),

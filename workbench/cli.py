@@ -216,8 +216,11 @@ def _cmd_simulate(args):
 
 
 def _cmd_reproduce(args):
-    from studies import paper_two_mass
-
+    try:
+        from studies import paper_two_mass
+    except ImportError as err:
+        raise InputError("reproduce runs studies/paper_two_mass.py: start it from a source "
+                         "checkout of the workbench (where `make reproduce` works).") from err
     return paper_two_mass.main([])
 
 

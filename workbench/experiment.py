@@ -13,7 +13,7 @@ import numpy as np
 import scipy.signal
 
 from ._validation import as_int, as_positive_scalar
-from .errors import InputError
+from .errors import AssumptionError, InputError
 from .plant import Plant
 
 __all__ = ["ExperimentData", "simulate_experiment", "bias_signal"]
@@ -162,6 +162,11 @@ def simulate_experiment(plant: Plant, *, duration: float = 60.0, seed: int = 0,
     force_std = as_positive_scalar(force_std, "force_std")
     hold = as_int(hold, "hold")
     noise_std = as_positive_scalar(noise_std, "noise_std", allow_zero=True)
+    rho = float(max(abs(np.linalg.eigvals(plant.A))))
+    if not rho < 1:
+        raise AssumptionError("stable plant", f"the plant is not stable (spectral radius "
+                              f"{rho:.9f}): the method identifies a stable system from an "
+                              "open-loop experiment (Sec. 3).")
     n_samples = int(round(duration / plant.ts))
     if n_samples < 2 * hold:
         raise InputError(f"duration {duration} s gives {n_samples} samples; need at least "

@@ -25,6 +25,7 @@ reproduce: $(STAMP)
 studies: reproduce
 	$(BIN)/python -m studies.dare_vs_sdp
 	$(BIN)/python -m studies.compliance_methods
+	$(BIN)/python -m studies.slow_mode
 
 ## The identification benchmark against public tools (installs the optional peers)
 bench: $(STAMP)

@@ -26,6 +26,7 @@ studies: reproduce
 	$(BIN)/python -m studies.dare_vs_sdp
 	$(BIN)/python -m studies.compliance_methods
 	$(BIN)/python -m studies.slow_mode
+	$(BIN)/python -m studies.bias_drift
 
 ## The identification benchmark against public tools (installs the optional peers)
 bench: $(STAMP)

@@ -27,6 +27,7 @@ studies: reproduce
 	$(BIN)/python -m studies.compliance_methods
 	$(BIN)/python -m studies.slow_mode
 	$(BIN)/python -m studies.bias_drift
+	$(BIN)/python -m studies.design_tradeoffs
 
 ## The identification benchmark against public tools (installs the optional peers)
 bench: $(STAMP)

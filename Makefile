@@ -20,14 +20,15 @@ venv: $(STAMP)
 reproduce: $(STAMP)
 	$(BIN)/python -m studies.paper_two_mass
 
-## Run every study (the paper study, the DARE-vs-SDP comparison, the compliance methods:
-## a few minutes)
+## Run every study (about ten minutes: the DARE-vs-SDP comparison and the mass chain take the
+## most)
 studies: reproduce
 	$(BIN)/python -m studies.dare_vs_sdp
 	$(BIN)/python -m studies.compliance_methods
 	$(BIN)/python -m studies.slow_mode
 	$(BIN)/python -m studies.bias_drift
 	$(BIN)/python -m studies.design_tradeoffs
+	$(BIN)/python -m studies.mass_chain
 
 ## The identification benchmark against public tools (installs the optional peers)
 bench: $(STAMP)

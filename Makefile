@@ -20,8 +20,8 @@ venv: $(STAMP)
 reproduce: $(STAMP)
 	$(BIN)/python -m studies.paper_two_mass
 
-## Run every study (about ten minutes: the DARE-vs-SDP comparison and the mass chain take the
-## most)
+## Run every study (about fifteen minutes: the Monte Carlo, the DARE-vs-SDP comparison and the
+## mass chain take the most)
 studies: reproduce
 	$(BIN)/python -m studies.dare_vs_sdp
 	$(BIN)/python -m studies.compliance_methods
@@ -29,6 +29,7 @@ studies: reproduce
 	$(BIN)/python -m studies.bias_drift
 	$(BIN)/python -m studies.design_tradeoffs
 	$(BIN)/python -m studies.mass_chain
+	$(BIN)/python -m studies.monte_carlo
 
 ## The identification benchmark against public tools (installs the optional peers)
 bench: $(STAMP)

@@ -32,15 +32,12 @@ from workbench.reporting import (  # noqa: E402
     fmt,
     markdown_table,
     save_figure,
-    write_html_report,
-    write_json,
-    write_text,
 )
 
 try:
-    from studies.paths import report_dir
+    from studies.paths import report_dir, write_outputs
 except ImportError:  # pragma: no cover
-    from paths import report_dir
+    from paths import report_dir, write_outputs
 
 METHODS = (("printed", "printed (3.11)"), ("zoh", "ZOH (3.13)"),
            ("casadi", "CasADi constrained"), ("continuous", "continuous, exact"))
@@ -283,9 +280,7 @@ def write(sc: Scenario, out) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     s = run(sc)
     _figures(out, s)
-    write_json(out / "summary.json", s)
-    write_text(out / "report.md", _report(sc, s))
-    write_html_report(out / "report.md")
+    write_outputs(out, s, _report(sc, s))
     return s
 
 

@@ -39,16 +39,13 @@ from workbench.reporting import (  # noqa: E402
     fmt,
     markdown_table,
     save_figure,
-    write_html_report,
-    write_json,
-    write_text,
 )
 from workbench.riccati import dare_reference, dare_residual  # noqa: E402
 
 try:
-    from studies.paths import report_dir
+    from studies.paths import report_dir, write_outputs
 except ImportError:  # pragma: no cover
-    from paths import report_dir
+    from paths import report_dir, write_outputs
 
 
 @dataclass(frozen=True)
@@ -496,9 +493,7 @@ def main(argv=None) -> int:
          "environment": environment(),
          "quick": args.quick, "wall_time_s": time.perf_counter() - t0}
     _figures(out, suite, tim)
-    write_json(out / "summary.json", s)
-    write_text(out / "report.md", _report(sc, s))
-    write_html_report(out / "report.md")
+    write_outputs(out, s, _report(sc, s))
     print(f"wrote {out} in {time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -34,15 +34,12 @@ from workbench.reporting import (  # noqa: E402
     fmt,
     markdown_table,
     save_figure,
-    write_html_report,
-    write_json,
-    write_text,
 )
 
 try:
-    from studies.paths import report_dir
+    from studies.paths import report_dir, write_outputs
 except ImportError:  # pragma: no cover
-    from paths import report_dir
+    from paths import report_dir, write_outputs
 
 
 @dataclass(frozen=True)
@@ -207,9 +204,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     s = run(sc)
     _figures(out, sc, s)
-    write_json(out / "summary.json", s)
-    write_text(out / "report.md", _report(sc, s))
-    write_html_report(out / "report.md")
+    write_outputs(out, s, _report(sc, s))
     print(f"wrote {out} in {time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -35,14 +35,13 @@ from workbench.reporting import (  # noqa: E402
     markdown_table,
     save_figure,
     write_html_report,
-    write_json,
     write_text,
 )
 
 try:
-    from studies.paths import report_dir
+    from studies.paths import report_dir, write_outputs
 except ImportError:  # pragma: no cover
-    from paths import report_dir
+    from paths import report_dir, write_outputs
 
 
 @dataclass(frozen=True)
@@ -255,9 +254,7 @@ def main(argv=None) -> int:
          "by_condition": _by_condition(sc, results), "wall_time_s": time.perf_counter() - t0,
          "workers": args.workers, "scheduler": args.scheduler, "environment": environment()}
     _figure(out, results)
-    write_json(out / "summary.json", s)
-    write_text(out / "report.md", _report(sc, s))
-    write_html_report(out / "report.md")
+    write_outputs(out, s, _report(sc, s))
     print(f"wrote {out} in {time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -251,7 +251,10 @@ def _parser():
     sp = add("certify", _cmd_certify, "certify a design file (both Riccati equations, "
                                       "stability, H2)")
     sp.add_argument("design", type=Path)
-    sp.add_argument("--no-sdp", action="store_true", help="closed-form certificates only")
+    sp.add_argument("--no-sdp", action="store_true",
+                    help="closed-form certificates only (without this flag the primal SDPs run "
+                         "too; on the paper's estimator equation the SDP does not converge, so "
+                         "that certificate reports 'rejected', see reports/dare_vs_sdp)")
     sp = add("simulate", _cmd_simulate, "run the paper's commands on the design")
     sp.add_argument("design", type=Path)
     sp.add_argument("--duration", type=float, default=40.0)

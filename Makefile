@@ -29,6 +29,7 @@ studies: reproduce
 	$(BIN)/python -m studies.bias_drift
 	$(BIN)/python -m studies.design_tradeoffs
 	$(BIN)/python -m studies.mass_chain
+	$(BIN)/python -m studies.integral_action
 	$(BIN)/python -m studies.monte_carlo
 
 ## The identification benchmark against public tools (installs the optional peers)

@@ -59,8 +59,8 @@ import scipy.sparse
 
 from ._validation import as_dare_data, as_matrix, as_positive_scalar
 from .errors import InputError
-from .lyapunov import balancing_scales_of, solve_stein, stein_residual
-from .riccati import dare_residual, solve_dare
+from .lyapunov import solve_stein, stein_residual
+from .riccati import balancing_scales, dare_residual, rescale_dare, solve_dare
 
 __all__ = ["DareCertificate", "SdpResult", "certify_dare", "lmi_matrix", "zero_cost_subspace",
            "sdp_dare", "solve_problem", "balancing_scales", "TOLERANCES", "FORMULATIONS"]
@@ -173,27 +173,6 @@ class SdpResult:
     attempts: tuple = ()
 
 
-def balancing_scales(A, B, R, S, P):
-    """Power-of-two state and input scales ``(d, e)`` for a DARE at a solution P.
-
-    ``d`` balances the closed loop ``A + BK`` (LAPACK's balancing), ``e`` brings the diagonal of
-    ``R + BᵀPB`` near one.  With ``x = diag(d) ξ`` and ``u = diag(e) ν`` the transformation is
-    exact in floating point and the DARE and its LMI transform by congruence.
-
-    Parameters
-    ----------
-    A, B, R, S : ndarray
-        The DARE's data.
-    P : ndarray
-        The solution at which the closed loop A + BK is balanced.
-    """
-    G = R + B.T @ P @ B
-    K = -np.linalg.solve(G, B.T @ P @ A + S.T)
-    d = balancing_scales_of(A + B @ K)
-    e = 2.0 ** np.round(-0.5 * np.log2(np.maximum(np.abs(np.diag(G)), 1e-300)))
-    return d, e
-
-
 def _complement(V, n):
     if V.shape[1] == 0:
         return np.eye(n)
@@ -295,9 +274,8 @@ def _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, m
         d_bal = np.where(live, 2.0 ** np.round(-0.5 * np.log2(np.where(live, dp, 1.0))), 1.0)
         if not prescale:
             d_bal = np.ones(n)
-        e_bal = np.ones(m)  # the input scaling below (R + BᵀP_ref B = I) handles the inputs
-        A, B = A * d_bal[None, :] / d_bal[:, None], B * e_bal[None, :] / d_bal[:, None]
-        Q, S, R = Q * np.outer(d_bal, d_bal), S * np.outer(d_bal, e_bal), R * np.outer(e_bal, e_bal)
+        # States only: the input scaling below (R + BᵀP_ref B = I) handles the inputs.
+        A, B, Q, R, S = rescale_dare(A, B, Q, R, S, d_bal)
         P_ref = P_ref * np.outer(d_bal, d_bal)
         V = zero_cost_subspace(A, Q, S)
         # The reduction is structural; P_ref only double-checks it (P vanishes there).
@@ -509,8 +487,7 @@ def certify_dare(A, B, Q, R, S=None, *, P=None, sdp: bool = True, solver: str = 
         # basis and the Lyapunov residual evaluated there is 1e-9 of round-off, 3e-16 after
         # balancing.  Every quantity below is invariant under this congruence.
         d, e = balancing_scales(A, B, R, S, P)
-        A, B = A * d[None, :] / d[:, None], B * e[None, :] / d[:, None]
-        Q, S, R = Q * np.outer(d, d), S * np.outer(d, e), R * np.outer(e, e)
+        A, B, Q, R, S = rescale_dare(A, B, Q, R, S, d, e)
         P, K = P * np.outer(d, d), K * d[None, :] / e[:, None]
     res, rel_res = dare_residual(A, B, Q, R, S, P) if np.all(np.isfinite(K)) else (None, np.inf)
     Acl = A + B @ K

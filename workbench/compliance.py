@@ -178,7 +178,7 @@ def _continuous_c_pos(model, structure_tol: float):
             "model (a force-actuated mass system has C_pos B_ct = 0).")
     d_resid = float(np.linalg.norm(C_pos @ A_ct @ B_ct - model.D_acc)
                     / max(np.linalg.norm(model.D_acc), 1e-300))
-    return C_pos, A_ct, {"structure_residual": structure, "D_acc_residual": d_resid}
+    return C_pos, {"structure_residual": structure, "D_acc_residual": d_resid}
 
 
 def compliance_from_inertance(model: InertanceModel, *, method: str = "zoh",
@@ -245,7 +245,7 @@ def compliance_from_inertance(model: InertanceModel, *, method: str = "zoh",
         # C G = F in the least-squares sense: C = F G^+ (via lstsq on G^T C^T = F^T).
         C_pos = np.linalg.lstsq(G.T, F.T, rcond=None)[0].T
     elif method == "continuous":
-        C_pos, _, extra = _continuous_c_pos(model, structure_tol)
+        C_pos, extra = _continuous_c_pos(model, structure_tol)
     else:
         from .compliance_fit import casadi_fit
 

@@ -39,7 +39,7 @@ from .errors import InputError, NumericalError
 from .lyapunov import balancing_scales_of, solve_stein
 
 __all__ = ["RiccatiSolution", "solve_dare", "dare_residual", "diagnose_no_solution",
-           "dare_reference"]
+           "dare_reference", "balancing_scales", "rescale_dare"]
 
 
 @dataclass(frozen=True, repr=False)
@@ -111,6 +111,47 @@ def dare_residual(A, B, Q, R, S, X) -> tuple[np.ndarray, float]:
     res = (res + res.T) / 2
     scale = (np.linalg.norm(AXA) + np.linalg.norm(X) + np.linalg.norm(T) + np.linalg.norm(Q))
     return res, float(np.linalg.norm(res) / scale) if scale > 0 else 0.0
+
+
+def balancing_scales(A, B, R, S, P):
+    """Power-of-two state and input scales ``(d, e)`` for a DARE at a solution P.
+
+    ``d`` balances the closed loop ``A + BK`` (LAPACK's balancing), ``e`` brings the diagonal of
+    ``R + BᵀPB`` near one.  With ``x = diag(d) ξ`` and ``u = diag(e) ν`` the transformation is
+    exact in floating point and the DARE and its LMI transform by congruence.
+
+    Parameters
+    ----------
+    A, B, R, S : ndarray
+        The DARE's data.
+    P : ndarray
+        The solution at which the closed loop A + BK is balanced.
+    """
+    G = R + B.T @ P @ B
+    K = -np.linalg.solve(G, B.T @ P @ A + S.T)
+    d = balancing_scales_of(A + B @ K)
+    e = 2.0 ** np.round(-0.5 * np.log2(np.maximum(np.abs(np.diag(G)), 1e-300)))
+    return d, e
+
+
+def rescale_dare(A, B, Q, R, S, d, e=None):
+    """The DARE's data in the basis ``x = diag(d) ξ``, ``u = diag(e) ν``.
+
+    With powers of two in `d` and `e` the transformation is exact; a solution P becomes
+    ``P * outer(d, d)`` and a gain K becomes ``K * d / e[:, None]``.
+
+    Parameters
+    ----------
+    A, B, Q, R, S : ndarray
+        The DARE's data.
+    d : (n,) ndarray
+        State scales.
+    e : (m,) ndarray, optional
+        Input scales (ones by default).
+    """
+    e = np.ones(B.shape[1]) if e is None else e
+    return (A * d[None, :] / d[:, None], B * e[None, :] / d[:, None], Q * np.outer(d, d),
+            R * np.outer(e, e), S * np.outer(d, e))
 
 
 def _scipy(balanced):
@@ -259,9 +300,7 @@ def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
         bases.append((" on the balanced state basis", d_bal))
     done = False
     for basis_label, d in bases:
-        # x = D ξ with D = diag(d), powers of two: the transformation is exact.
-        Ab, Bb = A * d[None, :] / d[:, None], B / d[:, None]
-        Qb, Sb = Q * np.outer(d, d), S * d[:, None]
+        Ab, Bb, Qb, _, Sb = rescale_dare(A, B, Q, R, S, d)
         for label, scaling, solver in _SOLVERS:
             label = label + basis_label
             try:
@@ -337,11 +376,8 @@ def dare_reference(A, B, Q, R, S=None, X0=None, *, digits: int = 40, steps: int 
     Q = np.asarray(Q, dtype=float)
     # Work in the exactly (power-of-two) balanced basis of the closed loop: in the user's basis
     # ‖A + BK‖ can be 1e6, and the rounding of X alone then leaves a residual of 1e-13.
-    G0 = R + B.T @ X @ B
-    d = balancing_scales_of(A + B @ _gain(A, B, R, S, X))
-    e = 2.0 ** np.round(-0.5 * np.log2(np.maximum(np.abs(np.diag(G0)), 1e-300)))
-    A, B = A * d[None, :] / d[:, None], B * e[None, :] / d[:, None]
-    Q, S, R = Q * np.outer(d, d), S * np.outer(d, e), R * np.outer(e, e)
+    d, e = balancing_scales(A, B, R, S, X)
+    A, B, Q, R, S = rescale_dare(A, B, Q, R, S, d, e)
     X = X * np.outer(d, d)
     ctx = mpmath.MPContext()
     ctx.dps = digits

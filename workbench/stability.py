@@ -86,15 +86,6 @@ class LyapunovCertificate:
                 f"SDP {self.sdp_status} in {self.sdp_time_s:.2f} s)")
 
 
-def _balance(A) -> np.ndarray:
-    """Power-of-two state scaling that balances A (exact in floating point).
-
-    The loops' controller gains reach 4e5 against plant entries of 1e-3, and a Lyapunov
-    equation evaluated in that basis carries 1e-10 of round-off; balanced, 1e-16.
-    """
-    return balancing_scales_of(A)
-
-
 def _whitening(X0):
     w, U = np.linalg.eigh((X0 + X0.T) / 2)
     if w[0] <= 0:
@@ -133,7 +124,10 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
         if M.shape != (n, n) or not np.all(np.isfinite(M)):
             raise InputError(f"vertex {k} should be a finite ({n}, {n}) matrix; got {M.shape}.")
     radii = [float(max(abs(np.linalg.eigvals(M)))) for M in mats]
-    d = _balance(A)
+    # Exact power-of-two balancing: the closed loops' controller gains reach 4e5 against plant
+    # entries of 1e-3, and a Lyapunov equation evaluated in that basis carries 1e-10 of
+    # round-off; balanced, 1e-16.
+    d = balancing_scales_of(A)
     mats = [M * d[None, :] / d[:, None] for M in mats]  # exact: d holds powers of two
     A = mats[0]
     if not radii[0] < 1:
@@ -173,8 +167,9 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
             margin = float(t.value)
             scale = np.linalg.norm(Xv, 2)
             min_x = float(np.linalg.eigvalsh(Xv)[0] / scale)
-            min_dec = float(min(np.linalg.eigvalsh((lambda D: (D + D.T) / 2)(
-                Xv - M.T @ Xv @ M))[0] for M in Ah) / scale)
+            decreases = [Xv - M.T @ Xv @ M for M in Ah]
+            min_dec = float(min(np.linalg.eigvalsh((D + D.T) / 2)[0] for D in decreases)
+                            / scale)
             if not (min_x > 0 and min_dec > 0):
                 failures.append(f"the LMI's X fails the independent check (λmin(X) = "
                                 f"{min_x:.2e}, λmin(X − AᵀXA) = {min_dec:.2e}, relative; solver "
@@ -293,7 +288,7 @@ def certify_h2(sys: control.StateSpace, *, rtol: float = 1e-6, tol: float = 1e-1
     if not max(abs(np.linalg.eigvals(A))) < 1:
         raise InputError("the H2 norm needs a stable system; this one has spectral radius "
                          f"{max(abs(np.linalg.eigvals(A))):.12f}.")
-    d = _balance(A)
+    d = balancing_scales_of(A)  # exact similarity; the H2 norm is unchanged
     A, B, C = A * d[None, :] / d[:, None], B / d[:, None], C * d[None, :]
     W = solve_stein(A, B @ B.T)
     h2_lyap = float(np.sqrt(np.trace(C @ W @ C.T) + np.trace(D @ D.T)))

@@ -89,3 +89,71 @@ def test_pem_rejects_mismatched_record(multirate_model, noisy):
     fit, _ = noisy
     with pytest.raises(wb.InputError, match="same number of samples"):
         refine_pem(multirate_model.settings["slow_model"], fit.u[::HOLD], fit.y_acc[:10])
+
+
+@pytest.fixture(scope="module")
+def control_rate_noisy(plant):
+    # White-noise excitation at the control rate (no hold), 1 % sensor noise, 60 s: the
+    # benchmark's case 2, where PO-MOESP at 1 kHz misses the poles by ~3e3 rad/s.
+    return wb.simulate_experiment(plant, duration=60.0, seed=2, noise_std=0.01)
+
+
+def test_decimated_identification_recovers_a_noisy_control_rate_record(plant,
+                                                                       control_rate_noisy):
+    d = control_rate_noisy
+    model = wb.identify_decimated(d.u, d.y_acc, plant.ts, 50, 4, block_rows=40)
+    # Measured: pole error 5.5e-4 rad/s, Markov error 2.9e-4, bias error 2.8e-5.  Bounds 4×
+    # above, still seven orders below the direct PO-MOESP fit of the same record.
+    assert wb.pole_error(model.A, plant.A_ct, plant.ts) < 2e-3
+    assert wb.relative_markov_error(model, plant, 10_000) < 1e-3
+    assert np.abs(model.v - [5.0, 3.0]).max() < 1e-4
+    assert model.ts == plant.ts and model.settings["decimation"] == 50
+    assert model.settings["slow_model"].ts == pytest.approx(50 * plant.ts)
+    # The refitted B, D, v leave the control-rate residual at the 1 % noise (fit ≈ 99 %).
+    assert np.all(np.abs(model.fit_percent - 99.0) < 0.1)
+
+
+def test_decimated_identification_noise_free(plant, id_data):
+    model = wb.identify_decimated(id_data.u, id_data.y_acc, plant.ts, 20, 4, block_rows=40)
+    # The decimated record is not exactly a finite-order slow system (the filtered input is
+    # not piecewise constant), which limits this to measured 3.3e-4 rad/s, bias error 1.6e-5
+    # (20 s): for noise-free data the direct fit (2e-11) is the one to use.
+    assert wb.pole_error(model.A, plant.A_ct, plant.ts) < 1e-3
+    assert np.abs(model.v - [5.0, 3.0]).max() < 1e-3
+
+
+@pytest.mark.parametrize("factor, n_samples, match", [
+    (17, 60_000, "prime divisor above 13"),
+    (1, 60_000, "factor should be >= 2"),
+    (50, 1000, "too few to decimate"),
+    (2.5, 60_000, "factor should be an integer"),
+])
+def test_decimated_bad_input(plant, control_rate_noisy, factor, n_samples, match):
+    d = control_rate_noisy
+    with pytest.raises(wb.InputError, match=match):
+        wb.identify_decimated(d.u[:n_samples], d.y_acc[:n_samples], plant.ts, factor, 4)
+
+
+def test_regressor_matches_a_recursion_on_a_long_mimo_record():
+    # FFT convolution + doubling against the plain recursion (3 inputs, 2 outputs, 6 states,
+    # an odd length, poles up to 0.9995).  Measured column-relative difference ~1e-13.
+    rng = np.random.default_rng(5)
+    n, m, p, N = 6, 3, 2, 4001
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    A = Q @ np.diag([0.9995, 0.999, 0.99, 0.9, -0.5, 0.2]) @ Q.T
+    C = rng.standard_normal((p, n))
+    u = rng.standard_normal((N, m))
+    Phi = wb.identification.output_regressors(A, C, u)
+    ref = np.zeros((N, p, n + n * m))
+    S = np.zeros((m, n, n))  # S[j] = Σ_{t<k} A^(k-1-t) u_j(t)
+    A_k = np.eye(n)
+    for k in range(N):
+        ref[k, :, :n] = C @ A_k
+        for j in range(m):
+            ref[k, :, n + j * n:n + (j + 1) * n] = C @ S[j]
+            S[j] = A @ S[j] + np.eye(n) * u[k, j]
+        A_k = A_k @ A
+    ref = ref.reshape(N * p, -1)
+    got = Phi[:, :n + n * m]
+    err = np.linalg.norm(got - ref, axis=0) / np.linalg.norm(ref, axis=0)
+    assert err.max() < 1e-11  # round-off of ~log2(N) products and an FFT of length 2N

@@ -55,6 +55,7 @@ from .identification import (
 from .lyapunov import solve_stein
 from .multirate import (
     ValidationResult,
+    identify_decimated,
     identify_multirate,
     resample_model,
     suggest_order,
@@ -94,7 +95,8 @@ __all__ = [
     "certify_dare", "certify_design", "certify_h2", "certify_stability", "close_loop",
     "compliance_from_inertance", "continuous_model", "continuous_poles", "dc_gain",
     "default_bias_filter", "design_lqg", "double_integration_estimate", "double_integrator",
-    "frequency_response", "hankel_singular_values", "identify_inertance", "identify_multirate",
+    "frequency_response", "hankel_singular_values", "identify_decimated", "identify_inertance",
+    "identify_multirate",
     "identity_filter", "magnitude_db", "markov_parameters", "mechanical_plant",
     "paper_backward_path_filter", "paper_reference_filter", "plant_polytope", "pole_error",
     "refine_pem", "relative_markov_error", "resample_model", "simulate_experiment",

@@ -7,6 +7,15 @@ instants, the exact zero-order-hold discretization at ``hold · t_s``: identify 
 to continuous time (``logm``, the inverse of ZOH) and discretize again at the control rate
 (scipy's ``cont2discrete``).  Output matrices and the bias are rate-independent.
 
+A record whose excitation was *not* held (white noise at the control rate) can still be
+identified at a slow rate: :func:`identify_decimated` low-pass filters force and acceleration
+with the same zero-phase anti-aliasing filter and keeps every `factor`-th sample
+(``scipy.signal.decimate``).  Filtering both signals with one LTI filter leaves the input–output
+relation, the poles and the (unit-DC-gain filtered) bias unchanged, so A and C_acc come from the
+slow record; the slow-rate B and D are not the ZOH ones (the filtered input is not piecewise
+constant), so B, D_acc, x0 and v are refitted by least squares on the full control-rate record
+with A and C_acc fixed.
+
 Validation on held-out data follows MATLAB's ``compare`` and ``resid``: the initial state and
 the bias are re-estimated by least squares on the validation record, the fit is
 ``100 (1 − ‖y − ŷ‖ / ‖y − mean y‖)`` per channel, and the residual autocorrelation for lags
@@ -27,12 +36,13 @@ from .errors import InputError
 from .identification import (
     InertanceModel,
     as_inertance_model,
+    fit_output_parameters,
     identify_inertance,
     markov_parameters,
 )
 
-__all__ = ["identify_multirate", "suggest_order", "ValidationResult", "validate_model",
-           "resample_model"]
+__all__ = ["identify_multirate", "identify_decimated", "decimate", "suggest_order",
+           "ValidationResult", "validate_model", "resample_model"]
 
 
 def suggest_order(singular_values, *, max_order: int | None = None) -> int:
@@ -119,6 +129,92 @@ def identify_multirate(u, y_acc, ts: float, hold: int, order: int, *, block_rows
                 "algorithm": slow.settings["algorithm"] + f"; identified at {hold} x ts, "
                              "converted through continuous time"}
     return replace(fast, settings=settings, elapsed_s=time.perf_counter() - t0)
+
+
+def decimate(x, factor: int) -> np.ndarray:
+    """Anti-alias filter and keep every `factor`-th sample, along axis 0.
+
+    ``scipy.signal.decimate`` (zero-phase order-8 Chebyshev I, passband to 80 % of the new
+    Nyquist frequency), applied in stages of at most 13 as its documentation advises for large
+    factors.
+
+    Parameters
+    ----------
+    x : (N, channels) array_like
+        The signal, samples along axis 0.
+    factor : int
+        Decimation factor, with no prime divisor above 13 (checked by
+        :func:`identify_decimated`).
+    """
+    x = np.asarray(x, dtype=float)
+    while factor > 1:
+        step = next(f for f in range(min(factor, 13), 1, -1) if factor % f == 0)
+        x = scipy.signal.decimate(x, step, axis=0, zero_phase=True)
+        factor //= step
+    return x
+
+
+def identify_decimated(u, y_acc, ts: float, factor: int, order: int, *, block_rows: int = 40,
+                       estimate_bias: bool = True) -> InertanceModel:
+    """Identify a control-rate record at ``factor · ts`` after anti-alias filtering.
+
+    For records excited at the control rate (no hold) with sensor noise, where PO-MOESP at the
+    control rate fails (NOTES §3).  See the module docstring for the steps.
+
+    Parameters
+    ----------
+    u, y_acc : (N, m), (N, p) array_like
+        Force and biased acceleration at the control rate.
+    ts : float
+        Control-rate sampling time (s).
+    factor : int
+        Decimation factor (≥ 2); the slow rate ``1 / (factor · ts)`` must stay well above the
+        plant's bandwidth (the filter passes 80 % of the slow Nyquist frequency).  Factors with
+        prime divisors above 13 are not supported.
+    order, block_rows, estimate_bias
+        As in :func:`~workbench.identification.identify_inertance`, at the slow rate.
+
+    Returns
+    -------
+    InertanceModel
+        At the control rate; ``settings["slow_model"]`` keeps the slow-rate identification.
+
+    Raises
+    ------
+    InputError
+        On malformed data, a bad factor, or too few samples after decimation.
+    NumericalError, AssumptionError
+        From the slow identification or its conversion through continuous time.
+    """
+    t0 = time.perf_counter()
+    ts = as_positive_scalar(ts, "ts")
+    factor = as_int(factor, "factor", minimum=2)
+    u = as_signal(u, "u")
+    y = as_signal(y_acc, "y_acc")
+    if u.shape[0] != y.shape[0]:
+        raise InputError(f"u and y_acc should have the same number of samples; got "
+                         f"{u.shape[0]} and {y.shape[0]}.")
+    rest = factor
+    for f in range(13, 1, -1):
+        while rest % f == 0:
+            rest //= f
+    if rest != 1:
+        raise InputError(f"factor {factor} has a prime divisor above 13 ({rest}); choose a "
+                         "factor made of 2, 3, 5, 7, 11 and 13 (for example 20, 50 or 100).")
+    # scipy's decimate needs a record longer than its filter's padding at every stage.
+    if u.shape[0] < 30 * factor:
+        raise InputError(f"{u.shape[0]} samples are too few to decimate by {factor}; need at "
+                         f"least {30 * factor}.")
+    slow = identify_inertance(decimate(u, factor), decimate(y, factor), factor * ts, order,
+                              block_rows=block_rows, estimate_bias=estimate_bias)
+    fast = resample_model(slow, ts)
+    refit = fit_output_parameters(fast.A, fast.C_acc, u, y, estimate_bias=estimate_bias)
+    settings = {**slow.settings, "decimation": factor, "slow_ts": factor * ts,
+                "slow_model": slow, "n_samples": u.shape[0],
+                "algorithm": slow.settings["algorithm"] + f"; A, C_acc from the record decimated "
+                             f"by {factor}, converted through continuous time; B, D_acc, x0, v "
+                             f"refitted at the control rate"}
+    return replace(fast, settings=settings, elapsed_s=time.perf_counter() - t0, **refit)
 
 
 @dataclass(frozen=True, repr=False)

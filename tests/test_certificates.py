@@ -108,14 +108,42 @@ def test_paper_estimator_equation_certified_in_closed_form(paper_problems, varia
     assert cert.dual_min_eig >= 1 - 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason="known limitation: the paper's estimator LMI has an "
-                   "interior only 2.3e-9 wide (closed-loop pole at 1 - 2.5e-9), and Clarabel "
-                   "does not converge on it in any basis tried; see reports/dare_vs_sdp")
 @pytest.mark.parametrize("variant", ["consistent", "as-printed"])
-def test_paper_estimator_equation_sdp(paper_problems, variant):
+def test_paper_estimator_equation_certified_by_sdp(paper_problems, variant):
+    # The estimator LMI has an interior 2.3e-9 wide (closed-loop pole 1 − 2.5e-9): every
+    # formulation in P fails and "auto" falls back to the centered one (SDP in the correction,
+    # residual in long double), whose answer agrees with the 40-digit reference to 3.7e-14
+    # (consistent variant).
     A, B, Q, R, S, P = _equations(paper_problems[variant, 1e-6])["estimator"]
     cert = certify_dare(A, B, Q, R, S, P=P, name="estimator")
     assert cert.certified, cert.verdict
+    assert cert.sdp.formulation.startswith("centered") and cert.sdp.status == "optimal"
+    assert cert.sdp_difference <= 1e-7  # measured 1.4e-10 / 2.1e-10: the DARE's own error
+    # States that no noise drives carry no estimation error (measured 4 and 6).
+    assert cert.sdp.reduced_states == {"consistent": 4, "as-printed": 6}[variant]
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e-12, 1e-10, 1e-9])
+def test_centered_sdp_does_not_just_return_its_center(paper_problems, offset):
+    # Started from a center `offset` (relative) away from the DARE solution, the centered SDP
+    # lands on the same answer: it solves the SDP, not the center.  Against the 40-digit
+    # reference its error is measured 2.4e-14 to 3.8e-14, the DARE solution's 1.4e-10.
+    from workbench.certificates import sdp_dare
+    from workbench.riccati import dare_reference
+
+    A, B, Q, R, S, P = _equations(paper_problems["consistent", 1e-6])["estimator"]
+    ref = np.asarray(dare_reference(A, B, Q, R, S, X0=P)[0], dtype=float)
+    res = sdp_dare(A, B, Q, R, S, P_ref=P * (1 + offset), formulation="centered")
+    assert res.status == "optimal"
+    assert np.linalg.norm(res.P - ref) <= 1e-12 * np.linalg.norm(ref)
+
+
+def test_centered_sdp_far_from_the_solution_fails_instead_of_agreeing(paper_problems):
+    # A 1e-6 wrong center is outside the centered formulation's basin (measured: Clarabel
+    # stops, "insufficient progress"); whatever it returns is checked, never a certificate.
+    A, B, Q, R, S, P = _equations(paper_problems["consistent", 1e-6])["estimator"]
+    cert = certify_dare(A, B, Q, R, S, P=P * (1 + 1e-6), formulation="centered")
+    assert not cert.certified
 
 
 @pytest.mark.parametrize("case", ["control", "estimator", "random"])

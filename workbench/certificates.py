@@ -42,6 +42,21 @@ class, found by measurement on the paper's 12-state augmented problems, where th
 3. *Clarabel at tight tolerances* (1e-10 gap and feasibility): its iterates are infeasible by the
    feasibility tolerance, and along closed-loop modes near the unit circle that error is
    amplified by 1/(1 − ρ²).
+4. *Where even that fails* (the paper's estimator equation: closed-loop pole 1 − 2.5e-9, an LMI
+   interior 2.3e-9 wide, no basis above converges), *the SDP is written in the correction*
+   ``Δ = P − P_k`` around a center ``P_k`` and re-centered, as in iterative refinement.  With
+   ``K_k`` the gain of ``P_k`` and the congruence ``N = [[I, 0], [K_k, I]]``,
+   ``Nᵀ M(P_k + Δ) N = Nᵀ M(P_k) N + [[A_clᵀ Δ A_cl − Δ, A_clᵀ Δ B], [Bᵀ Δ A_cl, Bᵀ Δ B]]``
+   exactly, for any ``K_k``; the constant term, whose upper-left block is the Riccati residual
+   of ``P_k``, is evaluated in extended precision (``numpy.longdouble``: 80 bits on x86-64
+   Linux) in the user's data, ``Δ = δ X`` with ``δ`` the residual's norm, and the first block
+   row and column are divided by ``√δ``, so Clarabel sees data of order one.  Each step is the
+   same SDP (maximize tr P over the same LMI set), so the answer does not depend on the
+   center in exact arithmetic; numerically Clarabel converges when the center is within about
+   1e-9 (relative) of the solution, which every DARE solution here is, and stops ("insufficient
+   progress") from a 1e-8 or 1e-6 wrong center rather than agreeing with it.  On the estimator
+   equation it returns P 3.7e-14 from the 40-digit reference in two steps (the DARE solution
+   is 1.4e-10 from it).  ``formulation="auto"`` uses it after the others.
 
 Solver status is never the verdict: the returned P is checked independently (eigenvalues of M(P),
 its Riccati residual, its distance to the DARE solution).
@@ -63,7 +78,8 @@ from .lyapunov import solve_stein, stein_residual
 from .riccati import balancing_scales, dare_residual, rescale_dare, solve_dare
 
 __all__ = ["DareCertificate", "SdpResult", "certify_dare", "lmi_matrix", "zero_cost_subspace",
-           "sdp_dare", "solve_problem", "balancing_scales", "TOLERANCES", "FORMULATIONS"]
+           "sdp_dare", "solve_problem", "balancing_scales", "TOLERANCES", "FORMULATIONS",
+           "CENTERED_MAX_STEPS", "CENTERED_STEP_TOL"]
 
 #: Default acceptance tolerances of a certificate, with their reasons.
 TOLERANCES = {
@@ -180,7 +196,7 @@ def _complement(V, n):
     return q[:, V.shape[1]:n]
 
 
-FORMULATIONS = ("auto", "structured", "whitened", "naive")
+FORMULATIONS = ("auto", "structured", "whitened", "centered", "naive")
 
 #: Reduced state dimension up to which ``formulation="auto"`` uses the whitened basis.
 AUTO_WHITENED_MAX_STATES = 16
@@ -212,13 +228,17 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
         module docstring); its sparse LMI is 10× faster than the dense forms at n = 48.
         ``"whitened"``: the same with the basis that whitens P_ref (dense O(n⁴) coefficients;
         the more robust on the paper's ill-conditioned problems).  Both need `P_ref`.
+        ``"centered"``: the SDP in the correction around re-centered iterates starting at
+        P_ref, whitened basis, residual in extended precision (module docstring, step 4); it
+        needs P_ref within about 1e-9 of the solution.
         ``"naive"``: the LMI as written, with the solver's default tolerances (the baseline the
         study measures).  ``"auto"`` (default) tries, until the solver reports "optimal":
         whitened, whitened after a power-of-two Jacobi scaling of P_ref, whitened with a 1e-12
         eigenvalue floor, then structured, for n ≤ :data:`AUTO_WHITENED_MAX_STATES`; structured
-        then whitened above.  The paper's E_u ≤ 1e-6 control equations converge in one basis
-        and not in another that differs only by a diagonal scaling, hence the sequence; the
-        answer is checked independently whichever basis produced it.
+        then whitened above; centered last in both cases.  The paper's E_u ≤ 1e-6 control
+        equations converge in one basis and not in another that differs only by a diagonal
+        scaling, hence the sequence; the answer is checked independently whichever basis
+        produced it.
     solver : str
         A cvxpy solver name: ``"CLARABEL"`` (default) or ``"SCS"``.
     tol : float
@@ -231,6 +251,8 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
         Print the solver's log.
     """
     n = np.asarray(A).shape[0]
+    if formulation == "centered":
+        return _sdp_centered(A, B, Q, R, S, P_ref, solver, tol, floor, max_iter, verbose)
     if formulation != "auto":
         return _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor,
                          formulation == "structured", max_iter, verbose)
@@ -239,10 +261,14 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
                 ("whitened", 1e-12, False), ("structured", floor, True)]
     else:
         plan = [("structured", floor, True), ("whitened", floor, False)]
+    plan.append(("centered", floor, False))
     attempts, first = [], None
     for form, fl, prescale in plan:
-        res = _sdp_once(A, B, Q, R, S, P_ref, form, solver, tol, fl, prescale, max_iter,
-                        verbose)
+        if form == "centered":
+            res = _sdp_centered(A, B, Q, R, S, P_ref, solver, tol, fl, max_iter, verbose)
+        else:
+            res = _sdp_once(A, B, Q, R, S, P_ref, form, solver, tol, fl, prescale, max_iter,
+                            verbose)
         attempts.append(f"{res.formulation}: {res.status}")
         first = first or res
         if res.status == "optimal":
@@ -252,6 +278,64 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
     return SdpResult(**{**res.__dict__, "attempts": tuple(attempts)})
 
 
+def _conditioned_basis(A, B, Q, R, S, P_ref, formulation, floor, prescale):
+    """Steps 1–2 of the module docstring: ``(A, B, Q, R, S, P_ref)`` after the exact Jacobi
+    scaling ``d``, and ``Tc, T, U`` with ``x = Tc T ξ``, ``u = U ν``; ``Tc`` spans the states
+    that carry cost."""
+    n, m = B.shape
+    if formulation == "naive":
+        return (A, B, Q, R, S, P_ref), np.ones(n), np.eye(n), np.eye(n), np.eye(m)
+    if P_ref is None:
+        raise InputError(f"the {formulation} SDP formulation needs P_ref (the DARE "
+                         "solution).")
+    # Exact power-of-two Jacobi scaling of P_ref first (diag P_ref ≈ 1 where it is not
+    # zero), so that the rank decisions below and the basis do not depend on how the user
+    # scaled the states: a 2^±20 spread broke them.
+    dp = np.abs(np.diag(P_ref))
+    live = dp > 1e-14 * max(dp.max(initial=0.0), 1e-300)
+    d_bal = np.where(live, 2.0 ** np.round(-0.5 * np.log2(np.where(live, dp, 1.0))), 1.0)
+    if not prescale:
+        d_bal = np.ones(n)
+    # States only: the input scaling below (R + BᵀP_ref B = I) handles the inputs.
+    A, B, Q, R, S = rescale_dare(A, B, Q, R, S, d_bal)
+    P_ref = P_ref * np.outer(d_bal, d_bal)
+    V = zero_cost_subspace(A, Q, S)
+    # The reduction is structural; P_ref only double-checks it (P vanishes there).
+    if V.shape[1] and np.linalg.norm(P_ref @ V) > 1e-8 * np.linalg.norm(P_ref):
+        V = V[:, :0]
+    Tc = _complement(V, n)
+    Pr = Tc.T @ P_ref @ Tc
+    Pr = (Pr + Pr.T) / 2
+    if formulation in ("whitened", "centered"):
+        w, Uw = np.linalg.eigh(Pr)  # P may be indefinite when Q is (DAREX #4)
+        w = np.abs(w)
+        T = Uw / np.sqrt(np.maximum(w, floor * max(w.max(initial=0.0), 1e-300)))
+    else:
+        T = _block_diagonal_basis(Tc.T @ A @ Tc)
+        dP = np.abs(np.diag(T.T @ Pr @ T))
+        T = T / np.sqrt(np.maximum(dP, floor * max(dP.max(initial=0.0), 1e-300)))
+    Br = Tc.T @ B
+    G = R + Br.T @ Pr @ Br
+    U = np.linalg.inv(np.linalg.cholesky((G + G.T) / 2)).T
+    return (A, B, Q, R, S, P_ref), d_bal, Tc, T, U
+
+
+def _solver_options(formulation, solver, tol, max_iter) -> dict:
+    if formulation != "naive" and solver == "CLARABEL":
+        return dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, tol_ktratio=1e-8,
+                    max_iter=max_iter)
+    if formulation != "naive" and solver == "SCS":
+        return dict(eps_abs=tol, eps_rel=tol, max_iters=20_000)
+    return {}
+
+
+def _solver_stats(prob):
+    stats = prob.solver_stats
+    solve_time = float(stats.solve_time) if stats is not None and stats.solve_time else float("nan")
+    iters = getattr(stats, "num_iters", None) if stats is not None else None
+    return solve_time, iters
+
+
 def _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, max_iter,
               verbose) -> SdpResult:
     import cvxpy as cp
@@ -259,45 +343,11 @@ def _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, m
     n, m = B.shape
     S = np.zeros((n, m)) if S is None else S
     t_wall = time.perf_counter()
-    if formulation == "naive":
-        Tc, T, U = np.eye(n), np.eye(n), np.eye(m)
-        reduced = 0
-    elif formulation in ("structured", "whitened"):
-        if P_ref is None:
-            raise InputError(f"the {formulation} SDP formulation needs P_ref (the DARE "
-                             "solution).")
-        # Exact power-of-two Jacobi scaling of P_ref first (diag P_ref ≈ 1 where it is not
-        # zero), so that the rank decisions below and the basis do not depend on how the user
-        # scaled the states: a 2^±20 spread broke them.
-        dp = np.abs(np.diag(P_ref))
-        live = dp > 1e-14 * max(dp.max(initial=0.0), 1e-300)
-        d_bal = np.where(live, 2.0 ** np.round(-0.5 * np.log2(np.where(live, dp, 1.0))), 1.0)
-        if not prescale:
-            d_bal = np.ones(n)
-        # States only: the input scaling below (R + BᵀP_ref B = I) handles the inputs.
-        A, B, Q, R, S = rescale_dare(A, B, Q, R, S, d_bal)
-        P_ref = P_ref * np.outer(d_bal, d_bal)
-        V = zero_cost_subspace(A, Q, S)
-        # The reduction is structural; P_ref only double-checks it (P vanishes there).
-        if V.shape[1] and np.linalg.norm(P_ref @ V) > 1e-8 * np.linalg.norm(P_ref):
-            V = V[:, :0]
-        Tc = _complement(V, n)
-        reduced = V.shape[1]
-        Pr = Tc.T @ P_ref @ Tc
-        Pr = (Pr + Pr.T) / 2
-        if formulation == "whitened":
-            w, Uw = np.linalg.eigh(Pr)  # P may be indefinite when Q is (DAREX #4)
-            w = np.abs(w)
-            T = Uw / np.sqrt(np.maximum(w, floor * max(w.max(initial=0.0), 1e-300)))
-        else:
-            T = _block_diagonal_basis(Tc.T @ A @ Tc)
-            dP = np.abs(np.diag(T.T @ Pr @ T))
-            T = T / np.sqrt(np.maximum(dP, floor * max(dP.max(initial=0.0), 1e-300)))
-        Br = Tc.T @ B
-        G = R + Br.T @ Pr @ Br
-        U = np.linalg.inv(np.linalg.cholesky((G + G.T) / 2)).T
-    else:
+    if formulation not in ("naive", "structured", "whitened"):
         raise InputError(f"formulation should be one of {FORMULATIONS}; got {formulation!r}.")
+    (A, B, Q, R, S, P_ref), d_bal, Tc, T, U = _conditioned_basis(A, B, Q, R, S, P_ref,
+                                                                 formulation, floor, prescale)
+    reduced = n - Tc.shape[1]
     # Reduced, transformed data: x = Tc T ξ, u = U ν.
     Ti = np.linalg.inv(T)
     Ah = Ti @ (Tc.T @ A @ Tc) @ T
@@ -315,29 +365,88 @@ def _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, m
     M12 = Ah.T @ P @ Bh + Sh
     M = cp.bmat([[Ah.T @ P @ Ah - P + Qh, M12], [M12.T, Rh + Bh.T @ P @ Bh]])
     prob = cp.Problem(cp.Maximize(cp.trace(P)), [(M + M.T) / 2 >> 0])
-    opts = {}
-    if formulation != "naive" and solver == "CLARABEL":
-        opts = dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, tol_ktratio=1e-8,
-                    max_iter=max_iter)
-    elif formulation != "naive" and solver == "SCS":
-        opts = dict(eps_abs=tol, eps_rel=tol, max_iters=20_000)
-    status, _ = solve_problem(prob, solver, verbose=verbose, **opts)
-    stats = prob.solver_stats
-    solve_time = float(stats.solve_time) if stats is not None and stats.solve_time else float("nan")
-    iters = getattr(stats, "num_iters", None) if stats is not None else None
+    status, _ = solve_problem(prob, solver, verbose=verbose,
+                              **_solver_options(formulation, solver, tol, max_iter))
+    solve_time, iters = _solver_stats(prob)
     P_full = None
     if P.value is not None:
         Ph = (P.value + P.value.T) / 2
         P_full = Tc @ (Ti.T @ Ph @ Ti) @ Tc.T
-        P_full = (P_full + P_full.T) / 2
-        if formulation != "naive":
-            P_full = P_full / np.outer(d_bal, d_bal)
+        P_full = (P_full + P_full.T) / 2 / np.outer(d_bal, d_bal)
     label = formulation
     if formulation == "whitened":
         label += f" (floor {floor:g}{', Jacobi-scaled' if prescale else ''})"
     return SdpResult(P=P_full, status=str(status), solver=solver, solve_time_s=solve_time,
                      wall_time_s=time.perf_counter() - t_wall, iterations=iters,
                      formulation=label, reduced_states=reduced)
+
+
+#: Re-centerings of the ``"centered"`` formulation, and the relative step at which it stops.
+CENTERED_MAX_STEPS = 6
+CENTERED_STEP_TOL = 1e-13
+
+
+def _sdp_centered(A, B, Q, R, S, P_ref, solver, tol, floor, max_iter, verbose) -> SdpResult:
+    """Step 4 of the module docstring: the SDP in the correction around re-centered iterates."""
+    import cvxpy as cp
+
+    n, m = B.shape
+    S = np.zeros((n, m)) if S is None else S
+    t_wall = time.perf_counter()
+    (A, B, Q, R, S, P_ref), d_bal, Tc, T, U = _conditioned_basis(A, B, Q, R, S, P_ref,
+                                                                 "centered", floor, False)
+    W = Tc @ T  # x = W ξ on the states with cost
+    Wp = np.linalg.solve(T, Tc.T)  # ξ = Wp x there
+    ld = np.longdouble  # 80-bit on x86-64 Linux; equal to double on some platforms
+    Al, Bl, Ql, Rl, Sl = (x.astype(ld) for x in (A, B, Q, R, S))
+    Pk = P_ref.astype(ld)
+    status, solve_time, iters, steps = "not run", 0.0, 0, []
+    for _ in range(CENTERED_MAX_STEPS):
+        Pd = Pk.astype(float)
+        G = R + B.T @ Pd @ B
+        K = -np.linalg.solve((G + G.T) / 2, B.T @ Pd @ A + S.T)
+        Kl = K.astype(ld)
+        # N = [[I, 0], [K, I]]: Nᵀ M(P_k) N in extended precision, exact for any K.
+        M12 = Al.T @ Pk @ Bl + Sl
+        M22 = Rl + Bl.T @ Pk @ Bl
+        C11 = Al.T @ Pk @ Al - Pk + Ql + M12 @ Kl + Kl.T @ M12.T + Kl.T @ M22 @ Kl
+        C12 = M12 + Kl.T @ M22
+        c11 = W.T @ ((C11 + C11.T) / 2).astype(float) @ W
+        c12 = W.T @ C12.astype(float) @ U
+        c22 = U.T @ M22.astype(float) @ U
+        delta = float(np.linalg.norm(c11))
+        if delta == 0.0:
+            break
+        Ah = Wp @ (A + B @ K) @ W
+        Bh = Wp @ B @ U
+        X = cp.Variable(Ah.shape, symmetric=True)
+        sd = np.sqrt(delta)
+        top = c12 / sd + sd * (Ah.T @ X @ Bh)
+        Mx = cp.bmat([[c11 / delta + Ah.T @ X @ Ah - X, top],
+                      [top.T, c22 + delta * (Bh.T @ X @ Bh)]])
+        prob = cp.Problem(cp.Maximize(cp.trace(X)), [(Mx + Mx.T) / 2 >> 0])
+        status, _ = solve_problem(prob, solver, verbose=verbose,
+                                  **_solver_options("centered", solver, tol, max_iter))
+        t_s, it = _solver_stats(prob)
+        solve_time += t_s if np.isfinite(t_s) else 0.0
+        iters += it or 0
+        if X.value is None:
+            break
+        D = delta * (Wp.T @ ((X.value + X.value.T) / 2) @ Wp)
+        Pk = Pk + D.astype(ld)
+        Pk = (Pk + Pk.T) / 2
+        steps.append(float(np.linalg.norm(D) / max(np.linalg.norm(Pd), 1e-300)))
+        if steps[-1] <= CENTERED_STEP_TOL:
+            break
+    P_full = None
+    if steps:
+        P_full = Pk.astype(float) / np.outer(d_bal, d_bal)
+        P_full = (P_full + P_full.T) / 2
+    label = (f"centered (whitened, floor {floor:g}; {len(steps)} step(s), last relative step "
+             + (f"{steps[-1]:.1e})" if steps else "none)"))
+    return SdpResult(P=P_full, status=str(status), solver=solver, solve_time_s=solve_time,
+                     wall_time_s=time.perf_counter() - t_wall, iterations=iters,
+                     formulation=label, reduced_states=n - Tc.shape[1])
 
 
 @dataclass(frozen=True, repr=False)

@@ -197,7 +197,8 @@ def _interior_width(A, B, Q, R, S, P):
 
 
 def estimator_analysis(sc: Scenario) -> dict:
-    """Why the paper's estimator SDP fails: thin LMI interior, ill-conditioned equation."""
+    """Why the direct SDP formulations fail on the paper's estimator equation: thin LMI
+    interior, ill-conditioned equation; and what each formulation returns."""
     _, model, comp = _paper_model(sc.id_seed)
     d = wb.design_lqg(model, comp, E_u=1e-6, eps=1e-3)
     pr = d.problem
@@ -382,7 +383,8 @@ def _report(sc, s) -> str:
     est = [r for r in paper_sdp if r["name"].endswith("estimator")]
     ea = s["estimator_analysis"]
     att = "; ".join(f"{a['solver']} {a['formulation']}: {a['status'].split(':')[0]}"
-                    + (f" (P error {fmt(a['P_error'], 2)})" if a["P_error"] is not None else "")
+                    + (f" (differs from solve_dare's Y by {fmt(a['P_error'], 2)})"
+                       if a["P_error"] is not None else "")
                     + f" [{', '.join(t.split(':')[0] for t in a['tried'])}]"
                     for a in ea["sdp_attempts"])
     lines += [
@@ -397,8 +399,18 @@ def _report(sc, s) -> str:
         "(cvxpy compilation included). The naive SDP fails on "
         f"{sum(1 for r in ctrl if r['sdp_naive'].get('error'))} of them.",
         "",
-        f"Estimator equations ({len(est)} cases): no SDP returns an accurate P. On the "
-        f"consistent design at E_u = 1e-6: {att}. The estimator's closed loop has a pole at "
+        f"Estimator equations ({len(est)} cases): every formulation that solves for P "
+        "itself fails, and the workbench SDP falls back to the centered formulation (the SDP "
+        "in the correction around re-centered iterates, residual in extended precision, "
+        "`workbench.certificates` step 4): "
+        + "; ".join(f"{r['name']}: {r['sdp_clarabel'].get('status') or 'fails'}, "
+                    f"{r['sdp_clarabel'].get('formulation', '')}, P error "
+                    f"{fmt(r['sdp_clarabel'].get('P_error', np.nan), 2)} against the 40-digit "
+                    f"reference (solve_dare: {fmt(r['workbench'].get('P_error', np.nan), 2)}), "
+                    f"{fmt(r['sdp_clarabel']['time_s'], 2)} s wall time"
+                    for r in est)
+        + f". Attempt by attempt on the consistent design at E_u = 1e-6: {att}. Why the "
+        f"direct formulations fail: the estimator's closed loop has a pole at "
         f"{ea['estimator_rho']:.10f} (the W_r zero at z = 1 seen through ε = 1e-3 measurement "
         "noise). Along that mode the LMI's interior is thin: the largest t with M(P) ⪰ t I and "
         "−2I ⪯ P ⪯ 2I (whitened basis) is "
@@ -409,9 +421,14 @@ def _report(sc, s) -> str:
         "perturbations of 1e-10 in its data move Y by "
         f"{fmt(ea['sensitivity_1e-10']['V_perturbed'], 2)} (V) and "
         f"{fmt(ea['sensitivity_1e-10']['W_scaled'], 2)} (W), and solve_dare's own accuracy "
-        f"estimate is {fmt(ea['estimator_accuracy_estimate'], 2)}. These solutions are "
-        "certified by the closed-form dual certificate instead (table above): feasible to "
-        "round-off and optimal up to the reported gap.",
+        f"estimate is {fmt(ea['estimator_accuracy_estimate'], 2)}: an interior-point method "
+        "whose iterates are infeasible by 1e-10 of the data cannot resolve it. The centered "
+        "formulation evaluates the constant part of the LMI (the Riccati residual of the "
+        "center) in long double in the user's coordinates and gives Clarabel only the "
+        "correction, scaled to order one. Scaling by the residual δ widens the interior to "
+        "t/δ, so it converges when the center is within about 1e-9 to 1e-8 of the solution "
+        "(solve_dare's Y is) and fails, never agrees, from a 1e-6 wrong one "
+        "(tests/test_certificates.py).",
         "",
         "## Cost against size",
         "",

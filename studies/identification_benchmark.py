@@ -10,7 +10,11 @@ the control rate (60 s); and 300 s records with the excitation held for 100 samp
 and with 5 % noise, identified at the hold rate.  Every tool gets the same arrays.  Peers have
 no bias input, so they get mean-removed data and their bias estimate is
 ``mean(y) − G(1) mean(u)``; their hold-rate models are converted to the control rate with the
-workbench's ``resample_model`` (they have no such step).  Each (case, tool) runs in a fresh
+workbench's ``resample_model`` (they have no such step).  On the control-rate records the
+workbench is run twice: PO-MOESP on the record as it is, and ``identify_decimated`` (the
+record anti-alias filtered and decimated by 50, A and C from there, B, D, x0, v refitted at the
+control rate); ctrlsys on the same decimated record shows what the preprocessing alone gives a
+peer.  Each (case, tool) runs in a fresh
 process, which reports the wall time of the identification call and the growth of the peak
 resident set size during it.
 """
@@ -46,10 +50,15 @@ except ImportError:  # pragma: no cover
     from paths import report_dir, write_outputs
 
 TOOLS = (("workbench", "workbench (PO-MOESP + bias)", None),
+         ("workbench_dec", "workbench, decimated ×50 (identify_decimated)", None),
          ("nfoursid", "nfoursid (N4SID)", "nfoursid"),
          ("sippy", "SIPPY N4SID", "sippy_unipi"),
          ("ctrlsys", "ctrlsys IB01AD/BD/CD (MOESP)", "ctrlsys"),
+         ("ctrlsys_dec", "ctrlsys on the same decimated record", "ctrlsys"),
          ("era", "python-control markov + ERA", None))
+WORKBENCH = ("workbench", "workbench_dec")
+CHECKS = ("ctrlsys_dec",)  # not a peer: a peer given the workbench's preprocessing
+DECIMATED = ("workbench_dec", "ctrlsys_dec")  # run on control-rate records only
 
 
 @dataclass(frozen=True)
@@ -60,8 +69,10 @@ class Scenario:
     slow_block_rows: int = 40
     hold: int = 100
     era_lags: int = 200
+    decimation: int = 50
     markov_horizon: int = 10_000
     seeds: tuple = (1, 2, 3, 4)
+    spread_seeds: tuple = (2, 7, 8, 9, 10)
 
 
 CASES = (("control rate, noise-free, 20 s", 20.0, 1, 0.0),
@@ -76,11 +87,19 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _identify(tool, u, y, ts, n, block_rows, era_lags):
-    """(A, B, C, D, v) from one tool; u, y at the identification rate."""
+def _identify(tool, u, y, ts, n, block_rows, era_lags, factor):
+    """(A, B, C, D, v, ts_model) from one tool; u, y at the identification rate."""
     if tool == "workbench":
         m = wb.identify_inertance(u, y, ts, n, block_rows=block_rows)
-        return m.A, m.B, m.C_acc, m.D_acc, m.v
+        return m.A, m.B, m.C_acc, m.D_acc, m.v, ts
+    if tool == "workbench_dec":
+        m = wb.identify_decimated(u, y, ts, factor, n, block_rows=block_rows)
+        return m.A, m.B, m.C_acc, m.D_acc, m.v, ts
+    if tool == "ctrlsys_dec":
+        from workbench.multirate import decimate
+
+        return _identify("ctrlsys", decimate(u, factor), decimate(y, factor), ts * factor, n,
+                         block_rows, era_lags, factor)
     uc, yc = u - u.mean(axis=0), y - y.mean(axis=0)
     if tool == "nfoursid":
         import pandas as pd
@@ -126,10 +145,10 @@ def _identify(tool, u, y, ts, n, block_rows, era_lags):
     A, B, C, D = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C, D))
     G1 = C @ np.linalg.solve(np.eye(A.shape[0]) - A, B) + D
     v = y.mean(axis=0) - G1 @ u.mean(axis=0)
-    return A, B, C, D, v
+    return A, B, C, D, v, ts
 
 
-def _worker(path, tool, ts, hold, n, block_rows, era_lags, queue):
+def _worker(path, tool, ts, hold, n, block_rows, era_lags, factor, queue):
     try:
         data = np.load(path)
         u, y = data["u"], data["y"]
@@ -137,9 +156,11 @@ def _worker(path, tool, ts, hold, n, block_rows, era_lags, queue):
             u, y = u[::hold], y[::hold]
         before = _peak_rss_mb()
         t0 = time.perf_counter()
-        A, B, C, D, v = _identify(tool, u, y, ts * hold, n, block_rows, era_lags)
+        A, B, C, D, v, ts_model = _identify(tool, u, y, ts * hold, n, block_rows, era_lags,
+                                            factor)
         elapsed = time.perf_counter() - t0
-        queue.put({"A": A, "B": B, "C": C, "D": D, "v": v, "time_s": elapsed,
+        queue.put({"A": A, "B": B, "C": C, "D": D, "v": v, "ts_model": ts_model,
+                   "time_s": elapsed,
                    "peak_rss_growth_mb": _peak_rss_mb() - before, "error": None})
     except Exception as exc:  # every failure is recorded
         queue.put({"error": f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}",
@@ -150,7 +171,7 @@ def _run_isolated(path, tool, ts, hold, sc, block_rows):
     ctx = mp.get_context("spawn")
     q = ctx.Queue()
     p = ctx.Process(target=_worker, args=(str(path), tool, ts, hold, sc.order, block_rows,
-                                          sc.era_lags, q))
+                                          sc.era_lags, sc.decimation, q))
     p.start()
     try:
         res = q.get(timeout=900)
@@ -160,19 +181,21 @@ def _run_isolated(path, tool, ts, hold, sc, block_rows):
     return res
 
 
-def _metrics(res, plant, sc, hold):
+def _metrics(res, plant, sc):
     if res.get("error"):
         return {"error": res["error"]}
+    ts_model = float(res["ts_model"])
     model_slow = wb.InertanceModel(A=res["A"], B=res["B"], C_acc=res["C"], D_acc=res["D"],
                                    v=np.asarray(res["v"]), x0=np.zeros(res["A"].shape[0]),
-                                   ts=plant.ts * hold, singular_values=np.ones(1), settings={},
+                                   ts=ts_model, singular_values=np.ones(1), settings={},
                                    fit_percent=np.zeros(res["C"].shape[0]),
                                    residual_rms=np.zeros(res["C"].shape[0]), elapsed_s=0.0)
     out = {"time_s": res["time_s"], "peak_rss_growth_mb": res["peak_rss_growth_mb"],
            "bias_error": float(np.abs(np.asarray(res["v"]) - [5.0, 3.0]).max()),
            "spectral_radius": float(max(abs(np.linalg.eigvals(res["A"]))))}
     try:
-        model = model_slow if hold == 1 else wb.resample_model(model_slow, plant.ts)
+        model = (model_slow if np.isclose(ts_model, plant.ts)
+                 else wb.resample_model(model_slow, plant.ts))
         out["pole_error_rad_s"] = wb.pole_error(model.A, plant.A_ct, plant.ts)
         out["markov_rel_error"] = wb.relative_markov_error(model, plant, sc.markov_horizon)
     except Exception as exc:
@@ -198,30 +221,50 @@ def run(sc: Scenario) -> dict:
                 if not available[key]:
                     row["tools"][key] = {"error": "not installed (pip install -e '.[bench]')"}
                     continue
-                res = _run_isolated(path, key, plant.ts, hold, sc, br)
-                row["tools"][key] = _metrics(res, plant, sc, hold)
+                if key in DECIMATED and hold > 1:
+                    row["tools"][key] = {"skipped": "not run: the record is held, so every "
+                                                    "tool already identifies at the hold rate"}
+                    continue
+                res = _run_isolated(path, key, plant.ts, hold, sc,
+                                    sc.slow_block_rows if key in DECIMATED else br)
+                row["tools"][key] = _metrics(res, plant, sc)
             rows.append(row)
+    spread = []
+    if available["ctrlsys"]:
+        for seed in sc.spread_seeds:
+            d = wb.simulate_experiment(plant, duration=60.0, seed=seed, noise_std=0.01)
+            entry = {"seed": seed}
+            for key in ("workbench_dec", "ctrlsys_dec"):
+                A, B, C, D, v, ts_model = _identify(key, d.u, d.y_acc, plant.ts, sc.order,
+                                                    sc.slow_block_rows, sc.era_lags,
+                                                    sc.decimation)
+                entry[key] = _metrics({"A": A, "B": B, "C": C, "D": D, "v": v,
+                                       "ts_model": ts_model, "time_s": float("nan"),
+                                       "peak_rss_growth_mb": float("nan")}, plant, sc)
+            spread.append(entry)
     return {"scenario": asdict(sc), "cases": rows, "available": available,
-            "environment": environment()}
+            "seed_spread": spread, "environment": environment()}
 
 
 def _figure(out, s):
     rows = s["cases"]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), layout="constrained")
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.6), layout="constrained")
     x = np.arange(len(rows))
-    w = 0.16
+    w = 0.8 / len(TOOLS)
+    offset = (len(TOOLS) - 1) / 2
     for k, (key, label, _) in enumerate(TOOLS):
         pe = [r["tools"][key].get("pole_error_rad_s", np.nan) for r in rows]
         tt = [r["tools"][key].get("time_s", np.nan) for r in rows]
-        axes[0].bar(x + (k - 2) * w, np.clip(pe, 1e-14, 1e4), w, label=label)
-        axes[1].bar(x + (k - 2) * w, tt, w, label=label)
+        axes[0].bar(x + (k - offset) * w, np.clip(pe, 1e-14, 1e4), w, label=label)
+        axes[1].bar(x + (k - offset) * w, tt, w, label=label)
     for ax, yl in ((axes[0], "continuous-time pole error (rad/s)"),
                    (axes[1], "identification wall time (s)")):
         ax.set_yscale("log")
         ax.set_ylabel(yl)
         ax.set_xticks(x, [f"case {i + 1}" for i in x])
-    axes[0].legend(fontsize=7)
-    axes[0].set_title("Accuracy (missing bar: the tool failed)")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=4, fontsize=7)
+    axes[0].set_title("Accuracy (missing bar: failed or not run)")
     axes[1].set_title("Cost")
     save_figure(fig, out / "fig_benchmark.png")
 
@@ -245,6 +288,9 @@ def _report(sc, s) -> str:
         table = []
         for key, label, _ in TOOLS:
             e = r["tools"][key]
+            if e.get("skipped"):
+                table.append([label, e["skipped"], "", "", "", ""])
+                continue
             if e.get("error") and "pole_error_rad_s" not in e:
                 table.append([label, "fails: " + e["error"][:90], "", "", "", ""])
                 continue
@@ -255,11 +301,12 @@ def _report(sc, s) -> str:
                   markdown_table(["tool", "pole error (rad/s)", "Markov error", "bias error",
                                   "time (s)", "memory (MB)"], table), ""]
         ok = {k: v for k, v in r["tools"].items() if "pole_error_rad_s" in v}
-        if "workbench" in ok and len(ok) > 1:
-            best_peer = min((v["pole_error_rad_s"], k) for k, v in ok.items() if k != "workbench")
-            fastest = min((v["time_s"], k) for k, v in ok.items() if k != "workbench")
-            wbv = ok["workbench"]
-            lines += [f"Workbench pole error {fmt(wbv['pole_error_rad_s'])} against the best "
+        peers = {k: v for k, v in ok.items() if k not in WORKBENCH + CHECKS}
+        for key in (k for k in WORKBENCH if k in ok and peers):
+            best_peer = min((v["pole_error_rad_s"], k) for k, v in peers.items())
+            fastest = min((v["time_s"], k) for k, v in peers.items())
+            wbv = ok[key]
+            lines += [f"`{key}`: pole error {fmt(wbv['pole_error_rad_s'])} against the best "
                       f"peer's {fmt(best_peer[0])} ({best_peer[1]}); time "
                       f"{fmt(wbv['time_s'])} s against the fastest peer's "
                       f"{fmt(fastest[0])} s ({fastest[1]}), a ratio of "
@@ -267,15 +314,50 @@ def _report(sc, s) -> str:
     stand = []
     for i, r in enumerate(rows):
         ok = {k: v for k, v in r["tools"].items() if "pole_error_rad_s" in v}
-        if "workbench" not in ok:
-            stand.append(f"- Case {i + 1}: the workbench failed.")
-            continue
-        rank = 1 + sum(v["pole_error_rad_s"] < ok["workbench"]["pole_error_rad_s"]
-                       for k, v in ok.items() if k != "workbench")
-        useful = ok["workbench"]["pole_error_rad_s"] < 1.0
-        stand.append(f"- Case {i + 1} ({r['case']}): pole-error rank {rank} of {len(ok)}"
-                     + ("" if useful else "; no tool gives a usable model here (pole errors of "
-                        "hundreds of rad/s: the 1 kHz rate, NOTES §3)") + ".")
+        peers = {k: v for k, v in ok.items() if k not in WORKBENCH + CHECKS}
+        ranks = []
+        for key in WORKBENCH:
+            if r["tools"][key].get("skipped"):
+                continue
+            if key not in ok:
+                ranks.append(f"`{key}` failed")
+                continue
+            mine = ok[key]["pole_error_rad_s"]
+            rank = 1 + sum(v["pole_error_rad_s"] < mine for v in peers.values())
+            ranks.append(f"`{key}` rank {rank} of {len(peers) + 1} ({fmt(mine)} rad/s"
+                         + ("" if mine < 1.0 else ", unusable") + ")")
+        stand.append(f"- Case {i + 1} ({r['case']}): " + "; ".join(ranks)
+                     + " among the workbench method and the peers on the same record.")
+    dec_cases = [r for r in rows if not r["tools"]["workbench_dec"].get("skipped")]
+    direct_bad = [i + 1 for i, r in enumerate(rows)
+                  if r["tools"]["workbench"].get("pole_error_rad_s", np.inf) >= 1.0]
+    stand += ["", "On the control-rate records (cases "
+              + ", ".join(str(rows.index(r) + 1) for r in dec_cases) + ") the direct "
+              "PO-MOESP fit is the right one for noise-free data and fails with noise (case"
+              + ("s " if len(direct_bad) != 1 else " ")
+              + ", ".join(map(str, direct_bad)) + "), as every peer does on the record as it "
+              "is (NOTES §3: at 1 kHz the modes move by ~1e-4 of the unit circle per sample). "
+              f"Decimating first, by one factor for both records ({sc.decimation}: a "
+              f"{1 / (sc.decimation * 1e-3):g} Hz rate, ~70× the fastest mode; factors 20 to "
+              "100 gave 4e-4 to 3e-2 rad/s on case 2 when it was chosen), gives a usable model "
+              "on both. The preprocessing is not "
+              "the workbench's alone: the `ctrlsys_dec` row gives ctrlsys the same decimated "
+              "record. Its poles are about as good (the seed spread below), its Markov and "
+              "bias errors are not: it fits B and D at the slow rate, where the filtered input "
+              "is not piecewise constant, and removes the mean instead of identifying the bias."]
+    spread = s.get("seed_spread")
+    if spread:
+        table = [[str(r["seed"])] + [fmt(r[k][m]) for k in ("workbench_dec", "ctrlsys_dec")
+                                     for m in ("pole_error_rad_s", "markov_rel_error",
+                                               "bias_error")] for r in spread]
+        stand += ["", f"**Seed spread, case 2 conditions (1 % noise, 60 s, decimated by "
+                  f"{sc.decimation})**, identified in this process (times not compared):", "",
+                  markdown_table(["seed", "wb pole", "wb Markov", "wb bias", "ctrlsys pole",
+                                  "ctrlsys Markov", "ctrlsys bias"], table), "",
+                  "Pole error: identify_decimated is the smaller in "
+                  f"{_wins(spread, 'pole_error_rad_s')} of {len(spread)} seeds; Markov and "
+                  f"bias error in {_wins(spread, 'markov_rel_error')} and "
+                  f"{_wins(spread, 'bias_error')} of {len(spread)}."]
     lines += ["## Where the workbench stands", "", *stand, "",
               "Memory is the growth of the peak resident set size during the call; 0 means "
               "the call stayed below the peak the process had already reached by importing "
@@ -284,12 +366,18 @@ def _report(sc, s) -> str:
               "*Pole error (left) and identification time (right) per case and tool, log "
               "scales.*", "",
               "## Reproducibility", "",
-              "Seeds per case: " + ", ".join(str(r["seed"]) for r in rows) + ". Python "
+              "Seeds per case: " + ", ".join(str(r["seed"]) for r in rows) + "; seed spread: "
+              + ", ".join(map(str, sc.spread_seeds)) + ". Python "
               f"{s['environment']['python']}; "
               + ", ".join(f"{k} {v}" for k, v in s["environment"]["packages"].items())
-              + ". Peer versions: " + ", ".join(f"{m} {_version(m)}" for _, _, m in TOOLS if m)
+              + ". Peer versions: " + ", ".join(f"{m} {_version(m)}"
+                                             for m in dict.fromkeys(m for _, _, m in TOOLS if m))
               + ". Times vary from run to run.", ""]
     return "\n".join(lines)
+
+
+def _wins(spread, metric):
+    return sum(r["workbench_dec"][metric] < r["ctrlsys_dec"][metric] for r in spread)
 
 
 def _version(mod):

@@ -582,10 +582,10 @@ def _certificate_section(c: dict) -> list:
                         "gap / tr P", "dual residual", "SDP status", "‖P_sdp − P‖/‖P‖",
                         "verdict"], rows),
         "",
-        "The estimator equation's SDP does not converge: its closed loop has a pole at "
-        "1 − 2.5e-9, and the LMI's interior is only ~2e-9 wide there (reports/dare_vs_sdp). Its "
-        "solution is certified by the dual certificate alone: feasible to round-off and within "
-        "the stated gap of the maximal solution.",
+        "On the estimator equation (closed-loop pole at 1 − 2.5e-9, LMI interior ~2e-9 wide) "
+        "no SDP written in P converges; the SDP column is the centered formulation (the SDP in "
+        "the correction around re-centered iterates, its constant part in extended "
+        "precision; reports/dare_vs_sdp), which the automatic plan falls back to.",
         "",
         f"Closed-loop stability with the true plant: Lyapunov equation certificate "
         f"{'passed' if st['equation_certified'] else 'failed'} (residual "

@@ -239,3 +239,17 @@ def test_solve_dare_reports_accuracy_and_scaling(paper_problems):
 def test_no_solution_is_explained(A, B, Q, match):
     with pytest.raises(wb.NumericalError, match=match):
         wb.solve_dare(A, B, Q, np.eye(1))
+
+
+def test_badly_scaled_paper_equation_certified_by_sdp(paper_problems):
+    # x = diag(2^k) ξ with k spread over ±20 (exact): every formulation fails in the user's
+    # basis; the retry after the exact balancing of P's closed loop succeeds (measured P
+    # difference 3.8e-9 on the study's identified model).
+    A, B, Q, R, S, P = _equations(paper_problems["consistent", 1e-6])["control"]
+    D = 2.0 ** np.round(np.linspace(-20, 20, A.shape[0]))
+    As, Bs, Qs, Ss = A * D[None, :] / D[:, None], B / D[:, None], Q * np.outer(D, D), S * D[:, None]
+    Ps = wb.solve_dare(As, Bs, Qs, R, Ss).X
+    cert = certify_dare(As, Bs, Qs, R, Ss, P=Ps)
+    assert cert.certified, cert.verdict
+    assert cert.sdp_difference <= 1e-7
+    assert cert.sdp.formulation.startswith("balanced")

@@ -142,3 +142,25 @@ def test_statespace_accepted_where_a_model_is(plant, model):
     assert_allclose(v1.fit_percent, v2.fit_percent, rtol=1e-12)
     with pytest.raises(wb.InputError, match="discrete-time"):
         wb.as_inertance_model(__import__("control").ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]))
+
+
+def test_identify_decimate_matches_the_api(tmp_path, csv_record, capsys):
+    path, d = csv_record
+    out = tmp_path / "model.npz"
+    code, _, err = _run(capsys, "identify", path, "--order", 4, "--decimate", 20,
+                        "--block-rows", 40, "--out", out)
+    assert code == 0, err
+    api = wb.identify_decimated(d.u, d.y_acc, 1e-3, 20, 4, block_rows=40)
+    model, _, meta = files.load_model(out)
+    # Same samples to 17 digits, same arithmetic: equal to round-off.
+    assert_allclose(model.A, api.A, rtol=0, atol=1e-12)
+    assert_allclose(model.v, api.v, rtol=0, atol=1e-10)
+    assert model.ts == pytest.approx(1e-3)
+
+
+def test_identify_hold_and_decimate_exclude_each_other(tmp_path, csv_record, capsys):
+    path, _ = csv_record
+    code, _, err = _run(capsys, "identify", path, "--hold", 10, "--decimate", 20,
+                        "--out", tmp_path / "m.npz")
+    assert code == cli.EXIT_INPUT
+    assert "exclude each other" in err and "Traceback" not in err

@@ -52,11 +52,13 @@ class, found by measurement on the paper's 12-state augmented problems, where th
    Linux) in the user's data, ``Δ = δ X`` with ``δ`` the residual's norm, and the first block
    row and column are divided by ``√δ``, so Clarabel sees data of order one.  Each step is the
    same SDP (maximize tr P over the same LMI set), so the answer does not depend on the
-   center in exact arithmetic; numerically Clarabel converges when the center is within about
-   1e-9 (relative) of the solution, which every DARE solution here is, and stops ("insufficient
-   progress") from a 1e-8 or 1e-6 wrong center rather than agreeing with it.  On the estimator
-   equation it returns P 3.7e-14 from the 40-digit reference in two steps (the DARE solution
-   is 1.4e-10 from it).  ``formulation="auto"`` uses it after the others.
+   center in exact arithmetic.  Numerically Clarabel converges when the center is within about
+   1e-9 to 1e-8 (relative) of the solution, which every DARE solution here is: the LMI's
+   interior is 2.3e-9 wide in the whitened basis, the scaling by δ widens it to roughly
+   2.3e-9/δ, so the correction problem is well posed only while δ is below that width.  From
+   a 1e-7, 1e-6 or 1e-4 wrong center it stops ("insufficient progress") rather than agreeing.
+   On the estimator equation it returns P 3.7e-14 from the 40-digit reference in two steps
+   (the DARE solution is 1.4e-10 from it).  ``formulation="auto"`` uses it after the others.
 
 Solver status is never the verdict: the returned P is checked independently (eigenvalues of M(P),
 its Riccati residual, its distance to the DARE solution).
@@ -235,7 +237,9 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
         study measures).  ``"auto"`` (default) tries, until the solver reports "optimal":
         whitened, whitened after a power-of-two Jacobi scaling of P_ref, whitened with a 1e-12
         eigenvalue floor, then structured, for n ≤ :data:`AUTO_WHITENED_MAX_STATES`; structured
-        then whitened above; centered last in both cases.  The paper's E_u ≤ 1e-6 control
+        then whitened above; centered last in both cases; and if none reports "optimal", the
+        same plan once more after the exact power-of-two balancing of P_ref's closed loop
+        (:func:`~workbench.riccati.balancing_scales`).  The paper's E_u ≤ 1e-6 control
         equations converge in one basis and not in another that differs only by a diagonal
         scaling, hence the sequence; the answer is checked independently whichever basis
         produced it.
@@ -250,7 +254,34 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
     verbose : bool
         Print the solver's log.
     """
-    n = np.asarray(A).shape[0]
+    A, B, Q, R = (np.asarray(x, dtype=float) for x in (A, B, Q, R))
+    n, m = B.shape
+    S = np.zeros((n, m)) if S is None else np.asarray(S, dtype=float)
+    res = _sdp_plan(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, max_iter, verbose)
+    if res.status == "optimal" or formulation == "naive" or P_ref is None:
+        return res
+    # Every attempt failed in the user's basis: once more after the exact power-of-two
+    # balancing of P_ref's closed loop that certify_dare's checks use.  A 2^±20 state scaling
+    # of the paper's control equation defeats every formulation above, not this.
+    P_ref = np.asarray(P_ref, dtype=float)
+    try:
+        d, e = balancing_scales(A, B, R, S, P_ref)
+    except np.linalg.LinAlgError:
+        return res
+    bal = _sdp_plan(*rescale_dare(A, B, Q, R, S, d, e), P_ref * np.outer(d, d), formulation,
+                    solver, tol, floor, max_iter, verbose)
+    attempts = (res.attempts or (f"{res.formulation}: {res.status}",)) + tuple(
+        f"balanced, {a}" for a in (bal.attempts or (f"{bal.formulation}: {bal.status}",)))
+    if bal.status != "optimal" and res.P is not None:
+        return SdpResult(**{**res.__dict__, "attempts": attempts})
+    return SdpResult(**{**bal.__dict__, "attempts": attempts,
+                        "formulation": "balanced, " + bal.formulation,
+                        "P": None if bal.P is None else bal.P / np.outer(d, d)})
+
+
+def _sdp_plan(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, max_iter,
+              verbose) -> SdpResult:
+    n = A.shape[0]
     if formulation == "centered":
         return _sdp_centered(A, B, Q, R, S, P_ref, solver, tol, floor, max_iter, verbose)
     if formulation != "auto":

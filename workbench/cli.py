@@ -2,7 +2,7 @@
 
 ::
 
-    workbench identify DATA.csv --order 4 [--ts 0.001] [--hold 100] --out model.npz
+    workbench identify DATA.csv --order 4 [--ts 0.001] [--hold 100 | --decimate 50] --out model.npz
     workbench design model.npz [--config design.toml] --out design.npz
     workbench certify design.npz [--no-sdp]
     workbench simulate design.npz [--duration 40]
@@ -151,15 +151,22 @@ def _cmd_identify(args):
     _progress(args, f"reading {args.data}")
     u, y, ts = read_data(args.data, args.ts)
     _progress(args, f"identifying order {args.order} from {u.shape[0]} samples")
+    if args.hold > 1 and args.decimate > 1:
+        raise InputError("--hold and --decimate exclude each other: --hold is for records "
+                         "whose force was held, --decimate for records excited at the "
+                         "control rate.")
     if args.hold > 1:
         model = wb.identify_multirate(u, y, ts, args.hold, args.order,
+                                      block_rows=args.block_rows)
+    elif args.decimate > 1:
+        model = wb.identify_decimated(u, y, ts, args.decimate, args.order,
                                       block_rows=args.block_rows)
     else:
         model = wb.identify_inertance(u, y, ts, args.order, block_rows=args.block_rows)
     _progress(args, f"fitting the compliance ({args.compliance})")
     comp = wb.compliance_from_inertance(model, method=args.compliance)
     config = {"order": args.order, "block_rows": args.block_rows, "hold": args.hold,
-              "compliance": args.compliance, "data": str(args.data)}
+              "decimate": args.decimate, "compliance": args.compliance, "data": str(args.data)}
     files.save_model(args.out, model, comp, config=config)
     result = {"out": str(args.out), "order": model.order, "ts": model.ts, "v": model.v,
               "fit_percent": model.fit_percent, "A": model.A, "C_pos": comp.C_pos}
@@ -241,6 +248,9 @@ def _parser():
     sp.add_argument("--order", type=int, default=4)
     sp.add_argument("--block-rows", type=int, default=20)
     sp.add_argument("--hold", type=int, default=1, help="identify at the hold rate (>1)")
+    sp.add_argument("--decimate", type=int, default=1,
+                    help="anti-alias filter and identify at DECIMATE x ts (noisy records "
+                         "excited at the control rate; try 50 and --block-rows 40)")
     sp.add_argument("--compliance", default="zoh",
                     choices=("zoh", "printed", "continuous", "casadi"))
     sp.add_argument("--out", type=Path, default=Path("model.npz"))

@@ -622,12 +622,24 @@ def _certificate_section(c: dict) -> list:
         f"Lyapunov function even for the open-loop plant family (best margin t = "
         f"{fmt(ol['margin'])}, solver status {ol['sdp_status']}: evidence, not a proof of "
         "infeasibility); the paper's controller leaves the plant dynamics as they are (it feeds "
-        "back nothing), so its loop cannot be certified that way either. At ±1 % the LMI's "
-        "margin is positive but its X fails the independent check by round-off: margins of "
-        "1e-9 relative to ‖X‖ (the controller's slow modes) are at the edge of what a "
-        "double-precision check can confirm.",
+        "back nothing), so its loop cannot be certified that way either. "
+        + _quadratic_summary(c["quadratic_stability"]),
         "",
     ]
+
+
+def _quadratic_summary(qs: dict) -> str:
+    label = {k: f"±{100 * float(k):g} %" for k in qs}
+    certified = [label[k] for k, v in qs.items() if v["certified"]]
+    edge = [k for k, v in qs.items() if not v["certified"] and v["margin"] > 0]
+    text = f"Certified by the LMI and the independent check: {', '.join(certified) or 'none'}."
+    for k in edge:
+        text += (f" At {label[k]} the solver's margin is positive (t = {fmt(qs[k]['margin'])}) "
+                 f"but its X fails the independent check (λ_min(X − AᵢᵀXAᵢ)/‖X‖ = "
+                 f"{fmt(qs[k]['min_eig_decrease'])}), so that is no certificate: margins this "
+                 "small relative to ‖X‖ (the controller's slow modes) are below what a "
+                 "double-precision check can confirm.")
+    return text
 
 
 def _report(sc: Scenario, s: dict, figs: dict) -> str:

@@ -80,6 +80,16 @@ def as_positive_scalar(value, name: str, *, allow_zero: bool = False) -> float:
     return val
 
 
+def as_record(u, y_acc) -> tuple[np.ndarray, np.ndarray]:
+    """Force and acceleration records as (N, m) and (N, p) arrays with the same N."""
+    u = as_signal(u, "u")
+    y = as_signal(y_acc, "y_acc")
+    if u.shape[0] != y.shape[0]:
+        raise InputError(f"u and y_acc should have the same number of samples; got "
+                         f"{u.shape[0]} and {y.shape[0]}.")
+    return u, y
+
+
 def as_int(value, name: str, *, minimum: int = 1) -> int:
     """Return an integer >= `minimum`."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):

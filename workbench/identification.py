@@ -30,7 +30,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from ._validation import as_int, as_positive_scalar, as_signal
+from ._validation import as_int, as_positive_scalar, as_record, as_signal
 from .errors import InputError, NumericalError
 
 __all__ = ["InertanceModel", "identify_inertance", "hankel_singular_values", "markov_parameters",
@@ -267,11 +267,7 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
     ts = as_positive_scalar(ts, "ts")
     order = as_int(order, "order")
     s = as_int(block_rows, "block_rows", minimum=2)
-    u = as_signal(u, "u")
-    y = as_signal(y_acc, "y_acc")
-    if u.shape[0] != y.shape[0]:
-        raise InputError(f"u and y_acc should have the same number of samples; got {u.shape[0]} "
-                         f"and {y.shape[0]}.")
+    u, y = as_record(u, y_acc)
     n_samples, m = u.shape
     p = y.shape[1]
     if s * p <= order:

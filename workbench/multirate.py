@@ -31,7 +31,7 @@ import control
 import numpy as np
 import scipy.signal
 
-from ._validation import as_int, as_positive_scalar, as_signal
+from ._validation import as_int, as_positive_scalar, as_record, as_signal
 from .errors import InputError
 from .identification import (
     InertanceModel,
@@ -112,11 +112,7 @@ def identify_multirate(u, y_acc, ts: float, hold: int, order: int, *, block_rows
     t0 = time.perf_counter()
     ts = as_positive_scalar(ts, "ts")
     hold = as_int(hold, "hold")
-    u = as_signal(u, "u")
-    y = as_signal(y_acc, "y_acc")
-    if u.shape[0] != y.shape[0]:
-        raise InputError(f"u and y_acc should have the same number of samples; got "
-                         f"{u.shape[0]} and {y.shape[0]}.")
+    u, y = as_record(u, y_acc)
     n_blocks = u.shape[0] // hold
     blocks = u[: n_blocks * hold].reshape(n_blocks, hold, u.shape[1])
     if hold > 1 and not np.all(blocks == blocks[:, :1, :]):
@@ -189,11 +185,7 @@ def identify_decimated(u, y_acc, ts: float, factor: int, order: int, *, block_ro
     t0 = time.perf_counter()
     ts = as_positive_scalar(ts, "ts")
     factor = as_int(factor, "factor", minimum=2)
-    u = as_signal(u, "u")
-    y = as_signal(y_acc, "y_acc")
-    if u.shape[0] != y.shape[0]:
-        raise InputError(f"u and y_acc should have the same number of samples; got "
-                         f"{u.shape[0]} and {y.shape[0]}.")
+    u, y = as_record(u, y_acc)
     rest = factor
     for f in range(13, 1, -1):
         while rest % f == 0:

@@ -23,7 +23,7 @@ from dataclasses import replace
 import numpy as np
 import scipy.linalg
 
-from ._validation import as_signal
+from ._validation import as_record
 from .errors import InputError, NumericalError, SolverError
 from .identification import InertanceModel, as_inertance_model
 
@@ -61,11 +61,7 @@ def refine_pem(model: InertanceModel, u, y_acc, *, max_iter: int = 100, gauge: f
 
     t0 = time.perf_counter()
     model = as_inertance_model(model)
-    u = as_signal(u, "u")
-    y = as_signal(y_acc, "y_acc")
-    if u.shape[0] != y.shape[0]:
-        raise InputError(f"u and y_acc should have the same number of samples; got "
-                         f"{u.shape[0]} and {y.shape[0]}.")
+    u, y = as_record(u, y_acc)
     A0, B0, C0, D0 = (np.asarray(M, float) for M in (model.A, model.B, model.C_acc,
                                                      model.D_acc))
     n, m = B0.shape

@@ -73,6 +73,7 @@ class Scenario:
     markov_horizon: int = 10_000
     seeds: tuple = (1, 2, 3, 4)
     spread_seeds: tuple = (2, 7, 8, 9, 10)
+    factor_sweep: tuple = (20, 25, 40, 50, 100)
 
 
 CASES = (("control rate, noise-free, 20 s", 20.0, 1, 0.0),
@@ -242,8 +243,18 @@ def run(sc: Scenario) -> dict:
                                        "ts_model": ts_model, "time_s": float("nan"),
                                        "peak_rss_growth_mb": float("nan")}, plant, sc)
             spread.append(entry)
+    # How the choice of the decimation factor matters, on case 2's record.
+    d = wb.simulate_experiment(plant, duration=60.0, seed=sc.seeds[1], noise_std=0.01)
+    sweep = []
+    for factor in sc.factor_sweep:
+        m = wb.identify_decimated(d.u, d.y_acc, plant.ts, factor, sc.order,
+                                  block_rows=sc.slow_block_rows)
+        sweep.append({"factor": factor,
+                      "pole_error_rad_s": wb.pole_error(m.A, plant.A_ct, plant.ts)})
+    fastest_mode_hz = float(np.abs(np.linalg.eigvals(plant.A_ct)).max() / (2 * np.pi))
     return {"scenario": asdict(sc), "cases": rows, "available": available,
-            "seed_spread": spread, "environment": environment()}
+            "seed_spread": spread, "factor_sweep": sweep, "fastest_mode_hz": fastest_mode_hz,
+            "ts": plant.ts, "environment": environment()}
 
 
 def _figure(out, s):
@@ -338,9 +349,13 @@ def _report(sc, s) -> str:
               + ", ".join(map(str, direct_bad)) + "), as every peer does on the record as it "
               "is (NOTES §3: at 1 kHz the modes move by ~1e-4 of the unit circle per sample). "
               f"Decimating first, by one factor for both records ({sc.decimation}: a "
-              f"{1 / (sc.decimation * 1e-3):g} Hz rate, ~70× the fastest mode; factors 20 to "
-              "100 gave 4e-4 to 3e-2 rad/s on case 2 when it was chosen), gives a usable model "
-              "on both. The preprocessing is not "
+              f"{1 / (sc.decimation * s['ts']):g} Hz rate, "
+              f"{1 / (sc.decimation * s['ts']) / s['fastest_mode_hz']:.0f}× the fastest mode "
+              f"at {s['fastest_mode_hz']:.3g} Hz), gives a usable model on both; on case 2's "
+              "record, with 40 block rows, the factor moves the pole error as follows: "
+              + ", ".join(f"{r['factor']}: {fmt(r['pole_error_rad_s'])}"
+                          for r in s["factor_sweep"])
+              + " rad/s. The preprocessing is not "
               "the workbench's alone: the `ctrlsys_dec` row gives ctrlsys the same decimated "
               "record. Its poles are about as good (the seed spread below), its Markov and "
               "bias errors are not: it fits B and D at the slow rate, where the filtered input "

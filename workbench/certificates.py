@@ -282,11 +282,9 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
 def _sdp_plan(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, max_iter,
               verbose) -> SdpResult:
     n = A.shape[0]
-    if formulation == "centered":
-        return _sdp_centered(A, B, Q, R, S, P_ref, solver, tol, floor, max_iter, verbose)
     if formulation != "auto":
-        return _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor,
-                         formulation == "structured", max_iter, verbose)
+        return _sdp_single(A, B, Q, R, S, P_ref, formulation, solver, tol, floor,
+                           formulation == "structured", max_iter, verbose)
     if n <= AUTO_WHITENED_MAX_STATES:
         plan = [("whitened", floor, False), ("whitened", floor, True),
                 ("whitened", 1e-12, False), ("structured", floor, True)]
@@ -295,11 +293,8 @@ def _sdp_plan(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, max_iter,
     plan.append(("centered", floor, False))
     attempts, first = [], None
     for form, fl, prescale in plan:
-        if form == "centered":
-            res = _sdp_centered(A, B, Q, R, S, P_ref, solver, tol, fl, max_iter, verbose)
-        else:
-            res = _sdp_once(A, B, Q, R, S, P_ref, form, solver, tol, fl, prescale, max_iter,
-                            verbose)
+        res = _sdp_single(A, B, Q, R, S, P_ref, form, solver, tol, fl, prescale, max_iter,
+                          verbose)
         attempts.append(f"{res.formulation}: {res.status}")
         first = first or res
         if res.status == "optimal":
@@ -307,6 +302,14 @@ def _sdp_plan(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, max_iter,
     else:
         res = first
     return SdpResult(**{**res.__dict__, "attempts": tuple(attempts)})
+
+
+def _sdp_single(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, max_iter,
+                verbose) -> SdpResult:
+    if formulation == "centered":
+        return _sdp_centered(A, B, Q, R, S, P_ref, solver, tol, floor, max_iter, verbose)
+    return _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, max_iter,
+                     verbose)
 
 
 def _conditioned_basis(A, B, Q, R, S, P_ref, formulation, floor, prescale):
@@ -371,8 +374,7 @@ def _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, m
               verbose) -> SdpResult:
     import cvxpy as cp
 
-    n, m = B.shape
-    S = np.zeros((n, m)) if S is None else S
+    n = B.shape[0]
     t_wall = time.perf_counter()
     if formulation not in ("naive", "structured", "whitened"):
         raise InputError(f"formulation should be one of {FORMULATIONS}; got {formulation!r}.")
@@ -421,8 +423,7 @@ def _sdp_centered(A, B, Q, R, S, P_ref, solver, tol, floor, max_iter, verbose) -
     """Step 4 of the module docstring: the SDP in the correction around re-centered iterates."""
     import cvxpy as cp
 
-    n, m = B.shape
-    S = np.zeros((n, m)) if S is None else S
+    n = B.shape[0]
     t_wall = time.perf_counter()
     (A, B, Q, R, S, P_ref), d_bal, Tc, T, U = _conditioned_basis(A, B, Q, R, S, P_ref,
                                                                  "centered", floor, False)

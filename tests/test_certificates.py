@@ -253,3 +253,19 @@ def test_badly_scaled_paper_equation_certified_by_sdp(paper_problems):
     assert cert.certified, cert.verdict
     assert cert.sdp_difference <= 1e-7
     assert cert.sdp.formulation.startswith("balanced")
+
+
+@pytest.mark.parametrize("n", [4, 8, 12, 16])
+def test_centered_sdp_on_random_systems(n):
+    # Started 1e-3 (relative, random symmetric direction) away from the DARE solution, the
+    # centered formulation returns to it in two or three re-centerings (measured ≤ 2e-15): its
+    # basin is the LMI's interior width, wide here and 2.3e-9 on the paper's estimator.
+    from workbench.certificates import sdp_dare
+
+    A, B, Q, R = _random(n, 100 * n)
+    P = wb.solve_dare(A, B, Q, R).X
+    E = np.random.default_rng(n).standard_normal((n, n))
+    E = (E + E.T) / 2 * np.linalg.norm(P) / np.linalg.norm((E + E.T) / 2)
+    res = sdp_dare(A, B, Q, R, P_ref=P + 1e-3 * E, formulation="centered")
+    assert res.status == "optimal"
+    assert np.linalg.norm(res.P - P) <= 1e-12 * np.linalg.norm(P)

@@ -56,7 +56,9 @@ class, found by measurement on the paper's 12-state augmented problems, where th
    1e-9 to 1e-8 (relative) of the solution, which every DARE solution here is: the LMI's
    interior is 2.3e-9 wide in the whitened basis, the scaling by δ widens it to roughly
    2.3e-9/δ, so the correction problem is well posed only while δ is below that width.  From
-   a 1e-7, 1e-6 or 1e-4 wrong center it stops ("insufficient progress") rather than agreeing.
+   a 1e-7, 1e-6 or 1e-4 wrong center it stops ("insufficient progress") rather than agreeing;
+   on the tests' random systems, whose interior is wide, it returns from a 1e-3 wrong center to
+   round-off in two or three steps.
    On the estimator equation it returns P 3.7e-14 from the 40-digit reference in two steps
    (the DARE solution is 1.4e-10 from it).  ``formulation="auto"`` uses it after the others.
 

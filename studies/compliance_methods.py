@@ -53,6 +53,7 @@ class Scenario:
     noise_levels: tuple = (0.01, 0.05)
     hold: int = 100
     slow_block_rows: int = 40
+    decimation: int = 50
     order: int = 4
     E_u: float = 1e-6
     eps: float = 1e-3
@@ -77,6 +78,9 @@ def _models(sc: Scenario, plant):
             out.append((f"{100 * noise:g} % noise, control rate",
                         wb.identify_inertance(dc.u, dc.y_acc, plant.ts, sc.order,
                                               block_rows=20), noise))
+            out.append((f"{100 * noise:g} % noise, control rate, decimated ×{sc.decimation}",
+                        wb.identify_decimated(dc.u, dc.y_acc, plant.ts, sc.decimation,
+                                              sc.order, block_rows=sc.slow_block_rows), noise))
         mr = wb.identify_multirate(d.u, d.y_acc, plant.ts, sc.hold, sc.order,
                                    block_rows=sc.slow_block_rows)
         out.append((f"{100 * noise:g} % noise, multirate", mr, noise))
@@ -160,14 +164,16 @@ def _figures(out, s):
 def _identification_sentence(sc, rows) -> list:
     by = {r["identification"]: r for r in rows}
     n = sc.noise_levels[0]
-    keys = [f"{100 * n:g} % noise, control rate", f"{100 * n:g} % noise, multirate",
-            f"{100 * n:g} % noise, multirate + PEM"]
+    keys = [f"{100 * n:g} % noise, control rate",
+            f"{100 * n:g} % noise, control rate, decimated ×{sc.decimation}",
+            f"{100 * n:g} % noise, multirate", f"{100 * n:g} % noise, multirate + PEM"]
     if not all(k in by for k in keys):
         return []
-    a, b, c = (by[k]["pole_error_rad_s"] for k in keys)
+    a, ad, b, c = (by[k]["pole_error_rad_s"] for k in keys)
     return [f"At the control rate, {100 * n:g} % noise already moves the poles by {fmt(a)} "
-            f"rad/s; identified at the hold rate ({sc.hold} samples), the same record costs "
-            f"{fmt(b)} rad/s, and PEM refinement {fmt(c)} rad/s."]
+            f"rad/s, {fmt(ad)} rad/s after decimating the same record by {sc.decimation} "
+            f"(`identify_decimated`); with the excitation held for {sc.hold} samples and "
+            f"identified at the hold rate, {fmt(b)} rad/s, and PEM refinement {fmt(c)} rad/s."]
 
 
 def _report(sc, s) -> str:

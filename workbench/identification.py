@@ -152,7 +152,7 @@ def output_regressors(A: np.ndarray, C: np.ndarray, u: np.ndarray) -> np.ndarray
     vectorized products) and the forced part is their FFT convolution with each input
     (``scipy.signal.fftconvolve``).  Against a long-double recursion the columns agree to
     2e-13 relative on a 20 000-sample two-mass record; the state-space simulation this
-    replaced was 4.5× (two-mass, 60 000 samples) to 24× (20 states, 10 inputs) slower.
+    replaced was 4.6× (two-mass, 60 000 samples) to 24× (20 states, 10 inputs) slower.
     """
     n_samples, m = u.shape
     p, n = C.shape

@@ -139,10 +139,22 @@ def decimate(x, factor: int) -> np.ndarray:
     x : (N, channels) array_like
         The signal, samples along axis 0.
     factor : int
-        Decimation factor, with no prime divisor above 13 (checked by
-        :func:`identify_decimated`).
+        Decimation factor (≥ 1), with no prime divisor above 13.
+
+    Raises
+    ------
+    InputError
+        If `factor` has a prime divisor above 13.
     """
     x = np.asarray(x, dtype=float)
+    factor = as_int(factor, "factor")
+    rest = factor
+    for f in range(13, 1, -1):
+        while rest % f == 0:
+            rest //= f
+    if rest != 1:
+        raise InputError(f"factor {factor} has a prime divisor above 13 ({rest}); choose a "
+                         "factor made of 2, 3, 5, 7, 11 and 13 (for example 20, 50 or 100).")
     while factor > 1:
         step = next(f for f in range(min(factor, 13), 1, -1) if factor % f == 0)
         x = scipy.signal.decimate(x, step, axis=0, zero_phase=True)
@@ -186,13 +198,6 @@ def identify_decimated(u, y_acc, ts: float, factor: int, order: int, *, block_ro
     ts = as_positive_scalar(ts, "ts")
     factor = as_int(factor, "factor", minimum=2)
     u, y = as_record(u, y_acc)
-    rest = factor
-    for f in range(13, 1, -1):
-        while rest % f == 0:
-            rest //= f
-    if rest != 1:
-        raise InputError(f"factor {factor} has a prime divisor above 13 ({rest}); choose a "
-                         "factor made of 2, 3, 5, 7, 11 and 13 (for example 20, 50 or 100).")
     # scipy's decimate needs a record longer than its filter's padding at every stage.
     if u.shape[0] < 30 * factor:
         raise InputError(f"{u.shape[0]} samples are too few to decimate by {factor}; need at "

@@ -76,6 +76,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 
+from ._results import Result
 from ._validation import as_dare_data, as_matrix, as_positive_scalar
 from .errors import InputError
 from .lyapunov import solve_stein, stein_residual
@@ -178,8 +179,8 @@ def zero_cost_subspace(A, Q, S, *, rtol: float = 1e-10) -> np.ndarray:
     return V
 
 
-@dataclass(frozen=True)
-class SdpResult:
+@dataclass(frozen=True, eq=False)
+class SdpResult(Result):
     """The primal SDP's answer and how it was obtained."""
 
     P: np.ndarray | None
@@ -483,8 +484,8 @@ def _sdp_centered(A, B, Q, R, S, P_ref, solver, tol, floor, max_iter, verbose) -
                      formulation=label, reduced_states=n - Tc.shape[1])
 
 
-@dataclass(frozen=True, repr=False)
-class DareCertificate:
+@dataclass(frozen=True, repr=False, eq=False)
+class DareCertificate(Result):
     """What the convex certificates say about one DARE solution.
 
     Attributes

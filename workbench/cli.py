@@ -36,12 +36,13 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError, NumericalError, WorkbenchError
+from .standard_problem import DEFAULT_E_U, DEFAULT_EPS
 
 __all__ = ["main", "read_data", "read_config"]
 
 EXIT_OK, EXIT_UNEXPECTED, EXIT_INPUT, EXIT_NUMERICAL, EXIT_NOT_CERTIFIED = 0, 1, 2, 3, 4
 
-DESIGN_DEFAULTS = {"E_u": 1e-6, "eps": 1e-3, "variant": "consistent", "force_noise": 0.0,
+DESIGN_DEFAULTS = {"E_u": DEFAULT_E_U, "eps": DEFAULT_EPS, "variant": "consistent", "force_noise": 0.0,
                    "compliance": "zoh"}
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from ._results import Result
 from .filters import dc_gain
 from .plant import Plant
 from .synthesis import LQGDesign
@@ -23,8 +24,8 @@ from .synthesis import LQGDesign
 __all__ = ["ClosedLoop", "SlowMode", "close_loop", "slowest_modes"]
 
 
-@dataclass(frozen=True)
-class SlowMode:
+@dataclass(frozen=True, eq=False)
+class SlowMode(Result):
     """One closed-loop eigenvalue and where its eigenvector lives.
 
     ``shares`` maps state blocks (``"plant"``, ``"controller: plant estimate"``, ...,
@@ -40,8 +41,8 @@ class SlowMode:
         return max(self.shares, key=self.shares.get)
 
 
-@dataclass(frozen=True, repr=False)
-class ClosedLoop:
+@dataclass(frozen=True, repr=False, eq=False)
+class ClosedLoop(Result):
     """The loop of Fig. 2 with the true plant.
 
     Attributes

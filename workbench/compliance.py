@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from ._results import Result
 from ._validation import as_int
 from .errors import AssumptionError, InputError
 from .identification import InertanceModel, as_inertance_model
@@ -40,8 +41,8 @@ COMPLIANCE_METHODS = ("zoh", "printed", "continuous", "casadi")
 DOUBLE_INTEGRATORS = ("zoh", "printed")
 
 
-@dataclass(frozen=True, repr=False)
-class ComplianceModel:
+@dataclass(frozen=True, repr=False, eq=False)
+class ComplianceModel(Result):
     """An identified compliance (3.19): ``(A, B, C_pos)`` with zero feedthrough.
 
     Attributes

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.signal
 
+from ._results import Result
 from ._validation import as_int, as_positive_scalar
 from .errors import AssumptionError, InputError
 from .plant import Plant
@@ -19,8 +20,8 @@ from .plant import Plant
 __all__ = ["ExperimentData", "simulate_experiment", "bias_signal"]
 
 
-@dataclass(frozen=True, repr=False)
-class ExperimentData:
+@dataclass(frozen=True, repr=False, eq=False)
+class ExperimentData(Result):
     """One identification record.
 
     Attributes

@@ -30,6 +30,7 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from ._results import Result
 from ._validation import as_int, as_positive_scalar, as_record, as_signal
 from .errors import InputError, NumericalError
 
@@ -38,8 +39,8 @@ __all__ = ["InertanceModel", "identify_inertance", "hankel_singular_values", "ma
            "fit_output_parameters"]
 
 
-@dataclass(frozen=True, repr=False)
-class InertanceModel:
+@dataclass(frozen=True, repr=False, eq=False)
+class InertanceModel(Result):
     """An identified inertance (3.5)–(3.6).
 
     Attributes
@@ -222,12 +223,53 @@ def fit_output_parameters(A, C, u, y, *, estimate_bias: bool = True) -> dict:
     B = theta[n:n + n * m].reshape((n, m), order="F")
     D = theta[n + n * m:n + n * m + p * m].reshape((p, m), order="F")
     v = theta[n + n * m + p * m:] if estimate_bias else np.zeros(p)
-    err = y - (Phi @ theta).reshape(n_samples, p)
+    return dict(x0=x0, B=B, D_acc=D, v=v,
+                **fit_statistics(y, (Phi @ theta).reshape(n_samples, p)))
+
+
+def fit_statistics(y, y_hat) -> dict:
+    """Per-channel NRMSE fit and residual RMS of a simulated output against a record.
+
+    Parameters
+    ----------
+    y, y_hat : (N, p) ndarray
+        Measured and simulated output.
+
+    Returns
+    -------
+    dict
+        ``fit_percent`` (100 is perfect; ``100 (1 − ‖y − ŷ‖ / ‖y − ȳ‖)``) and
+        ``residual_rms``, each of shape (p,).
+    """
+    err = y - y_hat
     denom = np.linalg.norm(y - y.mean(axis=0), axis=0)
     denom[denom == 0] = 1.0
-    return dict(x0=x0, B=B, D_acc=D, v=v,
-                fit_percent=100.0 * (1.0 - np.linalg.norm(err, axis=0) / denom),
+    return dict(fit_percent=100.0 * (1.0 - np.linalg.norm(err, axis=0) / denom),
                 residual_rms=np.sqrt(np.mean(err**2, axis=0)))
+
+
+def simulate_output(A, B, C, D, v, x0, u) -> np.ndarray:
+    """The model's acceleration ``y(k) = C A^k x0 + Σ C A^(k-1-t) B u(t) + D u(k) + v``.
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray
+        The realization.
+    v : (p,) ndarray
+        Constant bias.
+    x0 : (n,) ndarray
+        Initial state.
+    u : (N, m) ndarray
+        Force samples.
+
+    Returns
+    -------
+    (N, p) ndarray
+    """
+    B, C, D = (np.asarray(M, dtype=float) for M in (B, C, D))
+    theta = np.concatenate([np.asarray(x0, float), B.ravel(order="F"), D.ravel(order="F"),
+                            np.asarray(v, float)])
+    return (output_regressors(A, C, u) @ theta).reshape(u.shape[0], C.shape[0])
 
 
 def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,

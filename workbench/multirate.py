@@ -31,6 +31,7 @@ import control
 import numpy as np
 import scipy.signal
 
+from ._results import Result
 from ._validation import as_int, as_positive_scalar, as_record, as_signal
 from .errors import InputError
 from .identification import (
@@ -214,8 +215,8 @@ def identify_decimated(u, y_acc, ts: float, factor: int, order: int, *, block_ro
     return replace(fast, settings=settings, elapsed_s=time.perf_counter() - t0, **refit)
 
 
-@dataclass(frozen=True, repr=False)
-class ValidationResult:
+@dataclass(frozen=True, repr=False, eq=False)
+class ValidationResult(Result):
     """How a model predicts a held-out record (MATLAB's ``compare`` and ``resid``).
 
     Attributes

@@ -25,7 +25,12 @@ import scipy.linalg
 
 from ._validation import as_record
 from .errors import InputError, NumericalError, SolverError
-from .identification import InertanceModel, as_inertance_model
+from .identification import (
+    InertanceModel,
+    as_inertance_model,
+    fit_statistics,
+    simulate_output,
+)
 
 __all__ = ["refine_pem"]
 
@@ -54,8 +59,12 @@ def refine_pem(model: InertanceModel, u, y_acc, *, max_iter: int = 100, gauge: f
     Returns
     -------
     InertanceModel
-        With ``settings["pem"]``: initial and final cost, IPOPT's return status, iterations,
-        time and the refined spectral radius.
+        The refined model; its ``fit_percent`` and ``residual_rms`` are those of the refined
+        model on the record (the subspace estimate's fit is kept in
+        ``settings["pem"]["fit_percent_before"]``) and ``elapsed_s`` is the total time
+        (identification plus refinement).  ``settings["pem"]`` also holds the initial and
+        final cost, IPOPT's return status, iterations, the refinement time and the refined
+        spectral radius.
     """
     import casadi as ca
 
@@ -140,5 +149,9 @@ def refine_pem(model: InertanceModel, u, y_acc, *, max_iter: int = 100, gauge: f
     info = {"initial_cost": float(f_cost(theta0)), "final_cost": float(f_cost(t)),
             "status": status, "iterations": int(stats.get("iter_count", -1)),
             "time_s": time.perf_counter() - t0, "spectral_radius": rho}
-    return replace(model, A=A_new, B=B_new, C_acc=C_new, D_acc=D2, v=v2, x0=T @ x02,
-                   settings={**model.settings, "pem": info})
+    x0_new = T @ x02
+    stats_new = fit_statistics(y, simulate_output(A_new, B_new, C_new, D2, v2, x0_new, u))
+    info["fit_percent_before"] = np.asarray(model.fit_percent, float).tolist()
+    return replace(model, A=A_new, B=B_new, C_acc=C_new, D_acc=D2, v=v2, x0=x0_new,
+                   settings={**model.settings, "pem": info}, **stats_new,
+                   elapsed_s=model.elapsed_s + info["time_s"])

@@ -23,14 +23,15 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from ._results import Result
 from ._validation import as_matrix, as_positive_scalar
 from .errors import AssumptionError
 
 __all__ = ["Plant", "mechanical_plant", "two_mass_plant"]
 
 
-@dataclass(frozen=True, repr=False)
-class Plant:
+@dataclass(frozen=True, repr=False, eq=False)
+class Plant(Result):
     """A sampled mechanical plant with accelerometer and position outputs.
 
     Attributes

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from ._results import Result
 from ._validation import as_dare_data
 from .errors import InputError, NumericalError
 from .lyapunov import balancing_scales_of, solve_stein
@@ -42,8 +43,8 @@ __all__ = ["RiccatiSolution", "solve_dare", "dare_residual", "diagnose_no_soluti
            "dare_reference", "balancing_scales", "rescale_dare"]
 
 
-@dataclass(frozen=True, repr=False)
-class RiccatiSolution:
+@dataclass(frozen=True, repr=False, eq=False)
+class RiccatiSolution(Result):
     """Stabilizing solution of a DARE and its diagnostics (in the spirit of MATLAB's ``idare``).
 
     Attributes

@@ -12,6 +12,7 @@ import control
 import numpy as np
 import scipy.signal
 
+from ._results import Result
 from ._validation import as_positive_scalar, as_signal
 from .closed_loop import ClosedLoop, close_loop
 from .compliance import double_integrator
@@ -43,8 +44,8 @@ def command_signal(commands, t: np.ndarray) -> np.ndarray:
                             for c in commands])
 
 
-@dataclass(frozen=True, repr=False)
-class TrackingRun:
+@dataclass(frozen=True, repr=False, eq=False)
+class TrackingRun(Result):
     """One closed-loop run.
 
     Attributes

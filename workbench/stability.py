@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from ._results import Result
 from .certificates import (
     DareCertificate,
     _complement,
@@ -35,8 +36,8 @@ __all__ = ["LyapunovCertificate", "H2Certificate", "DesignCertificate", "certify
            "certify_h2", "h2_extended", "certify_design", "design_closed_loop", "plant_polytope"]
 
 
-@dataclass(frozen=True, repr=False)
-class LyapunovCertificate:
+@dataclass(frozen=True, repr=False, eq=False)
+class LyapunovCertificate(Result):
     """Stability (one system) or quadratic stability (several) by a common Lyapunov matrix.
 
     Attributes
@@ -181,8 +182,8 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
                                min_dec, status, t_sdp, radii)
 
 
-@dataclass(frozen=True, repr=False)
-class H2Certificate:
+@dataclass(frozen=True, repr=False, eq=False)
+class H2Certificate(Result):
     """The H2 norm of a discrete system three ways.
 
     Attributes
@@ -372,8 +373,8 @@ def plant_polytope(spread: float = 0.1, **nominal):
     return plants
 
 
-@dataclass(frozen=True, repr=False)
-class DesignCertificate:
+@dataclass(frozen=True, repr=False, eq=False)
+class DesignCertificate(Result):
     """Everything certified about one LQG design."""
 
     control: DareCertificate

@@ -32,10 +32,17 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from ._results import Result
 from ._validation import as_discrete_system, as_matrix, as_positive_scalar
 from .errors import InputError
 
-__all__ = ["StandardProblem", "standard_problem", "VARIANTS"]
+__all__ = ["StandardProblem", "standard_problem", "VARIANTS", "DEFAULT_E_U", "DEFAULT_EPS"]
+
+#: Default control weighting E_u of (2.11): the paper report's value, used by ``design_lqg`` and
+#: the command line alike.
+DEFAULT_E_U = 1e-6
+#: Default ε of (2.18).
+DEFAULT_EPS = 1e-3
 
 VARIANTS = ("consistent", "as-printed", "printed-eps")
 
@@ -50,8 +57,8 @@ def _named(sys: control.StateSpace, name: str, inputs: list[str], outputs: list[
                       name=name)
 
 
-@dataclass(frozen=True, repr=False)
-class StandardProblem:
+@dataclass(frozen=True, repr=False, eq=False)
+class StandardProblem(Result):
     """The augmented plant 𝒢 of (2.15) with its blocks and the LQG weights.
 
     Attributes
@@ -124,8 +131,8 @@ class StandardProblem:
                 f"y={self.C.shape[0]})")
 
 
-def standard_problem(A, B, C_acc, D_acc, C_pos, ts: float, *, G_bp, W_r, W_b, E_u=1e-5,
-                     eps: float = 1e-3, variant: str = "consistent",
+def standard_problem(A, B, C_acc, D_acc, C_pos, ts: float, *, G_bp, W_r, W_b,
+                     E_u=DEFAULT_E_U, eps: float = DEFAULT_EPS, variant: str = "consistent",
                      force_noise: float = 0.0) -> StandardProblem:
     """Build the standard problem (2.14)–(2.18) by interconnecting plant, filters and weights.
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from ._results import Result
 from .compliance import ComplianceModel
 from .errors import AssumptionError, InputError
 from .filters import (
@@ -32,13 +33,13 @@ from .filters import (
 from .identification import InertanceModel
 from .plant import Plant
 from .riccati import RiccatiSolution, solve_dare
-from .standard_problem import StandardProblem, standard_problem
+from .standard_problem import DEFAULT_E_U, DEFAULT_EPS, StandardProblem, standard_problem
 
-__all__ = ["LQGDesign", "design_lqg", "model_matrices"]
+__all__ = ["LQGDesign", "design_lqg", "model_matrices", "DEFAULT_E_U", "DEFAULT_EPS"]
 
 
-@dataclass(frozen=True, repr=False)
-class LQGDesign:
+@dataclass(frozen=True, repr=False, eq=False)
+class LQGDesign(Result):
     """An LQG position-tracking controller and everything it was built from.
 
     Attributes
@@ -167,8 +168,8 @@ def _uncontrollable_unstable(A, B, tol=1e-9):
     return bad
 
 
-def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u=1e-5,
-               eps: float = 1e-3, variant: str = "consistent", force_noise: float = 0.0,
+def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u=DEFAULT_E_U,
+               eps: float = DEFAULT_EPS, variant: str = "consistent", force_noise: float = 0.0,
                require_gbp_zero_dc: bool = True) -> LQGDesign:
     """Design the LQG position-tracking controller of Sec. 2 and 4.
 
@@ -180,9 +181,10 @@ def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u
         Backward-path filter, command model and bias model; default to (5.15), (5.14) and the
         NOTES §1 bias model :func:`~workbench.filters.default_bias_filter`.
     E_u : float or array_like, keyword-only
-        Control weighting (2.11).
+        Control weighting (2.11); default :data:`DEFAULT_E_U` = 1e-6, the value of the paper
+        report (the command line's default too).
     eps : float, keyword-only
-        ε of (2.18).
+        ε of (2.18); default :data:`DEFAULT_EPS` = 1e-3.
     variant : {"consistent", "as-printed", "printed-eps"}, keyword-only
         See :mod:`workbench.standard_problem`.  Only ``"consistent"`` insists on a stabilizing
         estimator; the printed variants are returned as they come (``"printed-eps"`` has an

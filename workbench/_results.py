@@ -1,0 +1,73 @@
+"""The base of the workbench's frozen result objects.
+
+A result is a frozen dataclass; :class:`Result` makes "frozen" hold for its arrays too and
+gives it an equality that means something:
+
+- every ``numpy.ndarray`` field is copied on construction and made read-only, so
+  ``plant.A[0, 0] = 5`` raises ``ValueError: assignment destination is read-only`` instead of
+  silently changing a plant that other objects were built from;
+- ``a == b`` compares field by field, arrays by value (``numpy.array_equal``, so two NaNs in
+  the same place differ, as floats do), ``control.StateSpace`` fields by their matrices and
+  sampling time; results are not hashable (they hold mutable dicts).
+
+Subclasses are declared ``@dataclass(frozen=True, eq=False)`` so that the dataclass machinery
+does not replace this ``__eq__`` with its tuple comparison (which raises numpy's "truth value
+of an array is ambiguous").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import control
+import numpy as np
+
+__all__ = ["Result", "values_equal"]
+
+def values_equal(a, b) -> bool:
+    """Equality by value for the kinds of values results hold.
+
+    Parameters
+    ----------
+    a, b : object
+        Arrays, state-space systems, results, containers of them or plain values.
+
+    Returns
+    -------
+    bool
+        True when both have the same type and the same values.
+    """
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)
+                and a.shape == b.shape and bool(np.array_equal(a, b)))
+    if isinstance(a, control.StateSpace) or isinstance(b, control.StateSpace):
+        return (isinstance(a, control.StateSpace) and isinstance(b, control.StateSpace)
+                and a.dt == b.dt
+                and all(values_equal(np.asarray(getattr(a, k)), np.asarray(getattr(b, k)))
+                        for k in "ABCD"))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(values_equal(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return (type(a) is type(b) and len(a) == len(b)
+                and all(values_equal(x, y) for x, y in zip(a, b, strict=True)))
+    result = a == b
+    return bool(result) if isinstance(result, (bool, np.bool_)) else False
+
+class Result:
+    """Mixin of the frozen result dataclasses: read-only arrays, equality by value."""
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, np.ndarray):
+                frozen = np.array(value, copy=True)
+                frozen.setflags(write=False)
+                object.__setattr__(self, f.name, frozen)
+
+    def __eq__(self, other):
+        if type(other) is not type(self):
+            return NotImplemented
+        return all(values_equal(getattr(self, f.name), getattr(other, f.name))
+                   for f in dataclasses.fields(self))
+
+    __hash__ = None  # type: ignore[assignment]

@@ -61,9 +61,43 @@ def test_h2_lmi_matches_extended_precision(paper_design):
 
 def test_h2_three_ways_agree_on_a_well_conditioned_system(plant):
     cert = certify_h2(plant.inertance)
-    assert cert.agree
+    assert cert.certified and cert.basis == "Lyapunov equation and LMI agree"
+    assert np.isnan(cert.extended)  # no arbiter needed
     assert cert.python_control == pytest.approx(cert.lyapunov, rel=1e-9)
     assert cert.lmi == pytest.approx(cert.lyapunov, rel=1e-6)
+
+
+def test_a_peers_error_never_vetoes_the_h2_certificate(paper_design):
+    # On the paper's design loop python-control's dlyap is 0.13 % off and the workbench's own
+    # Lyapunov value 1.1e-6 off; the LMI agrees with the 40-digit arbiter, so the norm is
+    # certified and the peer's error is only reported.
+    cert = certify_h2(design_closed_loop(paper_design))
+    assert cert.certified
+    assert "LMI" in cert.basis and "40-digit" in cert.basis
+    assert cert.value == cert.extended
+    assert cert.peer_rel_error > 1e-3
+    assert abs(cert.lmi / cert.extended - 1) < 1e-9
+
+
+def test_h2_without_the_lmi_is_checked_not_skipped(paper_design):
+    # Without the LMI only the Lyapunov value is left; it is 1.09e-6 from the arbiter, outside
+    # rtol = 1e-6: the lighter check gives the weaker verdict, with the numbers in its reason.
+    sys = design_closed_loop(paper_design)
+    light = certify_h2(sys, sdp=False)
+    assert not light.certified and np.isnan(light.value)
+    assert "no double-precision method agrees" in light.basis
+    loose = certify_h2(sys, sdp=False, rtol=1e-5)
+    assert loose.certified and loose.basis.startswith("Lyapunov equation agree")
+
+
+def test_design_verdict_lists_what_it_combines(paper_design):
+    full = certify_design(paper_design)
+    assert full.certified
+    assert list(full.checks) == ["control", "estimator", "stability", "h2"]
+    assert "with SDPs" in full.scope
+    light = certify_design(paper_design, sdp=False)
+    assert light.checks["h2"] is False and not light.certified
+    assert "no SDP" in light.scope
 
 
 def test_quadratic_stability_fails_at_ten_percent_for_the_plant_itself(plant):

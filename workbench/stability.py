@@ -184,7 +184,11 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
 
 @dataclass(frozen=True, repr=False, eq=False)
 class H2Certificate(Result):
-    """The H2 norm of a discrete system three ways.
+    """The H2 norm of a discrete system, computed independently and cross-checked.
+
+    The verdict rests on the workbench's own methods only: the Lyapunov equation, the LMI and,
+    when those two disagree (or the LMI was not run), the 40-digit doubling as arbiter.
+    python-control's values are reported as a peer comparison and never change the verdict.
 
     Attributes
     ----------
@@ -192,7 +196,7 @@ class H2Certificate(Result):
         ``sqrt(tr(C W Cᵀ + D Dᵀ))`` with ``A W Aᵀ − W + B Bᵀ = 0`` (SLICOT SB03MD).
     lmi : float
         ``sqrt(min tr(C X Cᵀ) + tr(D Dᵀ))`` s.t. ``X ⪰ A X Aᵀ + B Bᵀ`` (cvxpy + Clarabel, in the
-        basis whitening W); NaN if not solved.
+        basis whitening W); NaN if not solved or not run (``sdp=False``).
     python_control : float
         ``control.norm(sys, 2)``.  It returns inf whenever a pole is within a relative 1e-5 of
         the unit circle (``np.isclose``), which this method's loops always have.
@@ -200,9 +204,22 @@ class H2Certificate(Result):
         ``sqrt(tr(C W Cᵀ + D Dᵀ))`` with W from python-control's ``dlyap``: what ``norm``
         would compute without that guard, in the user's (unbalanced) basis.
     extended : float
-        :func:`h2_extended` when asked for (``digits=``), else NaN.
-    agree : bool
-        Lyapunov, LMI and python-control's dlyap agree to `rtol`.
+        :func:`h2_extended` (40 digits unless ``digits=`` says otherwise) when it was evaluated:
+        on request, or as the arbiter; else NaN.
+    lmi_status : str
+    lmi_time_s : float
+    rtol : float
+        Relative agreement asked of two independent methods.
+    certified : bool
+        Two of the workbench's own methods agree to `rtol`: the Lyapunov equation and the LMI,
+        or the 40-digit doubling and one of them.
+    value : float
+        The certified value (the 40-digit one where it was evaluated, else the LMI's); NaN
+        when not certified.
+    basis : str
+        Which methods agreed, or why none did.
+    peer_rel_error : float
+        ``|python-control dlyap / value − 1|``: reported only.
     """
 
     lyapunov: float
@@ -213,18 +230,28 @@ class H2Certificate(Result):
     lmi_status: str
     lmi_time_s: float
     rtol: float
-    agree: bool
+    certified: bool
+    value: float
+    basis: str
+    peer_rel_error: float
+
+    @property
+    def agree(self) -> bool:
+        """Alias of :attr:`certified` (the name before the verdict stopped counting peers)."""
+        return self.certified
 
     def summary(self) -> dict:
-        return {k: getattr(self, k) for k in ("lyapunov", "lmi", "python_control",
-                                              "python_control_dlyap", "extended", "lmi_status",
-                                              "lmi_time_s", "rtol", "agree")}
+        return {k: getattr(self, k) for k in (
+            "lyapunov", "lmi", "python_control", "python_control_dlyap", "extended",
+            "lmi_status", "lmi_time_s", "rtol", "certified", "value", "basis",
+            "peer_rel_error")}
 
     def __repr__(self) -> str:
-        return (f"H2Certificate(Lyapunov={self.lyapunov:.10g}, LMI={self.lmi:.10g}, "
-                f"python-control norm={self.python_control:.10g}, "
-                f"python-control dlyap={self.python_control_dlyap:.10g}, agree={self.agree} "
-                f"(rtol={self.rtol:g}))")
+        return (f"H2Certificate(certified={self.certified}, value={self.value:.10g} "
+                f"({self.basis}); Lyapunov={self.lyapunov:.10g}, LMI={self.lmi:.10g}, "
+                f"40-digit={self.extended:.10g}; peers: python-control norm="
+                f"{self.python_control:.10g}, dlyap={self.python_control_dlyap:.10g} "
+                f"(rel. error {self.peer_rel_error:.1e}, not part of the verdict))")
 
 
 def h2_extended(sys: control.StateSpace, digits: int = 40, doublings: int = 48) -> float:
@@ -261,28 +288,44 @@ def h2_extended(sys: control.StateSpace, digits: int = 40, doublings: int = 48) 
 
 
 def certify_h2(sys: control.StateSpace, *, rtol: float = 1e-6, tol: float = 1e-10,
-               digits: int | None = None) -> H2Certificate:
-    """H2 norm of a stable discrete-time system by Lyapunov equation, LMI and python-control.
+               digits: int | None = None, sdp: bool = True,
+               arbiter_digits: int = 40) -> H2Certificate:
+    """H2 norm of a stable discrete-time system, certified by independent computations.
 
-    `rtol` is the agreement asked of the Lyapunov equation, the LMI and python-control's
-    ``dlyap``.  With poles within 1e-9 of the unit circle the Stein equation is ill-conditioned
-    (eigenvalue pairs with λ_i λ_j ≈ 1) and the two equation solvers drift apart by up to 1e-3;
-    the LMI, posed in the basis that whitens W, stays exact to ~1e-9.  ``digits=`` adds the
-    extended-precision doubling of :func:`h2_extended` as the arbiter.
+    The Lyapunov (Stein) equation and, with `sdp`, the LMI are computed first.  If they agree
+    to `rtol` the norm is certified.  Otherwise (or without the LMI) the squared Smith doubling
+    in `arbiter_digits`-digit arithmetic (:func:`h2_extended`) arbitrates: the norm is certified
+    when it agrees with one of the double-precision methods to `rtol`.  With poles within 1e-9
+    of the unit circle the Stein equation is ill-conditioned (eigenvalue pairs with
+    λ_i λ_j ≈ 1) and loses up to 1e-6 on this method's loops, while the LMI, posed in the basis
+    that whitens W, stays within ~1e-9.  python-control's ``norm`` and ``dlyap`` are evaluated
+    and reported as peers; they never decide the verdict.
 
     Parameters
     ----------
     sys : control.StateSpace
         Stable discrete-time system.
     rtol : float
-        Agreement asked of the Lyapunov equation, the LMI and python-control's dlyap.
+        Relative agreement asked of two independent methods.
     tol : float
         Clarabel's gap and feasibility tolerances for the LMI.
     digits : int, optional
-        Also evaluate :func:`h2_extended` with this many digits.
-    """
-    import cvxpy as cp
+        Always evaluate :func:`h2_extended` with this many digits (else only as the arbiter).
+    sdp : bool
+        Solve the LMI (default); without it the Lyapunov value is checked against the
+        extended-precision doubling.
+    arbiter_digits : int
+        Digits of the arbiter when `digits` is not given.
 
+    Returns
+    -------
+    H2Certificate
+
+    Raises
+    ------
+    InputError
+        If `sys` is not a stable discrete-time ``control.StateSpace``.
+    """
     if not isinstance(sys, control.StateSpace) or not sys.isdtime(strict=True):
         raise InputError("sys should be a discrete-time control.StateSpace.")
     A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
@@ -297,8 +340,40 @@ def certify_h2(sys: control.StateSpace, *, rtol: float = 1e-6, tol: float = 1e-1
     Wpc = control.dlyap(np.asarray(sys.A), np.asarray(sys.B) @ np.asarray(sys.B).T)
     h2_dlyap = float(np.sqrt(np.trace(np.asarray(sys.C) @ Wpc @ np.asarray(sys.C).T)
                              + np.trace(D @ D.T)))
-    # LMI on the reachable subspace (W is singular where B does not reach; the unreachable
-    # part is the A-invariant subspace orthogonal to it), in the basis that whitens W there.
+    if sdp:
+        h2_lmi, status, t_lmi = _h2_lmi(A, B, C, D, W, tol)
+    else:
+        h2_lmi, status, t_lmi = float("nan"), "not run", 0.0
+
+    def close(a, b):
+        return bool(np.isfinite(a) and np.isfinite(b) and abs(a - b) <= rtol * abs(b))
+
+    h2_ext = h2_extended(sys, digits) if digits is not None else float("nan")
+    if close(h2_lyap, h2_lmi) and not np.isfinite(h2_ext):
+        certified, value, basis = True, h2_lmi, "Lyapunov equation and LMI agree"
+    else:
+        if not np.isfinite(h2_ext):
+            h2_ext = h2_extended(sys, arbiter_digits)
+        agreeing = [name for name, val in (("LMI", h2_lmi), ("Lyapunov equation", h2_lyap))
+                    if close(val, h2_ext)]
+        certified = bool(agreeing)
+        value = h2_ext if certified else float("nan")
+        basis = (f"{' and '.join(agreeing)} agree(s) with the {digits or arbiter_digits}-digit "
+                 f"doubling" if certified else
+                 f"no double-precision method agrees with the {digits or arbiter_digits}-digit "
+                 f"doubling to rtol={rtol:g} (Lyapunov {h2_lyap:.10g}, LMI {h2_lmi:.10g}, "
+                 f"doubling {h2_ext:.10g})")
+    peer = abs(h2_dlyap / value - 1) if certified and np.isfinite(h2_dlyap) else float("nan")
+    return H2Certificate(h2_lyap, h2_lmi, h2_pc, h2_dlyap, h2_ext, status, t_lmi, rtol,
+                         certified, float(value), basis, float(peer))
+
+
+def _h2_lmi(A, B, C, D, W, tol):
+    """The H2 LMI on the reachable subspace, in the basis whitening W: (value, status, time)."""
+    import cvxpy as cp
+
+    # W is singular where B does not reach; the unreachable part is the A-invariant subspace
+    # orthogonal to it.
     Vu = zero_cost_subspace(A.T, B @ B.T, np.zeros((A.shape[0], 0)))
     Tr = _complement(Vu, A.shape[0])
     Ar, Br, Cr = Tr.T @ A @ Tr, Tr.T @ B, C @ Tr
@@ -314,20 +389,13 @@ def certify_h2(sys: control.StateSpace, *, rtol: float = 1e-6, tol: float = 1e-1
     prob = cp.Problem(cp.Minimize(cp.trace(Ch @ X @ Ch.T)), [(G + G.T) / 2 >> 0])
     status, t_lmi = solve_problem(prob, "CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol,
                                   tol_feas=tol, max_iter=400)
-    if X.value is not None:
-        Xv = (X.value + X.value.T) / 2
-        Gv = Xv - Ah @ Xv @ Ah.T - Bh @ Bh.T
-        feasible = np.linalg.eigvalsh((Gv + Gv.T) / 2)[0] >= -1e-8 * np.linalg.norm(Xv, 2)
-        h2_lmi = float(np.sqrt(max(np.trace(Ch @ Xv @ Ch.T), 0.0) + np.trace(D @ D.T)))
-        if not feasible:
-            status += " (fails the independent feasibility check)"
-            h2_lmi = float("nan")
-    else:
-        h2_lmi = float("nan")
-    vals = np.array([h2_lyap, h2_lmi, h2_dlyap])
-    agree = bool(np.all(np.isfinite(vals)) and np.ptp(vals) <= rtol * h2_lyap)
-    h2_ext = h2_extended(sys, digits) if digits is not None else float("nan")
-    return H2Certificate(h2_lyap, h2_lmi, h2_pc, h2_dlyap, h2_ext, status, t_lmi, rtol, agree)
+    if X.value is None:
+        return float("nan"), status, t_lmi
+    Xv = (X.value + X.value.T) / 2
+    Gv = Xv - Ah @ Xv @ Ah.T - Bh @ Bh.T
+    if np.linalg.eigvalsh((Gv + Gv.T) / 2)[0] < -1e-8 * np.linalg.norm(Xv, 2):
+        return float("nan"), status + " (fails the independent feasibility check)", t_lmi
+    return float(np.sqrt(max(np.trace(Ch @ Xv @ Ch.T), 0.0) + np.trace(D @ D.T))), status, t_lmi
 
 
 def design_closed_loop(design) -> control.StateSpace:
@@ -375,25 +443,53 @@ def plant_polytope(spread: float = 0.1, **nominal):
 
 @dataclass(frozen=True, repr=False, eq=False)
 class DesignCertificate(Result):
-    """Everything certified about one LQG design."""
+    """Everything certified about one LQG design.
+
+    :attr:`certified` is the conjunction of :attr:`checks`, the parts that were run:
+
+    - ``control`` and ``estimator``: each Riccati solution certified by :func:`certify_dare`
+      (closed-form dual certificate, and the primal SDP when ``sdp=True``);
+    - ``stability``: the closed loop (with the true plant when one was given, else the design
+      model's own loop) certified stable by its Lyapunov equation and, with ``sdp=True``, the
+      Lyapunov LMI;
+    - ``h2`` (when ``h2=True``): the design loop's H2 norm certified by two of the workbench's own
+      methods (:func:`certify_h2`; peers are reported, never counted);
+    - ``quadratic_stability`` (when a polytope was given): one Lyapunov matrix for every vertex.
+
+    A lighter call (``sdp=False``, ``h2=False``) checks less; :attr:`scope` says what.
+    """
 
     control: DareCertificate
     estimator: DareCertificate
     stability: LyapunovCertificate
     h2: H2Certificate | None
     quadratic_stability: LyapunovCertificate | None
+    sdp: bool = True
+
+    @property
+    def checks(self) -> dict:
+        """``{part: verdict}`` of every part that was run."""
+        out = {"control": self.control.certified, "estimator": self.estimator.certified,
+               "stability": self.stability.certified}
+        if self.h2 is not None:
+            out["h2"] = self.h2.certified
+        if self.quadratic_stability is not None:
+            out["quadratic_stability"] = self.quadratic_stability.certified
+        return out
 
     @property
     def certified(self) -> bool:
-        parts = [self.control.certified, self.estimator.certified, self.stability.certified]
-        if self.h2 is not None:
-            parts.append(self.h2.agree)
-        if self.quadratic_stability is not None:
-            parts.append(self.quadratic_stability.certified)
-        return all(parts)
+        return all(self.checks.values())
+
+    @property
+    def scope(self) -> str:
+        """The parts that were run and whether the SDPs were part of them."""
+        return ", ".join(self.checks) + (" (with SDPs)" if self.sdp else
+                                         " (closed-form certificates, no SDP)")
 
     def summary(self) -> dict:
-        return {"certified": self.certified, "control": self.control.summary(),
+        return {"certified": self.certified, "checks": self.checks, "scope": self.scope,
+                "control": self.control.summary(),
                 "estimator": self.estimator.summary(), "stability": self.stability.summary(),
                 "h2": None if self.h2 is None else self.h2.summary(),
                 "quadratic_stability": (None if self.quadratic_stability is None
@@ -405,7 +501,7 @@ class DesignCertificate(Result):
         return html_repr(self)
 
     def __repr__(self) -> str:
-        lines = [f"DesignCertificate(certified={self.certified}",
+        lines = [f"DesignCertificate(certified={self.certified}; checked: {self.scope}",
                  f"  control:   {self.control.verdict}",
                  f"  estimator: {self.estimator.verdict}",
                  f"  stability: {self.stability.verdict}"]
@@ -431,10 +527,17 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
         Run the SDPs (primal DARE SDPs and Lyapunov LMIs); without them the closed-form
         certificates only.
     h2 : bool
-        Cross-check the design loop's H2 norm (Lyapunov, LMI, python-control).
+        Certify the design loop's H2 norm (:func:`certify_h2`: Lyapunov equation, the LMI when
+        `sdp`, the 40-digit doubling as arbiter; python-control reported only).
     polytope : sequence of Plant, optional
         Plants over which quadratic stability of the loop is certified (see
         :func:`plant_polytope`); needs `plant` as the nominal one.
+
+    Returns
+    -------
+    DesignCertificate
+        ``certified`` is the conjunction of every part that was run (see
+        :class:`DesignCertificate`); ``scope`` names them.
     """
     from .closed_loop import close_loop
 
@@ -447,11 +550,11 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
     else:
         A_nom = close_loop(plant, design).A_cl
     stab = certify_stability(A_nom, sdp=sdp)
-    h2_cert = certify_h2(loop_sys) if h2 and sdp else None
+    h2_cert = certify_h2(loop_sys, sdp=sdp) if h2 else None
     qs = None
     if polytope is not None:
         if plant is None:
             raise InputError("quadratic stability over a polytope needs the nominal plant.")
         verts = [close_loop(p, design).A_cl for p in polytope]
         qs = certify_stability(A_nom, verts, sdp=True)
-    return DesignCertificate(ctrl, est, stab, h2_cert, qs)
+    return DesignCertificate(ctrl, est, stab, h2_cert, qs, sdp)

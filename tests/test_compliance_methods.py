@@ -71,7 +71,9 @@ def test_casadi_user_inequality_is_active(model):
 def test_casadi_inconsistent_constraints_raise_solver_error(model):
     with pytest.raises(wb.SolverError, match="over-determine") as info:
         wb.compliance_from_inertance(model, method="casadi", continuous="hard", exact_markov=1)
-    assert info.value.solver == "qpoases"
+    # The equalities are eliminated before the QP (compliance_fit._eliminate), so the
+    # inconsistency is found there, with its residual, not by the QP solver.
+    assert info.value.solver == "elimination" and "inconsistent" in str(info.value)
 
 
 @pytest.mark.parametrize("kwargs, match", [

@@ -49,10 +49,62 @@ def _quiet_stdout():
         os.close(saved)
 
 
+def _vec_map(M, N):
+    """The matrix of ``vec(Y) ↦ vec(M Y N)`` (column-major vec): ``Nᵀ ⊗ M``."""
+    return np.kron(np.asarray(N, float).T, np.asarray(M, float))
+
+
+def _eliminate(E, e):
+    """``y = y_p + N z`` spans every solution of ``E y = e``; returns (y_p, N, residual, rank).
+
+    By the SVD of E with numpy's rank tolerance: the equalities are removed from the QP before
+    it is posed, so a set of equalities that fixes C_pos alone (the hard continuous relation)
+    leaves no freedom and no QP, and nearly dependent equalities cannot make the solver
+    declare an infeasible problem.
+    """
+    k = E.shape[1]
+    if E.shape[0] == 0:
+        return np.zeros(k), np.eye(k), 0.0, 0
+    U, sv, Vt = np.linalg.svd(E)
+    rank = int(np.sum(sv > max(E.shape) * np.finfo(float).eps * sv[0])) if sv.size else 0
+    y_p = Vt[:rank].T @ ((U[:, :rank].T @ e) / sv[:rank])
+    resid = float(np.linalg.norm(E @ y_p - e) / max(np.linalg.norm(e), 1.0))
+    return y_p, Vt[rank:].T, resid, rank
+
+
 def casadi_fit(model, F, G, *, exact_markov: int = 0, continuous: str | None = None,
                continuous_weight: float = 1.0, weights=None, linear_constraints=(),
                qp_solver: str = "qpoases") -> tuple[np.ndarray, dict]:
-    """Solve the constrained fit; returns ``(C_pos, info)`` (see the module docstring)."""
+    """Solve the constrained fit; returns ``(C_pos, info)`` (see the module docstring).
+
+    Every equality (exact Markov parameters, the hard continuous relation, user ``==`` rows) is
+    eliminated first (:func:`_eliminate`): the QP in CasADi is posed over the remaining free
+    parameters z of ``vec(Y) = y_p + N z``, with the inequalities only.  When the equalities fix
+    C_pos (no free parameter) the inequalities are checked at that point instead.
+
+    Parameters
+    ----------
+    model : InertanceModel
+        The identified inertance (``A``, ``B``, ``C_acc``, ``ts``).
+    F, G : ndarray
+        Markov parameters of the cascade (p × h·m) and of ``(A, B)`` (n × h·m).
+    exact_markov, continuous, continuous_weight, weights, linear_constraints, qp_solver
+        See :func:`~workbench.compliance.compliance_from_inertance`.
+
+    Returns
+    -------
+    C_pos : (p, n) ndarray
+    info : dict
+        The options, the QP's return status, the number of free parameters left after the
+        equalities and the equalities' relative residual.
+
+    Raises
+    ------
+    InputError
+        On malformed weights, constraints or options.
+    SolverError
+        If the equalities are inconsistent, an inequality cannot hold, or the QP fails.
+    """
     import casadi as ca
 
     n = G.shape[0]
@@ -76,37 +128,36 @@ def casadi_fit(model, F, G, *, exact_markov: int = 0, continuous: str | None = N
         raise InputError("the weighted Markov data do not determine C_pos (rank-deficient G); "
                          "use a longer horizon or positive weights.")
     f_scale = float(np.linalg.norm(F)) or 1.0
+    I_p = np.eye(p)
 
     def in_y(X):
         """The matrix Z with C_pos X = f_scale · Y Z."""
         return scipy.linalg.solve_triangular(Rf, X, trans="T", lower=False)
 
-    opti = ca.Opti("conic")
-    Y = opti.variable(p, n)
-    target = Fw @ Qf / f_scale
-    objective = ca.sumsqr(Y - target)
+    # Objective ‖H y − t‖² over y = vec(Y); equalities E y = e; inequalities L y ≤ l.
+    H_rows, t_rows = [np.eye(p * n)], [(Fw @ Qf / f_scale).ravel(order="F")]
+    E_rows, e_rows, L_rows, l_rows = [], [], [], []
     info = {"exact_markov": exact_markov, "continuous": continuous, "qp_solver": qp_solver}
     if continuous is not None:
         from .compliance import continuous_model
 
         A_ct, _ = continuous_model(model)
-        A2 = A_ct @ A_ct
         C_acc = np.asarray(model.C_acc, dtype=float)
-        Z = in_y(A2)
         # Normalize the relation so it is O(1): rows of C_acc set its scale.
         c_scale = float(np.linalg.norm(C_acc)) or 1.0
-        lhs = ca.mtimes(Y, Z) * (f_scale / c_scale)
-        rhs = C_acc / c_scale
+        lhs = _vec_map(I_p, in_y(A_ct @ A_ct)) * (f_scale / c_scale)
+        rhs = C_acc.ravel(order="F") / c_scale
         if continuous == "hard":
-            opti.subject_to(ca.vec(lhs) == ca.vec(rhs))
+            E_rows.append(lhs)
+            e_rows.append(rhs)
         else:
-            objective = objective + continuous_weight * ca.sumsqr(lhs - rhs)
+            H_rows.append(np.sqrt(continuous_weight) * lhs)
+            t_rows.append(np.sqrt(continuous_weight) * rhs)
     if exact_markov:
         k = exact_markov * m
-        Zk = in_y(G[:, :k])
         scale_k = float(np.linalg.norm(F[:, :k])) or 1.0
-        opti.subject_to(ca.vec(ca.mtimes(Y, Zk) * (f_scale / scale_k))
-                        == ca.vec(F[:, :k] / scale_k))
+        E_rows.append(_vec_map(I_p, in_y(G[:, :k])) * (f_scale / scale_k))
+        e_rows.append(F[:, :k].ravel(order="F") / scale_k)
     for j, item in enumerate(linear_constraints):
         try:
             M, N, sense, b = item
@@ -119,35 +170,68 @@ def casadi_fit(model, F, G, *, exact_markov: int = 0, continuous: str | None = N
             raise InputError(f"linear_constraints[{j}]: expected M (r×{p}), N ({n}×q), sense in "
                              f"{_SENSES} and b (r×q); got M {M.shape}, N {N.shape}, "
                              f"sense {sense!r}, b {b.shape}.")
-        expr = ca.mtimes(ca.mtimes(M, Y), in_y(N)) * f_scale
         # O(1) rows: the size C_pos has (‖F‖/‖G‖) times ‖M‖ ‖N‖, or the bound's own size.
         scale_b = max(float(np.linalg.norm(b)), float(np.linalg.norm(M) * np.linalg.norm(N)
                                                       * f_scale / np.linalg.norm(G)), 1e-300)
-        lhs, rhs = ca.vec(expr) / scale_b, ca.vec(b) / scale_b
-        opti.subject_to({"==": lhs == rhs, "<=": lhs <= rhs, ">=": lhs >= rhs}[sense])
-    opti.minimize(objective)
-    plugin = {"error_on_fail": False}
-    plugin.update(_QUIET.get(qp_solver, {}))
-    opti.solver(qp_solver, plugin)
-    try:
-        with _quiet_stdout():  # qpOASES prints its licence banner from C++ on every solve
-            sol = opti.solve()
-    except RuntimeError as err:  # casadi raises on an unusable (e.g. infeasible) problem
-        first = next((ln for ln in str(err).splitlines() if "Error" in ln), str(err))[:160]
-        raise SolverError(qp_solver, "exception",
-                          f"CasADi/{qp_solver} failed on the compliance fit ({first.strip()}); "
-                          "the constraints may be inconsistent: the hard continuous relation "
-                          "fixes C_pos alone, so exact Markov parameters or further equalities "
-                          "over-determine it.") from err
-    stats = opti.stats()
-    status = str(stats.get("return_status", "unknown"))
-    if not stats.get("success", False):
-        raise SolverError(qp_solver, status,
-                          f"CasADi/{qp_solver} did not solve the compliance fit (return status "
-                          f"{status!r}); the constraints may be inconsistent (the hard "
-                          "continuous relation fixes C_pos alone, so exact Markov parameters "
-                          "or further equalities over-determine it).")
-    Yv = np.atleast_2d(np.asarray(sol.value(Y), dtype=float)).reshape(p, n)
+        lhs = _vec_map(M, in_y(N)) * (f_scale / scale_b)
+        rhs = b.ravel(order="F") / scale_b
+        if sense == "==":
+            E_rows.append(lhs)
+            e_rows.append(rhs)
+        else:
+            sign = 1.0 if sense == "<=" else -1.0
+            L_rows.append(sign * lhs)
+            l_rows.append(sign * rhs)
+    E = np.vstack(E_rows) if E_rows else np.zeros((0, p * n))
+    y_p, Nz, eq_resid, rank = _eliminate(E, np.concatenate(e_rows) if e_rows else np.zeros(0))
+    info.update(free_parameters=int(Nz.shape[1]), equality_residual=eq_resid)
+    if eq_resid > 1e-8:
+        raise SolverError("elimination", "inconsistent",
+                          f"the equality constraints of the compliance fit are inconsistent "
+                          f"(relative residual {eq_resid:.1e} of the best point, rank {rank} of "
+                          f"{E.shape[0]} rows): the hard continuous relation fixes C_pos "
+                          "alone, so exact Markov parameters or further equalities "
+                          "over-determine it.")
+    H, t = np.vstack(H_rows), np.concatenate(t_rows)
+    L = np.vstack(L_rows) if L_rows else np.zeros((0, p * n))
+    l_bound = np.concatenate(l_rows) if l_rows else np.zeros(0)
+    if Nz.shape[1] == 0:
+        y = y_p
+        status = "determined by the equalities"
+        slack = L @ y - l_bound
+        if slack.size and slack.max() > 1e-9:
+            raise SolverError("elimination", "infeasible",
+                              f"the equalities fix C_pos, and there an inequality of the "
+                              f"compliance fit fails by {slack.max():.2e} (relative to its "
+                              "scale).")
+    else:
+        opti = ca.Opti("conic")
+        z = opti.variable(Nz.shape[1])
+        y_expr = y_p + ca.mtimes(Nz, z)
+        opti.minimize(ca.sumsqr(ca.mtimes(H, y_expr) - t))
+        if L.shape[0]:
+            opti.subject_to(ca.mtimes(L, y_expr) <= l_bound)
+        plugin = {"error_on_fail": False}
+        plugin.update(_QUIET.get(qp_solver, {}))
+        opti.solver(qp_solver, plugin)
+        try:
+            with _quiet_stdout():  # qpOASES prints its licence banner from C++ on every solve
+                sol = opti.solve()
+        except RuntimeError as err:  # casadi raises on an unusable (e.g. infeasible) problem
+            first = next((ln for ln in str(err).splitlines() if "Error" in ln), str(err))[:160]
+            raise SolverError(qp_solver, "exception",
+                              f"CasADi/{qp_solver} failed on the compliance fit "
+                              f"({first.strip()}); the inequality constraints may be "
+                              "inconsistent with the equalities.") from err
+        stats = opti.stats()
+        status = str(stats.get("return_status", "unknown"))
+        if not stats.get("success", False):
+            raise SolverError(qp_solver, status,
+                              f"CasADi/{qp_solver} did not solve the compliance fit (return "
+                              f"status {status!r}); the inequality constraints may be "
+                              "inconsistent with the equalities.")
+        y = y_p + Nz @ np.atleast_1d(np.asarray(sol.value(z), dtype=float)).ravel()
+    Yv = y.reshape((p, n), order="F")
     C_pos = f_scale * scipy.linalg.solve_triangular(Rf, Yv.T, lower=False).T
     info["return_status"] = status
     return C_pos, info

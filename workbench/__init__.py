@@ -33,7 +33,7 @@ from .compliance import (
     double_integrator,
 )
 from .errors import AssumptionError, InputError, NumericalError, SolverError, WorkbenchError
-from .experiment import ExperimentData, bias_signal, simulate_experiment
+from .experiment import ExperimentData, bias_signal, default_bias, simulate_experiment
 from .filters import (
     dc_gain,
     default_bias_filter,
@@ -62,13 +62,14 @@ from .multirate import (
     validate_model,
 )
 from .pem import refine_pem
-from .plant import Plant, mechanical_plant, two_mass_plant
+from .plant import Plant, chain_plant, mechanical_plant, perturbed_plant, two_mass_plant
 from .riccati import RiccatiSolution, solve_dare
 from .simulation import (
     PAPER_BIAS,
     PAPER_COMMANDS,
     Sinusoid,
     TrackingRun,
+    default_commands,
     double_integration_estimate,
     simulate_tracking,
 )
@@ -92,14 +93,14 @@ __all__ = [
     "LyapunovCertificate", "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant",
     "RiccatiSolution", "Sinusoid", "SlowMode", "SolverError", "StandardProblem", "TrackingRun",
     "VARIANTS", "ValidationResult", "WorkbenchError", "as_inertance_model", "bias_signal",
-    "certify_dare", "certify_design", "certify_h2", "certify_stability", "close_loop",
-    "compliance_from_inertance", "continuous_model", "continuous_poles", "dc_gain",
-    "default_bias_filter", "design_lqg", "double_integration_estimate", "double_integrator",
-    "frequency_response", "hankel_singular_values", "identify_decimated", "identify_inertance",
-    "identify_multirate",
+    "certify_dare", "certify_design", "certify_h2", "certify_stability", "chain_plant",
+    "close_loop", "compliance_from_inertance", "continuous_model", "continuous_poles",
+    "dc_gain", "default_bias", "default_bias_filter", "default_commands", "design_lqg",
+    "double_integration_estimate", "double_integrator", "frequency_response",
+    "hankel_singular_values", "identify_decimated", "identify_inertance", "identify_multirate",
     "identity_filter", "magnitude_db", "markov_parameters", "mechanical_plant",
-    "paper_backward_path_filter", "paper_reference_filter", "plant_polytope", "pole_error",
-    "refine_pem", "relative_markov_error", "resample_model", "simulate_experiment",
-    "simulate_tracking", "solve_dare", "solve_stein", "standard_problem", "suggest_order",
-    "two_mass_plant", "validate_model",
+    "paper_backward_path_filter", "paper_reference_filter", "perturbed_plant",
+    "plant_polytope", "pole_error", "refine_pem", "relative_markov_error", "resample_model",
+    "simulate_experiment", "simulate_tracking", "solve_dare", "solve_stein",
+    "standard_problem", "suggest_order", "two_mass_plant", "validate_model",
 ]

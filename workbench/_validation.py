@@ -13,7 +13,8 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["as_matrix", "as_signal", "as_positive_scalar", "as_int", "as_discrete_system"]
+__all__ = ["as_vector", "as_matrix", "as_signal", "as_positive_scalar", "as_int",
+           "as_discrete_system"]
 
 
 def as_matrix(value, name: str, *, shape: tuple[int | None, int | None] | None = None,
@@ -40,6 +41,21 @@ def as_matrix(value, name: str, *, shape: tuple[int | None, int | None] | None =
             shown = tuple("any" if s is None else s for s in shape)
             raise InputError(f"Incompatible dimensions of {name}; expected {shown} but found "
                              f"{arr.shape}.")
+    return arr
+
+
+def as_vector(value, name: str, *, size: int | None = None) -> np.ndarray:
+    """Return `value` as a finite 1-D float array (a scalar is a vector of one), of `size`."""
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError) as err:
+        raise InputError(f"{name} should be a vector of numbers; got "
+                         f"{type(value).__name__}.") from err
+    if arr.ndim != 1 or not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} should be a finite vector; got shape {arr.shape}"
+                         + ("" if np.all(np.isfinite(arr)) else " with NaN or Inf") + ".")
+    if size is not None and arr.size != size:
+        raise InputError(f"{name} should have {size} entries; got {arr.size}.")
     return arr
 
 

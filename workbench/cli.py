@@ -42,8 +42,8 @@ __all__ = ["main", "read_data", "read_config"]
 
 EXIT_OK, EXIT_UNEXPECTED, EXIT_INPUT, EXIT_NUMERICAL, EXIT_NOT_CERTIFIED = 0, 1, 2, 3, 4
 
-DESIGN_DEFAULTS = {"E_u": DEFAULT_E_U, "eps": DEFAULT_EPS, "variant": "consistent", "force_noise": 0.0,
-                   "compliance": "zoh"}
+DESIGN_DEFAULTS = {"E_u": DEFAULT_E_U, "eps": DEFAULT_EPS, "variant": "consistent",
+                   "force_noise": 0.0, "compliance": "zoh"}
 
 
 def read_data(path, ts: float | None = None):

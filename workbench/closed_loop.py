@@ -17,6 +17,7 @@ import control
 import numpy as np
 
 from ._results import Result
+from .errors import InputError
 from .filters import dc_gain
 from .plant import Plant
 from .synthesis import LQGDesign
@@ -136,8 +137,22 @@ def close_loop(plant: Plant, design: LQGDesign, *, n_slow_modes: int = 5) -> Clo
     -------
     ClosedLoop
     """
+    if not isinstance(plant, Plant):
+        raise InputError(f"plant should be a Plant (the true system); got "
+                         f"{type(plant).__name__}.")
+    if not isinstance(design, LQGDesign):
+        raise InputError(f"design should be an LQGDesign; got {type(design).__name__}.")
     ts = plant.ts
     p, m = plant.n_outputs, plant.n_inputs
+    pd, md = design.G_bp.ninputs, design.controller.noutputs
+    if (pd, md) != (p, m):
+        raise InputError(f"the design is for {md} force(s) and {pd} accelerometer(s); the plant "
+                         f"has {m} and {p}. Close the loop around the plant the design's model "
+                         "was identified from.")
+    if not np.isclose(design.problem.ts, ts, rtol=1e-9, atol=0.0):
+        raise InputError(f"the design runs at ts = {design.problem.ts:g} s and the plant is "
+                         f"sampled at ts = {ts:g} s; a discrete controller cannot be re-timed "
+                         "(sample the plant at the design's rate).")
     u, v, r = _labels("u", m), _labels("v", p), _labels("r", p)
     y_acc, y_pos, y_t = _labels("y_acc", p), _labels("y_pos", p), _labels("y_acc_tilde", p)
     true = control.ss(plant.A, np.hstack([plant.B, np.zeros((plant.n_states, p))]),

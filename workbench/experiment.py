@@ -17,7 +17,27 @@ from ._validation import as_int, as_positive_scalar
 from .errors import AssumptionError, InputError
 from .plant import Plant
 
-__all__ = ["ExperimentData", "simulate_experiment", "bias_signal"]
+__all__ = ["ExperimentData", "simulate_experiment", "bias_signal", "PAPER_BIAS",
+           "default_bias"]
+
+#: Sec. 5 and NOTES §1: constant accelerometer biases in m/s².
+PAPER_BIAS = (5.0, 3.0)
+
+
+def default_bias(p: int) -> np.ndarray:
+    """The default bias for `p` accelerometers: the paper's (5, 3) m/s², repeated over the
+    channels when p ≠ 2 (5, 3, 5, …).
+
+    Parameters
+    ----------
+    p : int
+        Number of accelerometers.
+
+    Returns
+    -------
+    (p,) ndarray
+    """
+    return np.resize(np.asarray(PAPER_BIAS, dtype=float), p)
 
 
 @dataclass(frozen=True, repr=False, eq=False)
@@ -131,8 +151,21 @@ def bias_signal(n_samples: int, ts: float, bias, *, ramp=None, walk_std: float =
     return out
 
 
+def _bias_vector(bias, p: int) -> np.ndarray:
+    """A constant bias as a (p,) vector; a scalar is the same bias on every channel."""
+    from ._validation import as_vector
+
+    b = as_vector(bias, "bias")
+    if b.size == 1:
+        return np.full(p, b[0])
+    if b.size != p:
+        raise InputError(f"bias should have one value per accelerometer ({p}) or be a scalar; "
+                         f"got {b.size} values.")
+    return b
+
+
 def simulate_experiment(plant: Plant, *, duration: float = 60.0, seed: int = 0,
-                        force_std: float = 1.0, hold: int = 1, bias=(5.0, 3.0),
+                        force_std: float = 1.0, hold: int = 1, bias=None,
                         bias_ramp=None, bias_walk_std: float = 0.0, noise_std: float = 0.0,
                         noise_relative: bool = True) -> ExperimentData:
     """Simulate an identification run on `plant`.
@@ -149,8 +182,11 @@ def simulate_experiment(plant: Plant, *, duration: float = 60.0, seed: int = 0,
         Standard deviation of the white force (N).
     hold : int
         Each force sample is held for this many control samples (1 = white at the control rate).
-    bias, bias_ramp, bias_walk_std
-        The bias, see :func:`bias_signal`.
+    bias : (p,) array_like, optional
+        The bias at t = 0 (m/s²); default :func:`default_bias` (the paper's (5, 3), repeated
+        over the channels of a plant with p ≠ 2 accelerometers).
+    bias_ramp, bias_walk_std
+        Drift of the bias, see :func:`bias_signal`.
     noise_std : float
         Sensor-noise standard deviation; relative to each channel's acceleration RMS when
         `noise_relative` (so 0.05 is "5 % noise"), else in m/s².
@@ -173,7 +209,7 @@ def simulate_experiment(plant: Plant, *, duration: float = 60.0, seed: int = 0,
         raise InputError(f"duration {duration} s gives {n_samples} samples; need at least "
                          f"{2 * hold} for hold={hold}.")
     p, m = plant.n_outputs, plant.n_inputs
-    bias = np.broadcast_to(np.asarray(bias, dtype=float), (p,)).copy()
+    bias = default_bias(p) if bias is None else _bias_vector(bias, p)
     rng = np.random.default_rng(seed)
     n_slow = -(-n_samples // hold)
     u = np.repeat(rng.standard_normal((n_slow, m)) * force_std, hold, axis=0)[:n_samples]

@@ -27,7 +27,7 @@ from ._results import Result
 from ._validation import as_matrix, as_positive_scalar
 from .errors import AssumptionError
 
-__all__ = ["Plant", "mechanical_plant", "two_mass_plant"]
+__all__ = ["Plant", "mechanical_plant", "two_mass_plant", "chain_plant", "perturbed_plant"]
 
 
 @dataclass(frozen=True, repr=False, eq=False)
@@ -47,7 +47,10 @@ class Plant(Result):
     A_ct, B_ct : ndarray
         The continuous-time model (5.3), (5.5).
     parameters : dict
-        The physical parameters the plant was built from.
+        The physical parameters the plant was built from (with ``"builder"``, the function
+        that built it, for :func:`perturbed_plant`).
+    M, C, K, F : ndarray or None
+        The mechanical matrices of :func:`mechanical_plant` (None for a plant made otherwise).
     """
 
     A: np.ndarray
@@ -59,6 +62,10 @@ class Plant(Result):
     A_ct: np.ndarray
     B_ct: np.ndarray
     parameters: dict = field(default_factory=dict)
+    M: np.ndarray | None = None
+    C: np.ndarray | None = None
+    K: np.ndarray | None = None
+    F: np.ndarray | None = None
 
     @property
     def n_states(self) -> int:
@@ -158,7 +165,8 @@ def mechanical_plant(M, C, K, F, ts: float, *, parameters: dict | None = None) -
             f"{np.max(eig.real):.3g} >= 0 (add damping or check K and C).")
     A, B, *_ = scipy.signal.cont2discrete((A_ct, B_ct, C_pos, np.zeros((q, m))), ts, method="zoh")
     return Plant(A=A, B=B, C_acc=C_acc, D_acc=D_acc, C_pos=C_pos, ts=ts, A_ct=A_ct, B_ct=B_ct,
-                 parameters=dict(parameters or {}))
+                 parameters={"builder": "mechanical_plant", **(parameters or {})},
+                 M=M, C=C, K=K, F=F)
 
 
 def two_mass_plant(*, m1: float = 1.0, m2: float = 1.0, k1: float = 1.0, k2: float = 1.0,
@@ -189,6 +197,114 @@ def two_mass_plant(*, m1: float = 1.0, m2: float = 1.0, k1: float = 1.0, k2: flo
     K = np.array([[k1 + k2, -k2], [-k2, k2]])
     Cd = np.array([[c1 + c2, -c2], [-c2, c2]])
     F = np.array([[-1.0, 0.0], [1.0, 1.0]])
-    params = dict(m1=m1, m2=m2, k1=k1, k2=k2, c1=c1, c2=c2, ts=ts)
+    params = dict(builder="two_mass_plant", m1=m1, m2=m2, k1=k1, k2=k2, c1=c1, c2=c2, ts=ts)
     return mechanical_plant(M, Cd, K, F, ts, parameters=params)
 
+
+
+def chain_plant(masses, springs, dampers, F=None, *, ts: float) -> Plant:
+    """Masses in a line: spring and damper i join mass i − 1 to mass i (mass 1 to the ground).
+
+    Parameters
+    ----------
+    masses, springs, dampers : (q,) array_like
+        Masses (kg, > 0), spring constants (N/m, > 0) and damping coefficients (N s/m, ≥ 0).
+    F : (q, m) array_like, optional
+        Force input matrix (default: one force on each mass, ``F = I``).
+    ts : float, keyword-only
+        Sampling time (s).
+
+    Returns
+    -------
+    Plant
+        With parameters ``m1…, k1…, c1…`` for :func:`perturbed_plant` and
+        :func:`~workbench.stability.plant_polytope`.
+    """
+    from ._validation import as_vector
+
+    m_ = as_vector(masses, "masses")
+    q = m_.size
+    k_ = as_vector(springs, "springs", size=q)
+    c_ = as_vector(dampers, "dampers", size=q)
+    for i in range(q):
+        as_positive_scalar(m_[i], f"masses[{i}]")
+        as_positive_scalar(k_[i], f"springs[{i}]")
+        as_positive_scalar(c_[i], f"dampers[{i}]", allow_zero=True)
+
+    def ladder(x):
+        out = np.diag(x + np.append(x[1:], 0.0))
+        return out - np.diag(x[1:], 1) - np.diag(x[1:], -1)
+
+    F = np.eye(q) if F is None else as_matrix(F, "F", shape=(q, None))
+    params = {"builder": "chain_plant", **{f"m{i + 1}": float(v) for i, v in enumerate(m_)},
+              **{f"k{i + 1}": float(v) for i, v in enumerate(k_)},
+              **{f"c{i + 1}": float(v) for i, v in enumerate(c_)},
+              "F": F.tolist(), "ts": ts}
+    return mechanical_plant(np.diag(m_), ladder(c_), ladder(k_), F, ts, parameters=params)
+
+
+def perturbed_plant(plant: Plant, factors: dict) -> Plant:
+    """The plant rebuilt with some physical parameters multiplied by factors.
+
+    Parameters
+    ----------
+    plant : Plant
+        Made by :func:`two_mass_plant` or :func:`chain_plant` (parameters ``m1, k1, c1, …``),
+        or by :func:`mechanical_plant` (then ``"M"``, ``"C"``, ``"K"`` scale a whole matrix and,
+        for a diagonal M, ``"m1", "m2", …`` one mass).
+    factors : dict
+        ``{parameter name: factor}``, for example ``{"m1": 1.1, "k2": 0.9}``.
+
+    Returns
+    -------
+    Plant
+
+    Raises
+    ------
+    InputError
+        For a name the plant has no parameter of, or a factor that is not positive.
+    """
+    import re
+
+    from .errors import InputError
+
+    if not isinstance(plant, Plant):
+        raise InputError(f"plant should be a Plant; got {type(plant).__name__}.")
+    params = dict(plant.parameters)
+    builder = params.pop("builder", None)
+    for name, f in factors.items():
+        as_positive_scalar(f, f"factor of {name!r}")
+    if builder in ("two_mass_plant", "chain_plant"):
+        scalars = [k for k, v in params.items() if re.fullmatch(r"[mkc]\d+", k)]
+        unknown = sorted(set(factors) - set(scalars))
+        if unknown:
+            raise InputError(f"the plant has no parameter(s) {unknown}; its physical "
+                             f"parameters are {scalars}.")
+        new = {k: params[k] * factors.get(k, 1.0) for k in scalars}
+        if builder == "two_mass_plant":
+            return two_mass_plant(**new, ts=plant.ts)
+        q = sum(1 for k in new if k.startswith("m"))
+        return chain_plant([new[f"m{i + 1}"] for i in range(q)],
+                           [new[f"k{i + 1}"] for i in range(q)],
+                           [new[f"c{i + 1}"] for i in range(q)], params["F"], ts=plant.ts)
+    if plant.M is None:
+        raise InputError("this plant carries no mechanical matrices (it was not made by "
+                         "mechanical_plant, two_mass_plant or chain_plant): it cannot be "
+                         "perturbed.")
+    M, C, K = (np.array(X, dtype=float) for X in (plant.M, plant.C, plant.K))
+    diagonal = np.array_equal(M, np.diag(np.diag(M)))
+    allowed = ["M", "C", "K"] + ([f"m{i + 1}" for i in range(M.shape[0])] if diagonal else [])
+    for name, f in factors.items():
+        if name == "M":
+            M = M * f
+        elif name == "C":
+            C = C * f
+        elif name == "K":
+            K = K * f
+        elif name in allowed:
+            i = int(name[1:]) - 1
+            M[i, i] *= f
+        else:
+            raise InputError(f"the plant has no parameter {name!r}; a plant made by "
+                             f"mechanical_plant takes {allowed}.")
+    return mechanical_plant(M, C, K, plant.F, plant.ts, parameters=params)

@@ -17,10 +17,12 @@ from ._validation import as_positive_scalar, as_signal
 from .closed_loop import ClosedLoop, close_loop
 from .compliance import double_integrator
 from .errors import InputError
+from .experiment import PAPER_BIAS, _bias_vector, default_bias
 from .plant import Plant
 from .synthesis import LQGDesign
 
 __all__ = ["Sinusoid", "PAPER_COMMANDS", "PAPER_BIAS", "TrackingRun", "simulate_tracking",
+           "default_commands",
            "double_integration_estimate", "command_signal"]
 
 
@@ -34,8 +36,22 @@ class Sinusoid:
 
 #: Sec. 5: 0.5 m at 0.25 Hz on m1, 1.0 m at 0.125 Hz on m2.
 PAPER_COMMANDS = (Sinusoid(0.5, 0.25), Sinusoid(1.0, 0.125))
-#: Sec. 5 and NOTES §1: constant accelerometer biases in m/s².
-PAPER_BIAS = (5.0, 3.0)
+
+
+def default_commands(p: int) -> tuple:
+    """The default commands for `p` position outputs: the paper's two sinusoids, repeated over
+    the channels when p ≠ 2.
+
+    Parameters
+    ----------
+    p : int
+        Number of position outputs.
+
+    Returns
+    -------
+    tuple of Sinusoid
+    """
+    return tuple(PAPER_COMMANDS[i % len(PAPER_COMMANDS)] for i in range(p))
 
 
 def command_signal(commands, t: np.ndarray) -> np.ndarray:
@@ -87,7 +103,7 @@ class TrackingRun(Result):
 
 
 def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration: float = 40.0,
-                      commands=PAPER_COMMANDS, bias=PAPER_BIAS,
+                      commands=None, bias=None,
                       steady_window_s: float = 10.0) -> TrackingRun:
     """Simulate Figs. 9–10: track `commands` with a constant `bias` on the accelerometers.
 
@@ -99,16 +115,21 @@ def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration:
         The controller (closed around `plant`) or an already closed loop.
     duration : float
         Seconds; starts from rest.
-    commands : sequence of Sinusoid
-        One per position output.
-    bias : (p,) array_like or (N, p) array
-        Constant bias, or a bias signal sampled at the control rate.
+    commands : sequence of Sinusoid, optional
+        One per position output; default :func:`default_commands` (the paper's two, repeated
+        over the channels of a plant with p ≠ 2).
+    bias : (p,) array_like or (N, p) array, optional
+        Constant bias (a scalar is the same on every channel), or a bias signal sampled at the
+        control rate; default :func:`~workbench.experiment.default_bias`.
     steady_window_s : float
         Window at the end of the run over which the steady-state error is measured.
     """
     duration = as_positive_scalar(duration, "duration")
     steady_window_s = as_positive_scalar(steady_window_s, "steady_window_s")
     p = plant.n_outputs
+    commands = default_commands(p) if commands is None else tuple(commands)
+    if not all(isinstance(c, Sinusoid) for c in commands):
+        raise InputError("commands should be a sequence of Sinusoid(amplitude, frequency_hz).")
     if len(commands) != p:
         raise InputError(f"commands should give one Sinusoid per position output ({p}); got "
                          f"{len(commands)}.")
@@ -118,10 +139,17 @@ def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration:
     n_samples = int(round(duration / plant.ts))
     t = np.arange(n_samples) * plant.ts
     r = command_signal(commands, t)
+    if bias is None:
+        bias = default_bias(p)
     bias = np.asarray(bias, dtype=float)
-    v = np.broadcast_to(bias, (n_samples, p)) if bias.ndim == 1 else bias
-    if v.shape != (n_samples, p):
-        raise InputError(f"bias should have shape ({p},) or ({n_samples}, {p}); got {bias.shape}.")
+    if bias.ndim <= 1:
+        bias = _bias_vector(bias, p)
+        v = np.broadcast_to(bias, (n_samples, p))
+    else:
+        v = bias
+    if v.shape != (n_samples, p) or not np.all(np.isfinite(v)):
+        raise InputError(f"bias should be a finite array of shape ({p},) or ({n_samples}, {p}); "
+                         f"got {bias.shape}.")
     resp = control.forced_response(cl.system, T=t, U=np.hstack([r, v]).T)
     y = np.asarray(resp.outputs).T
     m = plant.n_inputs

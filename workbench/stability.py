@@ -417,28 +417,53 @@ def design_closed_loop(design) -> control.StateSpace:
     return control.ss(A, B, C, np.zeros((C.shape[0], B.shape[1])), pr.ts)
 
 
-def plant_polytope(spread: float = 0.1, **nominal):
-    """The 16 vertex plants of ±`spread` on m1, m2, k1, k2 of :func:`two_mass_plant`.
+def plant_polytope(spread: float = 0.1, *, plant=None, vary=None, **nominal):
+    """The vertex plants of ±`spread` on chosen physical parameters of a plant.
 
     Parameters
     ----------
     spread : float
-        Relative spread (0.1 is ±10 %) on m1, m2, k1 and k2.
+        Relative spread, in [0, 1) (0.1 is ±10 %).
+    plant : Plant, optional
+        The nominal plant, made by :func:`~workbench.plant.two_mass_plant`,
+        :func:`~workbench.plant.chain_plant` or :func:`~workbench.plant.mechanical_plant`
+        (see :func:`~workbench.plant.perturbed_plant` for the names each takes).  Default: the
+        paper's two-mass plant built from `nominal`.
+    vary : sequence of str, optional
+        The parameters that vary (default: every mass and spring, ``m1, m2, …, k1, k2, …``; for
+        a plant of :func:`~workbench.plant.mechanical_plant`, ``"M"`` and ``"K"``).
     **nominal
-        Keyword arguments of :func:`~workbench.plant.two_mass_plant` for the nominal plant.
+        Keyword arguments of :func:`~workbench.plant.two_mass_plant` when `plant` is None.
+
+    Returns
+    -------
+    list of Plant
+        The 2^len(vary) vertices, in ``itertools.product((-1, +1), …)`` order of `vary`.
     """
     import itertools
+    import re
 
-    from .plant import two_mass_plant
+    from .plant import Plant, perturbed_plant, two_mass_plant
 
-    base = dict(m1=1.0, m2=1.0, k1=1.0, k2=1.0)
-    base.update({k: v for k, v in nominal.items() if k in base})
-    rest = {k: v for k, v in nominal.items() if k not in base}
-    plants = []
-    for signs in itertools.product((-1.0, 1.0), repeat=4):
-        pars = {k: v * (1 + s * spread) for (k, v), s in zip(base.items(), signs, strict=True)}
-        plants.append(two_mass_plant(**pars, **rest))
-    return plants
+    spread = float(spread)
+    if not 0 <= spread < 1:
+        raise InputError(f"spread should be in [0, 1) (a relative spread); got {spread}.")
+    if plant is None:
+        plant = two_mass_plant(**nominal)
+    elif nominal:
+        raise InputError(f"pass either plant= or the two-mass keywords, not both; got "
+                         f"{sorted(nominal)}.")
+    if not isinstance(plant, Plant):
+        raise InputError(f"plant should be a Plant; got {type(plant).__name__}.")
+    if vary is None:
+        names = [k for k in plant.parameters if re.fullmatch(r"[mk]\d+", k)]
+        vary = names or ["M", "K"]
+    vary = list(vary)
+    if len(vary) > 12:
+        raise InputError(f"{len(vary)} varying parameters give 2^{len(vary)} vertices; vary at "
+                         "most 12.")
+    return [perturbed_plant(plant, {k: 1 + s * spread for k, s in zip(vary, signs, strict=True)})
+            for signs in itertools.product((-1.0, 1.0), repeat=len(vary))]
 
 
 @dataclass(frozen=True, repr=False, eq=False)

@@ -79,9 +79,10 @@ def _models(sc: Scenario, plant):
                         wb.identify_inertance(dc.u, dc.y_acc, plant.ts, sc.order,
                                               block_rows=20), noise))
             out.append((f"{100 * noise:g} % noise, control rate, decimated ×{sc.decimation}",
-                        wb.identify_decimated(dc.u, dc.y_acc, plant.ts, sc.decimation,
-                                              sc.order, block_rows=sc.slow_block_rows), noise))
-        mr = wb.identify_multirate(d.u, d.y_acc, plant.ts, sc.hold, sc.order,
+                        wb.identify_decimated(dc.u, dc.y_acc, plant.ts, sc.order,
+                                              factor=sc.decimation,
+                                              block_rows=sc.slow_block_rows), noise))
+        mr = wb.identify_multirate(d.u, d.y_acc, plant.ts, sc.order, hold=sc.hold,
                                    block_rows=sc.slow_block_rows)
         out.append((f"{100 * noise:g} % noise, multirate", mr, noise))
         slow = wb.refine_pem(mr.settings["slow_model"], d.u[::sc.hold], d.y_acc[::sc.hold])

@@ -94,7 +94,7 @@ def _identify(tool, u, y, ts, n, block_rows, era_lags, factor):
         m = wb.identify_inertance(u, y, ts, n, block_rows=block_rows)
         return m.A, m.B, m.C_acc, m.D_acc, m.v, ts
     if tool == "workbench_dec":
-        m = wb.identify_decimated(u, y, ts, factor, n, block_rows=block_rows)
+        m = wb.identify_decimated(u, y, ts, n, factor=factor, block_rows=block_rows)
         return m.A, m.B, m.C_acc, m.D_acc, m.v, ts
     if tool == "ctrlsys_dec":
         from workbench.multirate import decimate
@@ -247,7 +247,7 @@ def run(sc: Scenario) -> dict:
     d = wb.simulate_experiment(plant, duration=60.0, seed=sc.seeds[1], noise_std=0.01)
     sweep = []
     for factor in sc.factor_sweep:
-        m = wb.identify_decimated(d.u, d.y_acc, plant.ts, factor, sc.order,
+        m = wb.identify_decimated(d.u, d.y_acc, plant.ts, sc.order, factor=factor,
                                   block_rows=sc.slow_block_rows)
         sweep.append({"factor": factor,
                       "pole_error_rad_s": wb.pole_error(m.A, plant.A_ct, plant.ts)})

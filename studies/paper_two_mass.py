@@ -96,13 +96,13 @@ def _filters(sc: Scenario, p: int, ts: float):
 
 def _magnitude(sys: control.StateSpace, i: int, j: int, freq_hz=FREQ_HZ, digits=None
                ) -> np.ndarray:
-    return np.abs(frequency_response(sys[i, j], freq_hz, digits=digits)[:, 0, 0])
+    return np.abs(frequency_response(sys[i, j], freq_hz, digits=digits)[0, 0])
 
 
 def _diag_magnitudes(sys: control.StateSpace, freq_hz, digits=None) -> np.ndarray:
     """|G_ii| for every i, shape (n_freq, p), from one evaluation of the whole system."""
     H = frequency_response(sys, freq_hz, digits=digits)
-    return np.abs(np.diagonal(H, axis1=1, axis2=2))
+    return np.abs(np.diagonal(H, axis1=0, axis2=1))
 
 
 def _db(x):
@@ -124,8 +124,8 @@ def _feedback_gains(design: wb.LQGDesign, p: int, ts: float):
     f_cmd = np.array([c.frequency_hz for c in wb.PAPER_COMMANDS])
     H = frequency_response(design.controller, f_cmd, digits=DIGITS)
     H_double = frequency_response(design.controller, f_cmd)
-    return (float(np.abs(H[:, :, :p]).max()), float(np.abs(H[:, :, p:]).max()),
-            float(np.abs(H_double[:, :, :p]).max()))
+    return (float(np.abs(H[:, :p]).max()), float(np.abs(H[:, p:]).max()),
+            float(np.abs(H_double[:, :p]).max()))
 
 
 def _design_summary(design: wb.LQGDesign, cl: wb.ClosedLoop, run: wb.TrackingRun, p: int, *,

@@ -46,11 +46,12 @@ def test_identify_design_certify_match_the_api(tmp_path, csv_record, capsys):
     assert_allclose(design.K, api_design.K, rtol=1e-12, atol=1e-12 * np.abs(api_design.K).max())
 
     code, out, _ = _run(capsys, "certify", design_f, "--no-sdp", "--json")
-    api_cert = wb.certify_design(api_design, sdp=False, h2=False)
+    api_cert = wb.certify_design(api_design, sdp=False)  # what certify --no-sdp runs
     assert code == (0 if api_cert.certified else cli.EXIT_NOT_CERTIFIED)
     import json
 
     result = json.loads(out)
+    assert result["checks"] == api_cert.checks
     assert result["control"]["verdict"] == api_cert.control.verdict
     assert result["estimator"]["relative_gap"] == pytest.approx(api_cert.estimator.relative_gap,
                                                                 rel=1e-6)
@@ -150,7 +151,7 @@ def test_identify_decimate_matches_the_api(tmp_path, csv_record, capsys):
     code, _, err = _run(capsys, "identify", path, "--order", 4, "--decimate", 20,
                         "--block-rows", 40, "--out", out)
     assert code == 0, err
-    api = wb.identify_decimated(d.u, d.y_acc, 1e-3, 20, 4, block_rows=40)
+    api = wb.identify_decimated(d.u, d.y_acc, 1e-3, 4, factor=20, block_rows=40)
     model, _, meta = files.load_model(out)
     # Same samples to 17 digits, same arithmetic: equal to round-off.
     assert_allclose(model.A, api.A, rtol=0, atol=1e-12)
@@ -164,3 +165,111 @@ def test_identify_hold_and_decimate_exclude_each_other(tmp_path, csv_record, cap
                         "--out", tmp_path / "m.npz")
     assert code == cli.EXIT_INPUT
     assert "exclude each other" in err and "Traceback" not in err
+
+
+CHAIN_TOML = """[plant]
+M = [[1.0, 0, 0], [0, 2.0, 0], [0, 0, 1.5]]
+K = [[4.0, -1, 0], [-1, 2.5, -1.5], [0, -1.5, 1.5]]
+C = [[0.2, -0.05, 0], [-0.05, 0.125, -0.075], [0, -0.075, 0.075]]
+F = [[1.0, 0], [0, 0], [0, 1.0]]
+ts = 0.002
+"""
+
+
+@pytest.mark.parametrize("plant_spec, order, commands", [
+    ("paper", 4, []),
+    ("chain.toml", 6, ["--command", "0.5:0.25", "--command", "0:0", "--command", "1:0.125"]),
+])
+def test_round_trip_record_identify_design_certify_simulate(tmp_path, capsys, plant_spec, order,
+                                                            commands):
+    # The README's round trip on the paper's plant and on a 3-mass chain with two forces and
+    # three accelerometers, with the true plant passed to certify and simulate.
+    (tmp_path / "chain.toml").write_text(CHAIN_TOML)
+    spec = plant_spec if plant_spec == "paper" else str(tmp_path / plant_spec)
+    rec, model_f, design_f = tmp_path / "rec.csv", tmp_path / "m.npz", tmp_path / "d.npz"
+    traj = tmp_path / "traj.csv"
+    assert _run(capsys, "record", spec, "--duration", 20, "--out", rec)[0] == 0
+    code, out, err = _run(capsys, "identify", rec, "--order", order, "--compliance",
+                          "continuous", "--out", model_f)
+    assert code == 0, err
+    code, out, err = _run(capsys, "design", model_f, "--out", design_f)
+    assert code == 0, err
+    assert "continuous compliance" in out  # identify's choice is kept, not replaced by zoh
+    code, out, err = _run(capsys, "certify", design_f, "--plant", spec)
+    assert code == 0, out + err
+    assert "certified=True" in out and "loop with the true plant" in out
+    code, out, err = _run(capsys, "simulate", design_f, "--plant", spec, "--out", traj,
+                          *commands)
+    assert code == 0, err
+    header = traj.read_text().splitlines()[0].split(",")
+    plant = cli.read_plant(spec)
+    p, m = plant.n_outputs, plant.n_inputs
+    names = [f"{k}{i + 1}" for k in ("r", "y_pos", "y_acc") for i in range(p)]
+    assert header == ["t"] + names + [f"u{i + 1}" for i in range(m)]
+    data = np.loadtxt(traj, delimiter=",", skiprows=1)
+    assert data.shape == (round(40.0 / plant.ts), 1 + 3 * p + m)  # default 40 s
+    assert np.all(np.isfinite(data))
+    # The simulated bias is the default one, on the raw accelerometers at t = 0.
+    assert_allclose(data[0, 1 + 2 * p:1 + 3 * p], np.resize([5.0, 3.0], p))
+
+
+def test_simulate_needs_the_true_plant(tmp_path, capsys, paper_design, model, compliance):
+    design_f = files.save_design(tmp_path / "d.npz", paper_design, model, compliance)
+    with pytest.raises(SystemExit) as info:
+        cli.main(["simulate", str(design_f)])
+    assert info.value.code == 2 and "--plant" in capsys.readouterr().err
+    (tmp_path / "chain.toml").write_text(CHAIN_TOML)
+    code, _, err = _run(capsys, "simulate", design_f, "--plant", tmp_path / "chain.toml")
+    assert code == cli.EXIT_INPUT and "the design is for 2 force(s) and 2 accelerometer" in err
+
+
+@pytest.mark.parametrize("text, match", [
+    ('[desgin]\nE_u = 1e-6\n', "unknown table"),
+    ('E_u = 1e-6\n', "unknown table"),
+    ('[design]\nE_u = "small"\n', "should be a number"),
+    ('[design]\ncompliance = "exact"\n', "compliance should be one of"),
+])
+def test_design_config_is_read_strictly(tmp_path, text, match):
+    path = tmp_path / "design.toml"
+    path.write_text(text)
+    with pytest.raises(wb.InputError, match=match):
+        cli.read_config(path)
+
+
+@pytest.mark.parametrize("text, match", [
+    ("[plant]\nM = [[1.0]]\nC = [[0.1]]\nK = [[1.0]]\nF = [[1.0]]\n", "missing \\['ts'\\]"),
+    ("[plant]\nM = [[1.0]]\nC = [[0.1]]\nK = [[1.0]]\nF = [[1.0]]\nts = 0.01\nq = 1\n",
+     "unknown \\['q'\\]"),
+    ("[plant]\nM = [[1.0]]\nC = [[0.1]]\nK = [[1.0, 2.0]]\nF = [[1.0]]\nts = 0.01\n",
+     "Incompatible dimensions of K"),
+    ("[plant]\nM = [[1.0]]\nC = [[0.0]]\nK = [[1.0]]\nF = [[1.0]]\nts = 0.01\n",
+     "asymptotically stable"),
+])
+def test_plant_file_is_read_strictly(tmp_path, text, match):
+    path = tmp_path / "plant.toml"
+    path.write_text(text)
+    with pytest.raises(wb.WorkbenchError, match=match):
+        cli.read_plant(path)
+
+
+def test_help_lists_defaults_exit_codes_and_keys(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["identify", "--help"])
+    out = capsys.readouterr().out
+    assert "(default: 4)" in out and "(default: 20)" in out and "(default: zoh)" in out
+    assert "exit codes:" in out and "u1, u2" in out and "E_u = 1e-06" in out
+    assert "certified = both Riccati solutions" in out
+    with pytest.raises(SystemExit):
+        cli.main(["--version"])
+    assert capsys.readouterr().out.strip() == f"workbench {wb.__version__}"
+
+
+@pytest.mark.parametrize("argv", [
+    ["identify", "x.csv", "--hold", "-5"], ["identify", "x.csv", "--decimate", "0"],
+    ["identify", "x.csv", "--order", "0"], ["record", "paper", "--duration", "nan"],
+    ["simulate", "d.npz", "--plant", "paper", "--command", "1"],
+])
+def test_option_ranges_are_checked(capsys, argv):
+    with pytest.raises(SystemExit) as info:
+        cli.main(argv)
+    assert info.value.code == 2 and "error: argument" in capsys.readouterr().err

@@ -22,7 +22,7 @@ def test_double_matches_extended_on_a_well_conditioned_system(well_conditioned):
     f = np.linspace(0.0, 49.0, 7)
     H_double = wb.frequency_response(well_conditioned, f)
     H_mp = wb.frequency_response(well_conditioned, f, digits=30)
-    assert H_double.shape == (7, 2, 2)
+    assert H_double.shape == (2, 2, 7)  # python-control's axes: output, input, frequency
     assert_allclose(H_mp, H_double, rtol=1e-12, atol=1e-14)
 
 
@@ -32,7 +32,7 @@ def test_extended_precision_matches_a_closed_form():
     sys = control.ss([[a]], [[1.0]], [[1.0]], [[0.0]], ts)
     f = np.array([0.0, 1.0, 3.3])
     expected = 1.0 / (np.exp(2j * np.pi * f * ts) - a)
-    assert_allclose(wb.frequency_response(sys, f, digits=40)[:, 0, 0], expected, rtol=1e-14)
+    assert_allclose(wb.frequency_response(sys, f, digits=40)[0, 0], expected, rtol=1e-14)
 
 
 def test_paper_controller_has_no_accelerometer_path(paper_design):
@@ -44,8 +44,8 @@ def test_paper_controller_has_no_accelerometer_path(paper_design):
     f = [0.125, 0.25]
     H = wb.frequency_response(Gc, f, digits=40)
     n_acc = paper_design.B_cy.shape[1]
-    assert np.abs(H[:, :, :n_acc]).max() < 1e-12
-    assert np.abs(H[:, :, n_acc:]).max() > 0.1
+    assert np.abs(H[:, :n_acc]).max() < 1e-12
+    assert np.abs(H[:, n_acc:]).max() > 0.1
 
 
 def test_magnitude_db_floors_an_exact_zero():

@@ -23,7 +23,7 @@ def noisy(plant):
 @pytest.fixture(scope="module")
 def multirate_model(plant, noisy):
     fit, _ = noisy
-    return identify_multirate(fit.u, fit.y_acc, plant.ts, HOLD, 4, block_rows=40)
+    return identify_multirate(fit.u, fit.y_acc, plant.ts, 4, hold=HOLD, block_rows=40)
 
 
 def test_resampling_the_true_plant_is_exact(plant, multirate_model):
@@ -82,7 +82,7 @@ def test_pem_lowers_validation_error_to_the_noise_floor(plant, noisy, multirate_
 def test_multirate_bad_input(plant, noisy, kwargs, match):
     fit, _ = noisy
     with pytest.raises(wb.InputError, match=match):
-        identify_multirate(fit.u, fit.y_acc, plant.ts, kwargs["hold"], 4)
+        identify_multirate(fit.u, fit.y_acc, plant.ts, 4, hold=kwargs["hold"])
 
 
 def test_pem_rejects_mismatched_record(multirate_model, noisy):
@@ -101,7 +101,7 @@ def control_rate_noisy(plant):
 def test_decimated_identification_recovers_a_noisy_control_rate_record(plant,
                                                                        control_rate_noisy):
     d = control_rate_noisy
-    model = wb.identify_decimated(d.u, d.y_acc, plant.ts, 50, 4, block_rows=40)
+    model = wb.identify_decimated(d.u, d.y_acc, plant.ts, 4, factor=50, block_rows=40)
     # Measured: pole error 5.5e-4 rad/s, Markov error 2.9e-4, bias error 2.8e-5.  Bounds 4×
     # above, still seven orders below the direct PO-MOESP fit of the same record.
     assert wb.pole_error(model.A, plant.A_ct, plant.ts) < 2e-3
@@ -114,7 +114,7 @@ def test_decimated_identification_recovers_a_noisy_control_rate_record(plant,
 
 
 def test_decimated_identification_noise_free(plant, id_data):
-    model = wb.identify_decimated(id_data.u, id_data.y_acc, plant.ts, 20, 4, block_rows=40)
+    model = wb.identify_decimated(id_data.u, id_data.y_acc, plant.ts, 4, factor=20, block_rows=40)
     # The decimated record is not exactly a finite-order slow system (the filtered input is
     # not piecewise constant), which limits this to measured 3.3e-4 rad/s, bias error 1.6e-5
     # (20 s): for noise-free data the direct fit (2e-11) is the one to use.
@@ -131,7 +131,8 @@ def test_decimated_identification_noise_free(plant, id_data):
 def test_decimated_bad_input(plant, control_rate_noisy, factor, n_samples, match):
     d = control_rate_noisy
     with pytest.raises(wb.InputError, match=match):
-        wb.identify_decimated(d.u[:n_samples], d.y_acc[:n_samples], plant.ts, factor, 4)
+        wb.identify_decimated(d.u[:n_samples], d.y_acc[:n_samples], plant.ts, 4,
+                              factor=factor)
 
 
 def test_regressor_matches_a_recursion_on_a_long_mimo_record():

@@ -83,24 +83,25 @@ from .stability import (
     plant_polytope,
 )
 from .standard_problem import VARIANTS, StandardProblem, standard_problem
-from .synthesis import LQGDesign, design_lqg
+from .synthesis import DEFAULT_E_U, DEFAULT_EPS, LQGDesign, design_lqg, model_matrices
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "AssumptionError", "ClosedLoop", "ComplianceModel", "DareCertificate", "DesignCertificate",
-    "ExperimentData", "H2Certificate", "InertanceModel", "InputError", "LQGDesign",
-    "LyapunovCertificate", "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant",
-    "RiccatiSolution", "Sinusoid", "SlowMode", "SolverError", "StandardProblem", "TrackingRun",
-    "VARIANTS", "ValidationResult", "WorkbenchError", "as_inertance_model", "bias_signal",
-    "certify_dare", "certify_design", "certify_h2", "certify_stability", "chain_plant",
-    "close_loop", "compliance_from_inertance", "continuous_model", "continuous_poles",
-    "dc_gain", "default_bias", "default_bias_filter", "default_commands", "design_lqg",
+    "AssumptionError", "ClosedLoop", "ComplianceModel", "DEFAULT_EPS", "DEFAULT_E_U",
+    "DareCertificate", "DesignCertificate", "ExperimentData", "H2Certificate",
+    "InertanceModel", "InputError", "LQGDesign", "LyapunovCertificate", "NumericalError",
+    "PAPER_BIAS", "PAPER_COMMANDS", "Plant", "RiccatiSolution", "Sinusoid", "SlowMode",
+    "SolverError", "StandardProblem", "TrackingRun", "VARIANTS", "ValidationResult",
+    "WorkbenchError", "as_inertance_model", "bias_signal", "certify_dare", "certify_design",
+    "certify_h2", "certify_stability", "chain_plant", "close_loop",
+    "compliance_from_inertance", "continuous_model", "continuous_poles", "dc_gain",
+    "default_bias", "default_bias_filter", "default_commands", "design_lqg",
     "double_integration_estimate", "double_integrator", "frequency_response",
     "hankel_singular_values", "identify_decimated", "identify_inertance", "identify_multirate",
     "identity_filter", "magnitude_db", "markov_parameters", "mechanical_plant",
-    "paper_backward_path_filter", "paper_reference_filter", "perturbed_plant",
-    "plant_polytope", "pole_error", "refine_pem", "relative_markov_error", "resample_model",
-    "simulate_experiment", "simulate_tracking", "solve_dare", "solve_stein",
+    "model_matrices", "paper_backward_path_filter", "paper_reference_filter",
+    "perturbed_plant", "plant_polytope", "pole_error", "refine_pem", "relative_markov_error",
+    "resample_model", "simulate_experiment", "simulate_tracking", "solve_dare", "solve_stein",
     "standard_problem", "suggest_order", "two_mass_plant", "validate_model",
 ]

@@ -261,10 +261,10 @@ def _cmd_identify(args):
                          "whose force was held, --decimate for records excited at the "
                          "control rate.")
     if args.hold > 1:
-        model = wb.identify_multirate(u, y, ts, args.hold, args.order,
+        model = wb.identify_multirate(u, y, ts, args.order, hold=args.hold,
                                       block_rows=args.block_rows)
     elif args.decimate > 1:
-        model = wb.identify_decimated(u, y, ts, args.decimate, args.order,
+        model = wb.identify_decimated(u, y, ts, args.order, factor=args.decimate,
                                       block_rows=args.block_rows)
     else:
         model = wb.identify_inertance(u, y, ts, args.order, block_rows=args.block_rows)

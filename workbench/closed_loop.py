@@ -181,8 +181,9 @@ def close_loop(plant: Plant, design: LQGDesign, *, n_slow_modes: int = 5) -> Clo
     rho = float(max(abs(np.linalg.eigvals(A)))) if A.size else 0.0
     G_r = sys[0:p, 0:p]
     G_v = sys[p:2 * p, p:2 * p]
-    G_r = control.ss(G_r.A, G_r.B, G_r.C, G_r.D, ts, name="G_sens_r")
-    G_v = control.ss(G_v.A, G_v.B, G_v.C, G_v.D, ts, name="G_sens_v")
+    G_r = control.ss(G_r.A, G_r.B, G_r.C, G_r.D, ts, name="G_sens_r", inputs=r,
+                     outputs=_labels("z_pos", p))
+    G_v = control.ss(G_v.A, G_v.B, G_v.C, G_v.D, ts, name="G_sens_v", inputs=v, outputs=y_pos)
     return ClosedLoop(system=sys, G_sens_r=G_r, G_sens_v=G_v, spectral_radius=rho,
                       slow_modes=slowest_modes(A, blocks, ts, n_slow_modes), blocks=blocks,
                       settings=dict(variant=design.problem.variant))

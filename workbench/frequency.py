@@ -22,7 +22,10 @@ __all__ = ["frequency_response", "magnitude_db"]
 
 def frequency_response(sys: control.StateSpace, freq_hz, *, digits: int | None = None
                        ) -> np.ndarray:
-    """Complex response of a discrete system at frequencies in Hz, shape (n_freq, p, m).
+    """Complex response of a discrete system at frequencies in Hz, shape (p, m, n_freq).
+
+    The axes are python-control's (``control.frequency_response(sys, w).complex``): output,
+    input, frequency.
 
     Parameters
     ----------
@@ -33,6 +36,10 @@ def frequency_response(sys: control.StateSpace, freq_hz, *, digits: int | None =
     digits : int, optional
         Evaluate in extended precision with this many significant digits (mpmath).  The default,
         None, uses python-control in double precision.
+
+    Returns
+    -------
+    (p, m, n_freq) complex ndarray
     """
     if not isinstance(sys, control.StateSpace) or not sys.isdtime(strict=True):
         raise InputError("sys should be a discrete-time control.StateSpace.")
@@ -42,8 +49,7 @@ def frequency_response(sys: control.StateSpace, freq_hz, *, digits: int | None =
         raise InputError(f"frequencies should lie in [0, {0.5 / ts:g}) Hz (Nyquist).")
     if digits is None:
         resp = control.frequency_response(sys, 2 * np.pi * f)
-        H = np.asarray(resp.complex).reshape(sys.noutputs, sys.ninputs, f.size)
-        return np.moveaxis(H, -1, 0)
+        return np.asarray(resp.complex).reshape(sys.noutputs, sys.ninputs, f.size)
     digits = as_int(digits, "digits", minimum=16)
     import mpmath
 
@@ -65,7 +71,7 @@ def frequency_response(sys: control.StateSpace, freq_hz, *, digits: int | None =
             y = C * x
             for i in range(p):
                 out[k, i, j] = complex(y[i] + D[i, j])
-    return out
+    return np.moveaxis(out, 0, -1)
 
 
 def magnitude_db(sys: control.StateSpace, freq_hz, i: int = 0, j: int = 0, *,
@@ -82,6 +88,10 @@ def magnitude_db(sys: control.StateSpace, freq_hz, i: int = 0, j: int = 0, *,
         Output and input of the entry.
     digits : int, optional
         Extended precision, see :func:`frequency_response`.
+
+    Returns
+    -------
+    (n_freq,) ndarray
     """
-    H = frequency_response(sys[i, j], freq_hz, digits=digits)[:, 0, 0]
+    H = frequency_response(sys[i, j], freq_hz, digits=digits)[0, 0]
     return 20 * np.log10(np.maximum(np.abs(H), 1e-50))

@@ -429,22 +429,50 @@ def continuous_poles(A, ts: float) -> np.ndarray:
                            / ts)
 
 
-def pole_error(A_model, A_ct_true, ts: float) -> float:
+def pole_error(model, truth, ts: float | None = None) -> float:
     """Largest distance (rad/s) between matched continuous-time poles of a model and the truth.
+
+    The poles are matched one to one by the assignment that minimizes the total distance
+    (``scipy.optimize.linear_sum_assignment``); the error is the worst matched pair.
 
     Parameters
     ----------
-    A_model : (n, n) array_like
-        Sampled state matrix of the model.
-    A_ct_true : (n, n) array_like
-        Continuous-time state matrix of the truth.
-    ts : float
-        The model's sampling time (s).
+    model : InertanceModel, Plant, discrete control.StateSpace or (n, n) array_like
+        The model; a bare array is its sampled state matrix and needs `ts`.
+    truth : Plant, continuous control.StateSpace or (n, n) array_like
+        The truth; a bare array is its continuous-time state matrix ``A_ct``.
+    ts : float, optional
+        The model's sampling time (s), when `model` is a bare array.
+
+    Returns
+    -------
+    float
+        In rad/s.
     """
     from scipy.optimize import linear_sum_assignment
 
-    est = continuous_poles(A_model, ts)
-    true = np.linalg.eigvals(np.asarray(A_ct_true, dtype=float))
+    if isinstance(model, control.StateSpace):
+        A_model, ts_model = np.asarray(model.A, float), model.dt
+    elif hasattr(model, "A") and hasattr(model, "ts"):
+        A_model, ts_model = np.asarray(model.A, float), model.ts
+    else:
+        A_model, ts_model = np.asarray(model, dtype=float), None
+    if ts_model in (None, 0, True):
+        if ts is None:
+            raise InputError("pole_error needs ts for a bare model matrix.")
+        ts_model = ts
+    elif ts is not None and not np.isclose(ts, ts_model, rtol=1e-12, atol=0):
+        raise InputError(f"ts = {ts:g} s contradicts the model's own ts = {ts_model:g} s.")
+    if hasattr(truth, "A_ct"):
+        A_true = np.asarray(truth.A_ct, float)
+    elif isinstance(truth, control.StateSpace):
+        if not truth.isctime(strict=True):
+            raise InputError("truth should be continuous-time (or a Plant).")
+        A_true = np.asarray(truth.A, float)
+    else:
+        A_true = np.asarray(truth, dtype=float)
+    est = continuous_poles(A_model, float(ts_model))
+    true = np.linalg.eigvals(A_true)
     if est.size != true.size:
         raise InputError(f"model order {est.size} differs from the true order {true.size}.")
     cost = np.abs(est[:, None] - true[None, :])

@@ -89,7 +89,7 @@ def resample_model(model: InertanceModel, ts_new: float) -> InertanceModel:
                              "inputs": m, "outputs": p})
 
 
-def identify_multirate(u, y_acc, ts: float, hold: int, order: int, *, block_rows: int = 20,
+def identify_multirate(u, y_acc, ts: float, order: int, *, hold: int, block_rows: int = 20,
                        estimate_bias: bool = True) -> InertanceModel:
     """Identify at the hold rate, return the model at the control rate `ts`.
 
@@ -163,7 +163,7 @@ def decimate(x, factor: int) -> np.ndarray:
     return x
 
 
-def identify_decimated(u, y_acc, ts: float, factor: int, order: int, *, block_rows: int = 40,
+def identify_decimated(u, y_acc, ts: float, order: int, *, factor: int, block_rows: int = 40,
                        estimate_bias: bool = True) -> InertanceModel:
     """Identify a control-rate record at ``factor · ts`` after anti-alias filtering.
 

@@ -33,3 +33,15 @@ def test_parameters_are_documented(module, name):
 
 def test_the_public_surface_is_covered():
     assert len(PUBLIC) >= 40
+
+
+@pytest.mark.parametrize("module, name", PUBLIC, ids=[f"{m}.{n}" for m, n in PUBLIC])
+def test_returns_are_documented(module, name):
+    import importlib
+
+    func = getattr(importlib.import_module(module), name)
+    ret = inspect.signature(func).return_annotation
+    if ret is None or ret == "None":
+        return
+    doc = inspect.getdoc(func) or ""
+    assert "Returns\n-------" in doc, f"{module}.{name} has no Returns section"

@@ -116,6 +116,11 @@ def solve_problem(prob, solver: str = "CLARABEL", **opts) -> tuple[str, float]:
         A cvxpy solver name.
     **opts
         Solver options.
+
+    Returns
+    -------
+    tuple
+        ``(status, solve time in s)``.
     """
     import cvxpy as cp
 
@@ -139,6 +144,11 @@ def lmi_matrix(A, B, Q, R, S, P) -> np.ndarray:
         The DARE's data.
     P : ndarray
         The symmetric matrix at which M is evaluated.
+
+    Returns
+    -------
+    cvxpy expression
+        The symmetric matrix M(P) of the LMI.
     """
     H = A.T @ P @ B + S
     M = np.block([[A.T @ P @ A - P + Q, H], [H.T, R + B.T @ P @ B]])
@@ -160,6 +170,11 @@ def zero_cost_subspace(A, Q, S, *, rtol: float = 1e-10) -> np.ndarray:
         State and cross weights (the cost sees ``[Q; Sᵀ] x``).
     rtol : float, keyword-only
         Relative tolerance of the SVD rank decisions.
+
+    Returns
+    -------
+    (n, k) ndarray
+        Orthonormal basis of the subspace.
     """
     n = A.shape[0]
     C = np.vstack([Q, S.T])
@@ -256,6 +271,10 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
         Clarabel's iteration limit.
     verbose : bool
         Print the solver's log.
+
+    Returns
+    -------
+    SdpResult
     """
     A, B, Q, R = (np.asarray(x, dtype=float) for x in (A, B, Q, R))
     n, m = B.shape

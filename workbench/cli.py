@@ -81,6 +81,11 @@ def read_data(path, ts: float | None = None):
         CSV with named columns (``t``, ``u1``…, ``y1``…) or ``.npz`` (``u``, ``y_acc``, ``ts``).
     ts : float, optional
         Sampling time (s), when the file has no time column.
+
+    Returns
+    -------
+    tuple
+        ``(u, y_acc, ts)``: (N, m) and (N, p) float arrays and the sampling time.
     """
     path = Path(path)
     if not path.is_file():
@@ -533,6 +538,11 @@ def main(argv=None) -> int:
     ----------
     argv : list of str, optional
         The arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code.
     """
     args = _parser().parse_args(argv)
     t0 = time.perf_counter()

@@ -100,6 +100,11 @@ def double_integrator(p: int, ts: float, method: str = "zoh") -> control.StateSp
         Sampling time (s).
     method : {"zoh", "printed"}
         (3.13) or (3.11).
+
+    Returns
+    -------
+    control.StateSpace
+        p decoupled double integrators.
     """
     if method not in DOUBLE_INTEGRATORS:
         raise InputError(f"method should be one of {DOUBLE_INTEGRATORS}; got {method!r}.")
@@ -140,6 +145,11 @@ def continuous_model(model) -> tuple[np.ndarray, np.ndarray]:
     ----------
     model : InertanceModel
         Anything with ``A``, ``B`` and ``ts`` (an identified model or a `Plant`).
+
+    Returns
+    -------
+    tuple of ndarray
+        ``(A_ct, B_ct)``.
     """
     import scipy.linalg
 

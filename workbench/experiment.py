@@ -133,6 +133,11 @@ def bias_signal(n_samples: int, ts: float, bias, *, ramp=None, walk_std: float =
         Random-walk intensity in m/s² per sqrt(second); needs `rng`.
     rng : numpy.random.Generator, optional
         Source of the random walk.
+
+    Returns
+    -------
+    (N, p) ndarray
+        The bias at every sample (m/s²).
     """
     bias = np.atleast_1d(np.asarray(bias, dtype=float))
     if bias.ndim != 1 or not np.all(np.isfinite(bias)):

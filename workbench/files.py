@@ -41,6 +41,11 @@ def config_hash(config) -> str:
     ----------
     config : dict
         The configuration.
+
+    Returns
+    -------
+    str
+        Hex digest.
     """
     text = json.dumps(to_jsonable(config), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
@@ -65,6 +70,10 @@ def provenance(*, seed=None, config=None) -> dict:
         The seed of the run.
     config : dict, optional
         The configuration, hashed.
+
+    Returns
+    -------
+    dict
     """
     env = environment()
     return {"workbench": env["packages"].get("workbench"), "python": env["python"],
@@ -126,6 +135,11 @@ def save_model(path, model: InertanceModel, compliance: ComplianceModel | None =
         Its compliance.
     seed, config : optional
         Recorded in the provenance.
+
+    Returns
+    -------
+    Path
+        The file written.
     """
     arrays = {"A": model.A, "B": model.B, "C_acc": model.C_acc, "D_acc": model.D_acc,
               "v": model.v, "x0": model.x0, "singular_values": model.singular_values,
@@ -147,6 +161,11 @@ def load_model(path) -> tuple[InertanceModel, ComplianceModel | None, dict]:
     ----------
     path : str or Path
         A ``.npz`` written by :func:`save_model`.
+
+    Returns
+    -------
+    tuple
+        ``(inertance, compliance or None, metadata)``.
     """
     arrays, meta = _read_npz(path, "model")
     _require(arrays, path, ["A", "B", "C_acc", "D_acc", "v", "x0"])
@@ -187,6 +206,11 @@ def save_design(path, design, model: InertanceModel, compliance: ComplianceModel
         The model it was designed on.
     seed, config : optional
         Recorded in the provenance.
+
+    Returns
+    -------
+    Path
+        The file written.
     """
     pr = design.problem
     arrays = {"A": model.A, "B": model.B, "C_acc": model.C_acc, "D_acc": model.D_acc,
@@ -211,6 +235,11 @@ def load_design(path, *, rtol: float = 1e-9):
         A ``.npz`` written by :func:`save_design`.
     rtol : float, keyword-only
         Accepted relative difference between the stored and rebuilt controller.
+
+    Returns
+    -------
+    tuple
+        ``(design, model, compliance, metadata)``.
     """
     from .synthesis import design_lqg
 

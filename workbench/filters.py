@@ -38,6 +38,11 @@ def paper_reference_filter(p: int = 2, ts: float = 1e-3, *, poles=(0.995, 0.9995
         Sampling time (s).
     poles : (2,) sequence of float
         The poles of ``(z − 1)/((z − a)(z − b))`` (5.14).
+
+    Returns
+    -------
+    control.StateSpace
+        W_r of (5.14).
     """
     a, b = poles
     return diagonal_filter([1.0, -1.0], np.poly([a, b]), p, ts)
@@ -55,6 +60,11 @@ def paper_backward_path_filter(p: int = 2, ts: float = 1e-3, *, pole: float = 0.
         Sampling time (s).
     pole : float
         The pole of ``(z − 1)/(z − pole)`` (5.15).
+
+    Returns
+    -------
+    control.StateSpace
+        G_bp of (5.15), with G_bp(1) = 0 exactly.
     """
     if not 0 <= abs(pole) < 1:
         raise InputError(f"the pole of G_bp should lie inside the unit circle; got {pole}.")
@@ -75,6 +85,10 @@ def default_bias_filter(p: int = 2, ts: float = 1e-3, *, pole: float = 0.999, ga
         Pole of the low-pass part.
     gain : float
         Gain of the low-pass part, ``1 + gain/(z − pole)``.
+
+    Returns
+    -------
+    control.StateSpace
     """
     if not 0 <= abs(pole) < 1:
         raise InputError(f"the pole of W_b should lie inside the unit circle; got {pole}.")
@@ -90,6 +104,11 @@ def identity_filter(p: int = 2, ts: float = 1e-3) -> control.StateSpace:
         Number of channels.
     ts : float
         Sampling time (s).
+
+    Returns
+    -------
+    control.StateSpace
+        The static identity (no states).
     """
     return control.ss(np.zeros((0, 0)), np.zeros((0, p)), np.zeros((p, 0)), np.eye(p), ts)
 
@@ -101,6 +120,11 @@ def dc_gain(system: control.StateSpace) -> np.ndarray:
     ----------
     system : control.StateSpace
         Discrete-time system; its transfer matrix is evaluated at z = 1.
+
+    Returns
+    -------
+    (p, m) ndarray
+        The gain at z = 1.
     """
     n = system.nstates
     if n == 0:

@@ -137,6 +137,11 @@ def hankel_singular_values(u, y_acc, *, block_rows: int = 20) -> np.ndarray:
         Biased acceleration samples.
     block_rows : int
         Block rows of the Hankel matrices.
+
+    Returns
+    -------
+    ndarray
+        Singular values of the projected block-Hankel matrix, descending.
     """
     u = as_signal(u, "u")
     y = as_signal(y_acc, "y_acc", min_samples=u.shape[0])
@@ -351,6 +356,11 @@ def as_inertance_model(model) -> InertanceModel:
     ----------
     model : InertanceModel, Plant or control.StateSpace
         The inertance; a StateSpace must be discrete-time.
+
+    Returns
+    -------
+    InertanceModel
+        With zero bias and initial state when built from a system.
     """
     if isinstance(model, InertanceModel):
         return model
@@ -382,6 +392,11 @@ def markov_parameters(system, n: int) -> np.ndarray:
     at sample 0.  `system` is a `control.StateSpace` or anything with ``A, B, D`` and ``C`` or
     ``C_acc`` (a `Plant`, an `InertanceModel`).  The powers ``A^k B`` are formed by doubling
     (log2(n) matrix products of growing blocks), so 10^5–10^6 samples take milliseconds.
+
+    Returns
+    -------
+    (n, p, m) ndarray
+        Entry k is the response at sample k to a unit impulse at sample 0.
     """
     n = as_int(n, "n")
     if isinstance(system, control.StateSpace):
@@ -408,6 +423,10 @@ def relative_markov_error(model, truth, n: int) -> float:
         The two systems, same size and sampling time.
     n : int
         Number of Markov parameters compared.
+
+    Returns
+    -------
+    float
     """
     h_m, h_t = markov_parameters(model, n), markov_parameters(truth, n)
     if h_m.shape != h_t.shape:
@@ -424,6 +443,11 @@ def continuous_poles(A, ts: float) -> np.ndarray:
         Sampled state matrix.
     ts : float
         Its sampling time (s).
+
+    Returns
+    -------
+    (n,) complex ndarray
+        In rad/s, sorted.
     """
     return np.sort_complex(np.log(np.linalg.eigvals(np.asarray(A, dtype=float)).astype(complex))
                            / ts)

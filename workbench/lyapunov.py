@@ -65,6 +65,11 @@ def solve_stein(A, Q, *, refine: bool = True, balance: bool = True) -> np.ndarra
         One step of iterative refinement (default).
     balance : bool
         Solve on the exactly balanced basis (default).
+
+    Returns
+    -------
+    (n, n) ndarray
+        The symmetric solution X.
     """
     A = np.asarray(A, dtype=float)
     Q = (np.asarray(Q, dtype=float) + np.asarray(Q, dtype=float).T) / 2

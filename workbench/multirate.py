@@ -55,6 +55,11 @@ def suggest_order(singular_values, *, max_order: int | None = None) -> int:
         Hankel singular values, largest first.
     max_order : int, optional
         Largest order considered.
+
+    Returns
+    -------
+    int
+        The suggested model order.
     """
     sv = np.asarray(singular_values, dtype=float)
     sv = sv[sv > 0]
@@ -75,6 +80,11 @@ def resample_model(model: InertanceModel, ts_new: float) -> InertanceModel:
         The model at its own sampling time.
     ts_new : float
         The new sampling time (s).
+
+    Returns
+    -------
+    InertanceModel
+        The model at `ts_new`.
     """
     from .compliance import continuous_model
 
@@ -267,6 +277,10 @@ def validate_model(model: InertanceModel, u, y_acc, *, max_lag: int = 25) -> Val
         The held-out record, at the model's sampling time.
     max_lag : int
         Largest lag of the residual correlations.
+
+    Returns
+    -------
+    ValidationResult
     """
     model = as_inertance_model(model)
     u = as_signal(u, "u")

@@ -188,6 +188,10 @@ def two_mass_plant(*, m1: float = 1.0, m2: float = 1.0, k1: float = 1.0, k2: flo
         Damping coefficients (N s/m), beside k1 and k2.
     ts : float
         Sampling time (s).
+
+    Returns
+    -------
+    Plant
     """
     for name, val in dict(m1=m1, m2=m2, k1=k1, k2=k2, ts=ts).items():
         as_positive_scalar(val, name)

@@ -127,6 +127,11 @@ def balancing_scales(A, B, R, S, P):
         The DARE's data.
     P : ndarray
         The solution at which the closed loop A + BK is balanced.
+
+    Returns
+    -------
+    (n,) ndarray
+        Powers of two; the similarity with them is exact in floating point.
     """
     G = R + B.T @ P @ B
     K = -np.linalg.solve(G, B.T @ P @ A + S.T)

@@ -123,6 +123,10 @@ def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration:
         control rate; default :func:`~workbench.experiment.default_bias`.
     steady_window_s : float
         Window at the end of the run over which the steady-state error is measured.
+
+    Returns
+    -------
+    TrackingRun
     """
     duration = as_positive_scalar(duration, "duration")
     steady_window_s = as_positive_scalar(steady_window_s, "steady_window_s")
@@ -177,6 +181,11 @@ def double_integration_estimate(y_acc: np.ndarray, ts: float) -> np.ndarray:
         Measured (biased) acceleration.
     ts : float
         Sampling time (s).
+
+    Returns
+    -------
+    (N, p) ndarray
+        Estimated position (m).
     """
     y_acc = as_signal(y_acc, "y_acc")
     ts = as_positive_scalar(ts, "ts")

@@ -115,6 +115,10 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
         (default; t = 1 is the nominal Lyapunov solution) or the identity (a uniform margin,
         at most 1 − ρ² of the slowest mode).  The nominal shape certified more of the paper's
         polytopes in the study; both are limited by margins of 1e-9 relative to ‖X‖.
+
+    Returns
+    -------
+    LyapunovCertificate
     """
     import cvxpy as cp
 
@@ -269,6 +273,10 @@ def h2_extended(sys: control.StateSpace, digits: int = 40, doublings: int = 48) 
         Significant digits (mpmath).
     doublings : int
         Number of doubling steps (2^doublings samples summed).
+
+    Returns
+    -------
+    float
     """
     import mpmath
 
@@ -408,6 +416,11 @@ def design_closed_loop(design) -> control.StateSpace:
     ----------
     design : LQGDesign
         The design; its standard problem and controller are closed.
+
+    Returns
+    -------
+    control.StateSpace
+        w → z of the standard problem.
     """
     pr = design.problem
     Ac, Bc, Cc = design.A_c, design.B_c, design.C_c

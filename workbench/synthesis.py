@@ -121,10 +121,18 @@ class LQGDesign(Result):
 def model_matrices(inertance, compliance=None):
     """``(A, B, C_acc, D_acc, C_pos, ts)`` from a plant or identified models.
 
-    `inertance` is a :class:`Plant`, an :class:`InertanceModel` or a `control.StateSpace`
-    (force → acceleration).  `compliance` is a :class:`ComplianceModel`, a `control.StateSpace`
-    (force → position) or a (p, n) output matrix; it defaults to the plant's own when
-    `inertance` is a :class:`Plant`.  Both must be in the same state basis (same A and B).
+    Parameters
+    ----------
+    inertance : Plant, InertanceModel or control.StateSpace
+        Force → acceleration (a `control.StateSpace` must be discrete-time).
+    compliance : ComplianceModel, control.StateSpace or (p, n) array_like, optional
+        Force → position, or its output matrix; defaults to the plant's own when `inertance`
+        is a :class:`Plant`.  Both must be in the same state basis (same A and B).
+
+    Returns
+    -------
+    tuple
+        ``(A, B, C_acc, D_acc, C_pos, ts)``.
     """
     if isinstance(inertance, (Plant, InertanceModel)):
         A, B, C_acc, D_acc, ts = (inertance.A, inertance.B, inertance.C_acc, inertance.D_acc,

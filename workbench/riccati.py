@@ -216,7 +216,7 @@ def _accuracy_estimate(Acl, res, X) -> float:
 def diagnose_no_solution(A, B, Q, R, S, *, tol: float = 1e-9) -> str:
     """Why a DARE has no stabilizing solution, in words.
 
-    Checks, in order: a mode with |λ| ≥ 1 that B cannot reach (not stabilizable); a mode on the
+    Checks, in order: a mode with ``|λ| ≥ 1`` that B cannot reach (not stabilizable); a mode on the
     unit circle that the cost ``[Q S]`` does not see (unobservable unit-circle mode); otherwise
     the distance of the symplectic pencil's eigenvalues from the unit circle.
     """

@@ -42,6 +42,12 @@ def test_equality_by_value(plant):
         hash(plant)
 
 
+def test_a_result_with_nan_fields_equals_itself():
+    cert = wb.certify_stability(np.diag([1.01, 0.5]))  # rejected: margin and checks are NaN
+    assert np.isnan(cert.margin)
+    assert cert == cert and cert == wb.certify_stability(np.diag([1.01, 0.5]))
+
+
 def test_equality_sees_every_array(model):
     v = np.array(model.v)
     v[1] += 1e-12

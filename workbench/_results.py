@@ -6,9 +6,10 @@ gives it an equality that means something:
 - every ``numpy.ndarray`` field is copied on construction and made read-only, so
   ``plant.A[0, 0] = 5`` raises ``ValueError: assignment destination is read-only`` instead of
   silently changing a plant that other objects were built from;
-- ``a == b`` compares field by field, arrays by value (``numpy.array_equal``, so two NaNs in
-  the same place differ, as floats do), ``control.StateSpace`` fields by their matrices and
-  sampling time; results are not hashable (they hold mutable dicts).
+- ``a == b`` compares field by field, arrays by value (``numpy.array_equal`` with NaNs in the
+  same places counted equal, so a result with a NaN field, such as a margin that was not
+  computed, equals itself), ``control.StateSpace`` fields by their matrices and sampling time;
+  results are not hashable (they hold mutable dicts).
 
 Subclasses are declared ``@dataclass(frozen=True, eq=False)`` so that the dataclass machinery
 does not replace this ``__eq__`` with its tuple comparison (which raises numpy's "truth value
@@ -38,8 +39,12 @@ def values_equal(a, b) -> bool:
         True when both have the same type and the same values.
     """
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        return (isinstance(a, np.ndarray) and isinstance(b, np.ndarray)
-                and a.shape == b.shape and bool(np.array_equal(a, b)))
+        if not (isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.shape == b.shape):
+            return False
+        try:
+            return bool(np.array_equal(a, b, equal_nan=True))
+        except TypeError:  # non-numeric dtypes have no NaN
+            return bool(np.array_equal(a, b))
     if isinstance(a, control.StateSpace) or isinstance(b, control.StateSpace):
         return (isinstance(a, control.StateSpace) and isinstance(b, control.StateSpace)
                 and a.dt == b.dt
@@ -50,6 +55,8 @@ def values_equal(a, b) -> bool:
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
         return (type(a) is type(b) and len(a) == len(b)
                 and all(values_equal(x, y) for x, y in zip(a, b, strict=True)))
+    if isinstance(a, float) and isinstance(b, float) and np.isnan(a) and np.isnan(b):
+        return True
     result = a == b
     return bool(result) if isinstance(result, (bool, np.bool_)) else False
 

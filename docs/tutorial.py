@@ -70,7 +70,7 @@ print("DC gain bias -> position:", np.abs(loop.sensitivity_dc_gains()[1]).max())
 
 # %%
 f = np.logspace(-3, np.log10(0.4 / plant.ts), 200)
-fig, ax = plt.subplots(1, 2, figsize=(10, 3.5), sharex=True)
+fig, ax = plt.subplots(1, 2, figsize=(10, 3.5), sharex=True, layout="constrained")
 for i in range(plant.n_outputs):
     ax[0].semilogx(f, wb.magnitude_db(loop.G_sens_r, f, i, i), label=f"r{i + 1} → e{i + 1}")
     ax[1].semilogx(f, wb.magnitude_db(loop.G_sens_v, f, i, i), label=f"v{i + 1} → y_pos{i + 1}")
@@ -79,5 +79,4 @@ ax[1].set(title="G_sens,v (bias to position)", xlabel="Hz")
 for a in ax:
     a.legend(fontsize=8)
     a.grid(True, which="both", alpha=0.3)
-fig.tight_layout()
 fig.savefig(os.path.join(OUT, "tutorial_bode.png"), dpi=90)

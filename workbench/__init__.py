@@ -33,7 +33,13 @@ from .compliance import (
     double_integrator,
 )
 from .errors import AssumptionError, InputError, NumericalError, SolverError, WorkbenchError
-from .experiment import ExperimentData, bias_signal, default_bias, simulate_experiment
+from .experiment import (
+    PAPER_BIAS,
+    ExperimentData,
+    bias_signal,
+    default_bias,
+    simulate_experiment,
+)
 from .filters import (
     dc_gain,
     default_bias_filter,
@@ -65,7 +71,6 @@ from .pem import refine_pem
 from .plant import Plant, chain_plant, mechanical_plant, perturbed_plant, two_mass_plant
 from .riccati import RiccatiSolution, solve_dare
 from .simulation import (
-    PAPER_BIAS,
     PAPER_COMMANDS,
     Sinusoid,
     TrackingRun,

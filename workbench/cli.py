@@ -25,8 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .compliance import COMPLIANCE_METHODS
 from .errors import InputError, NumericalError, WorkbenchError
-from .standard_problem import DEFAULT_E_U, DEFAULT_EPS
+from .standard_problem import DEFAULT_E_U, DEFAULT_EPS, VARIANTS
 
 __all__ = ["main", "read_data", "read_config", "read_plant", "HELP_EPILOG"]
 
@@ -55,9 +56,9 @@ records (identify's DATA, record's output):
 design TOML ([design] table, every key optional):
   E_u = {DEFAULT_E_U:g}          control weighting (2.11)
   eps = {DEFAULT_EPS:g}          epsilon of (2.18)
-  variant = "consistent"  or "as-printed", "printed-eps"
+  variant = "{VARIANTS[0]}"  or {", ".join(f'"{v}"' for v in VARIANTS[1:])}
   force_noise = 0.0     force-disturbance intensity of the design model (N)
-  compliance = "zoh"    zoh, printed, continuous, casadi (default: the model file's own)
+  compliance = "zoh"    {", ".join(COMPLIANCE_METHODS)} (default: the model file's own)
 
 plant TOML ([plant] table; PLANT may also be the word "paper" for the paper's two-mass system):
   M, C, K = q x q matrices (mass, damping, stiffness), F = q x m force matrix, ts = seconds;
@@ -190,8 +191,7 @@ def read_config(path) -> dict:
                              or not isinstance(table[key], (int, float))):
             raise InputError(f"{path}: [design] {key} should be a number; got "
                              f"{table[key]!r}.")
-    for key, choices in (("variant", ("consistent", "as-printed", "printed-eps")),
-                         ("compliance", ("zoh", "printed", "continuous", "casadi"))):
+    for key, choices in (("variant", VARIANTS), ("compliance", COMPLIANCE_METHODS)):
         if key in table and table[key] not in choices:
             raise InputError(f"{path}: [design] {key} should be one of {list(choices)}; got "
                              f"{table[key]!r}.")
@@ -375,20 +375,15 @@ def _write_trajectory(path, run):
     """The run's signals: CSV ``t, r1…, y_pos1…, y_acc1…, u1…`` or .npz with those arrays."""
     import io
 
-    from .reporting import _atomic_write
+    from .reporting import _atomic_write, write_csv
 
-    path = Path(path)
-    cols = {"r": run.r, "y_pos": run.y_pos, "y_acc": run.y_acc, "u": run.u}
-    if path.suffix.lower() == ".npz":
-        buf = io.BytesIO()
-        np.savez(buf, t=run.t, **cols)
-        _atomic_write(path, buf.getvalue())
+    cols = {"t": run.t, "r": run.r, "y_pos": run.y_pos, "y_acc": run.y_acc, "u": run.u}
+    if Path(path).suffix.lower() != ".npz":
+        write_csv(path, cols)
         return
-    header = ["t"] + [f"{k}{i + 1}" for k, v in cols.items() for i in range(v.shape[1])]
-    buf = io.StringIO()
-    np.savetxt(buf, np.column_stack([run.t, *cols.values()]), delimiter=",", fmt="%.17g",
-               header=",".join(header), comments="")
-    _atomic_write(path, buf.getvalue().encode("utf-8"))
+    buf = io.BytesIO()
+    np.savez(buf, **cols)
+    _atomic_write(Path(path), buf.getvalue())
 
 
 def _cmd_reproduce(args):
@@ -493,7 +488,7 @@ def _parser():
                     help="anti-alias filter and identify at DECIMATE x ts (noisy records "
                          "excited at the control rate; try 50 and --block-rows 40)")
     sp.add_argument("--compliance", default="zoh",
-                    choices=("zoh", "printed", "continuous", "casadi"),
+                    choices=COMPLIANCE_METHODS,
                     help="compliance method, stored in the model file and used by design")
     sp.add_argument("--out", type=Path, default=Path("model.npz"), help="model file to write")
 

@@ -87,21 +87,9 @@ class ExperimentData(Result):
         path : str or Path
             Destination.
         """
-        import io
-        from pathlib import Path
+        from .reporting import write_csv
 
-        from .reporting import _atomic_write
-
-        m, p = self.u.shape[1], self.y_acc.shape[1]
-        header = ",".join(["t"] + [f"u{i + 1}" for i in range(m)]
-                          + [f"y{i + 1}" for i in range(p)])
-        t = np.arange(self.n_samples) * self.ts
-        buf = io.StringIO()
-        np.savetxt(buf, np.column_stack([t, self.u, self.y_acc]), delimiter=",", fmt="%.17g",
-                   header=header, comments="")
-        path = Path(path)
-        _atomic_write(path, buf.getvalue().encode("utf-8"))
-        return path
+        return write_csv(path, {"t": self.t, "u": self.u, "y": self.y_acc})
 
     def _repr_html_(self) -> str:
         from .reporting import html_repr
@@ -157,9 +145,12 @@ def bias_signal(n_samples: int, ts: float, bias, *, ramp=None, walk_std: float =
 
 
 def _bias_vector(bias, p: int) -> np.ndarray:
-    """A constant bias as a (p,) vector; a scalar is the same bias on every channel."""
+    """A constant bias as a (p,) vector: None is :func:`default_bias`, a scalar is the same bias
+    on every channel."""
     from ._validation import as_vector
 
+    if bias is None:
+        return default_bias(p)
     b = as_vector(bias, "bias")
     if b.size == 1:
         return np.full(p, b[0])
@@ -214,7 +205,7 @@ def simulate_experiment(plant: Plant, *, duration: float = 60.0, seed: int = 0,
         raise InputError(f"duration {duration} s gives {n_samples} samples; need at least "
                          f"{2 * hold} for hold={hold}.")
     p, m = plant.n_outputs, plant.n_inputs
-    bias = default_bias(p) if bias is None else _bias_vector(bias, p)
+    bias = _bias_vector(bias, p)
     rng = np.random.default_rng(seed)
     n_slow = -(-n_samples // hold)
     u = np.repeat(rng.standard_normal((n_slow, m)) * force_std, hold, axis=0)[:n_samples]

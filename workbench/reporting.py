@@ -7,6 +7,7 @@ written to a temporary name and renamed, so an interrupted run never leaves a ha
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import platform
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["save_figure", "write_text", "write_json", "markdown_table", "environment",
+__all__ = ["save_figure", "write_text", "write_csv", "write_json", "markdown_table", "environment",
            "fmt", "to_jsonable", "write_html_report", "html_repr"]
 
 _PACKAGES = ("numpy", "scipy", "control", "slycot", "matplotlib", "casadi", "cvxpy", "clarabel")
@@ -71,6 +72,22 @@ def write_text(path: str | os.PathLike, text: str) -> Path:
     path = Path(path)
     _atomic_write(path, text.encode("utf-8"))
     return path
+
+
+def write_csv(path: str | os.PathLike, columns: dict) -> Path:
+    """Write named signals as CSV atomically: one header line, 17 significant digits.
+
+    `columns` maps a name to a (N,) or (N, k) array; a (N, k) array becomes the columns
+    ``name1 … namek``.  This is the record format the command line reads.
+    """
+    blocks = [np.asarray(v, dtype=float).reshape(len(v), -1) for v in columns.values()]
+    names = [name if b.shape[1] == 1 and np.ndim(v) == 1 else f"{name}{i + 1}"
+             for (name, v), b in zip(columns.items(), blocks, strict=True)
+             for i in range(b.shape[1])]
+    buf = io.StringIO()
+    np.savetxt(buf, np.hstack(blocks), delimiter=",", fmt="%.17g", header=",".join(names),
+               comments="")
+    return write_text(path, buf.getvalue())
 
 
 def to_jsonable(obj):

@@ -17,11 +17,11 @@ from ._validation import as_positive_scalar, as_signal
 from .closed_loop import ClosedLoop, close_loop
 from .compliance import double_integrator
 from .errors import InputError
-from .experiment import PAPER_BIAS, _bias_vector, default_bias
+from .experiment import _bias_vector
 from .plant import Plant
 from .synthesis import LQGDesign
 
-__all__ = ["Sinusoid", "PAPER_COMMANDS", "PAPER_BIAS", "TrackingRun", "simulate_tracking",
+__all__ = ["Sinusoid", "PAPER_COMMANDS", "TrackingRun", "simulate_tracking",
            "default_commands",
            "double_integration_estimate", "command_signal"]
 
@@ -143,9 +143,7 @@ def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration:
     n_samples = int(round(duration / plant.ts))
     t = np.arange(n_samples) * plant.ts
     r = command_signal(commands, t)
-    if bias is None:
-        bias = default_bias(p)
-    bias = np.asarray(bias, dtype=float)
+    bias = _bias_vector(None, p) if bias is None else np.asarray(bias, dtype=float)
     if bias.ndim <= 1:
         bias = _bias_vector(bias, p)
         v = np.broadcast_to(bias, (n_samples, p))

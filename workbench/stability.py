@@ -239,11 +239,6 @@ class H2Certificate(Result):
     basis: str
     peer_rel_error: float
 
-    @property
-    def agree(self) -> bool:
-        """Alias of :attr:`certified` (the name before the verdict stopped counting peers)."""
-        return self.certified
-
     def summary(self) -> dict:
         return {k: getattr(self, k) for k in (
             "lyapunov", "lmi", "python_control", "python_control_dlyap", "extended",

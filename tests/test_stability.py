@@ -10,7 +10,6 @@ from workbench.stability import (
     certify_h2,
     certify_stability,
     design_closed_loop,
-    h2_extended,
     plant_polytope,
 )
 
@@ -52,8 +51,8 @@ def test_h2_lmi_matches_extended_precision(paper_design):
     # eigenvalue pairs with λ_i λ_j ≈ 1 make them lose up to 1e-3), which is why the
     # certificate reports all of them.
     sys = design_closed_loop(paper_design)
-    cert = certify_h2(sys)
-    exact = h2_extended(sys, digits=30)
+    cert = certify_h2(sys, digits=30)  # the 30-digit doubling, evaluated once, is cert.extended
+    exact = cert.extended
     assert cert.lmi == pytest.approx(exact, rel=1e-7)
     assert cert.lyapunov == pytest.approx(exact, rel=1e-3)
     assert cert.python_control == np.inf  # control.norm refuses poles within 1e-5 of |z| = 1
@@ -90,11 +89,11 @@ def test_h2_without_the_lmi_is_checked_not_skipped(paper_design):
     assert loose.certified and loose.basis.startswith("Lyapunov equation agree")
 
 
-def test_design_verdict_lists_what_it_combines(paper_design):
-    full = certify_design(paper_design)
-    assert full.certified
-    assert list(full.checks) == ["control", "estimator", "stability", "h2"]
-    assert "with SDPs" in full.scope
+def test_design_verdict_lists_what_it_combines(design_cert, paper_design):
+    assert design_cert.certified
+    assert list(design_cert.checks) == ["control", "estimator", "stability", "h2",
+                                        "quadratic_stability"]
+    assert "with SDPs" in design_cert.scope
     light = certify_design(paper_design, sdp=False)
     assert light.checks["h2"] is False and not light.certified
     assert "no SDP" in light.scope

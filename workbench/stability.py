@@ -256,9 +256,11 @@ class H2Certificate(Result):
 def h2_extended(sys: control.StateSpace, digits: int = 40, doublings: int = 48) -> float:
     """H2 norm by squared Smith doubling in `digits`-digit arithmetic (mpmath).
 
-    ``W_{2k} = W_k + A^k W_k (A^k)ᵀ`` sums ``Σ A^k B Bᵀ (A^k)ᵀ`` over 2^`doublings` samples, so
-    modes with time constants up to ~1e14 samples are fully summed.  Exact for the float64
-    matrices up to the digits carried: the arbiter when double-precision methods disagree.
+    ``W_{2k} = W_k + A^k W_k (A^k)ᵀ`` sums ``Σ A^k B Bᵀ (A^k)ᵀ`` over up to 2^`doublings`
+    samples, so modes with time constants up to ~1e14 samples are fully summed; it stops early
+    once ``‖A^k‖₁`` is below 10^−`digits` (36 doublings on the paper's design loop).  Exact
+    for the float64 matrices up to the digits carried: the arbiter when double-precision
+    methods disagree.
 
     Parameters
     ----------
@@ -283,9 +285,12 @@ def h2_extended(sys: control.StateSpace, digits: int = 40, doublings: int = 48) 
     D = np.asarray(sys.D, dtype=float)
     W = B * B.T
     Ak = A
+    negligible = ctx.mpf(10) ** (-digits)
     for _ in range(doublings):
         W = W + Ak * W * Ak.T
         Ak = Ak * Ak
+        if ctx.mnorm(Ak, 1) < negligible:  # the tail A^k W (A^k)ᵀ is below the digits carried
+            break
     CWC = C * W * C.T
     return float(ctx.sqrt(sum(CWC[i, i] for i in range(CWC.rows)) + float(np.sum(D * D))))
 
@@ -574,6 +579,8 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
     """
     from .closed_loop import close_loop
 
+    if polytope is not None and plant is None:
+        raise InputError("quadratic stability over a polytope needs the nominal plant.")
     pr = design.problem
     ctrl = certify_dare(pr.A, pr.B, pr.Q, pr.R, pr.S, P=design.P, sdp=sdp, name="control")
     est = certify_dare(pr.A.T, pr.C.T, pr.V, pr.W, pr.N, P=design.Y, sdp=sdp, name="estimator")
@@ -586,8 +593,6 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
     h2_cert = certify_h2(loop_sys, sdp=sdp) if h2 else None
     qs = None
     if polytope is not None:
-        if plant is None:
-            raise InputError("quadratic stability over a polytope needs the nominal plant.")
         verts = [close_loop(p, design).A_cl for p in polytope]
         qs = certify_stability(A_nom, verts, sdp=True)
     return DesignCertificate(ctrl, est, stab, h2_cert, qs, sdp)

@@ -37,9 +37,12 @@ bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[bench]'
 	$(BIN)/python -m studies.identification_benchmark
 
-## Run the test suite
+## Run the test suite: one pytest-xdist worker per core, whole files per worker (module
+## fixtures computed once), one BLAS thread per worker (two workers with two BLAS threads each
+## oversubscribe a 2-core machine)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 \
+	    $(BIN)/python -m pytest -q -n auto --dist loadfile
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

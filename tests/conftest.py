@@ -41,3 +41,16 @@ def paper_design(model, compliance):
 @pytest.fixture(scope="session")
 def paper_loop(plant, paper_design):
     return wb.close_loop(plant, paper_design)
+
+
+#: Test files that take longest (measured with --durations), scheduled first: `make test` runs
+#: pytest-xdist with --dist loadfile, which hands out files in collection order, so a long
+#: file collected last would run alone at the end.
+SLOW_FIRST = ("test_study_paper.py", "test_study_monte_carlo.py", "test_study_bias_drift.py",
+              "test_study_design_tradeoffs.py", "test_hostile_inputs.py", "test_tutorial.py",
+              "test_cli.py", "test_any_plant.py", "test_stability.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(SLOW_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: order kept

@@ -58,11 +58,19 @@ def test_identify_design_certify_match_the_api(tmp_path, csv_record, capsys):
 
 
 def test_load_design_rejects_a_tampered_file(tmp_path, paper_design, model, compliance):
+    import json
+
     path = files.save_design(tmp_path / "d.npz", paper_design, model, compliance)
     z = dict(np.load(path))
     z["controller_A"] = z["controller_A"] * (1 + 1e-6)
     np.savez(path, **z)
-    with pytest.raises(wb.InputError, match="inconsistent"):
+    with pytest.raises(wb.FileFormatError, match="content hash does not match"):
+        files.load_design(path)
+    # with the hash recomputed, the comparison with the rebuilt design still refuses it
+    meta = json.loads(str(z.pop("__meta__")))
+    meta["content_sha256"] = files.content_hash(z, meta)
+    np.savez(path, __meta__=np.array(json.dumps(meta)), **z)
+    with pytest.raises(wb.FileFormatError, match="stored A_c does not match"):
         files.load_design(path)
 
 
@@ -86,8 +94,8 @@ def test_interrupted_write_keeps_the_previous_model(tmp_path, model, compliance,
     (None, [], "no such file"),
     ("", [], "the file is empty"),
     ("t,u1,u2,y1,y2\n0,1,2,3\n", [], "header names 5 columns"),
-    ("t,u1,y1\n0,a,2\n0.1,1,2\n", [], "malformed CSV"),
-    ("a,b\n1,2\n2,3\n", [], "force columns named u1"),
+    ("t,u1,y1\n0,a,2\n0.1,1,2\n", [], "line 2, column 'u1': 'a' is not a real number"),
+    ("a,b\n1,2\n2,3\n", [], "unrecognized column(s) ['a', 'b']"),
     ("t,u1,y1\n0,1,2\n0.1,1,2\n0.3,1,2\n", [], "equal steps"),
     ("u1,y1\n1,2\n1,2\n", [], "no sampling time"),
 ])
@@ -116,7 +124,7 @@ def test_design_bad_config(tmp_path, capsys, model, compliance, toml, fragment):
 def test_model_file_of_the_wrong_kind(tmp_path, capsys, model, compliance):
     model_f = files.save_model(tmp_path / "m.npz", model, compliance)
     code, _, err = _run(capsys, "certify", model_f)
-    assert code == cli.EXIT_INPUT and "expected a 'design'" in err
+    assert code == cli.EXIT_INPUT and "holds a model, expected a design" in err
 
 
 @pytest.mark.parametrize("make", [

@@ -57,7 +57,7 @@ def test_double_integration_drifts_quadratically():
 
 @pytest.mark.parametrize("kwargs, match", [
     (dict(commands=(wb.Sinusoid(1.0, 0.1),)), "one Sinusoid per position output"),
-    (dict(steady_window_s=50.0), "exceeds duration"),
+    (dict(steady_window_s=50.0), "longer than the run"),
     (dict(bias=np.zeros((10, 2))), "bias should be a finite array of shape"),
     (dict(duration=-1.0), "duration should be finite and > 0"),
 ])

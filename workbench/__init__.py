@@ -32,7 +32,16 @@ from .compliance import (
     continuous_model,
     double_integrator,
 )
-from .errors import AssumptionError, InputError, NumericalError, SolverError, WorkbenchError
+from .errors import (
+    AssumptionError,
+    FileFormatError,
+    InputError,
+    NumericalError,
+    ResourceError,
+    SolverError,
+    TimeLimitError,
+    WorkbenchError,
+)
 from .experiment import (
     PAPER_BIAS,
     ExperimentData,
@@ -94,12 +103,12 @@ __version__ = "0.1.0"
 
 __all__ = [
     "AssumptionError", "ClosedLoop", "ComplianceModel", "DEFAULT_EPS", "DEFAULT_E_U",
-    "DareCertificate", "DesignCertificate", "ExperimentData", "H2Certificate",
+    "DareCertificate", "DesignCertificate", "ExperimentData", "FileFormatError", "H2Certificate",
     "InertanceModel", "InputError", "LQGDesign", "LyapunovCertificate", "NumericalError",
-    "PAPER_BIAS", "PAPER_COMMANDS", "Plant", "RiccatiSolution", "Sinusoid", "SlowMode",
-    "SolverError", "StandardProblem", "TrackingRun", "VARIANTS", "ValidationResult",
-    "WorkbenchError", "as_inertance_model", "bias_signal", "certify_dare", "certify_design",
-    "certify_h2", "certify_stability", "chain_plant", "close_loop",
+    "PAPER_BIAS", "PAPER_COMMANDS", "Plant", "ResourceError", "RiccatiSolution", "Sinusoid",
+    "SlowMode", "SolverError", "StandardProblem", "TimeLimitError", "TrackingRun", "VARIANTS",
+    "ValidationResult", "WorkbenchError", "as_inertance_model", "bias_signal", "certify_dare",
+    "certify_design", "certify_h2", "certify_stability", "chain_plant", "close_loop",
     "compliance_from_inertance", "continuous_model", "continuous_poles", "dc_gain",
     "default_bias", "default_bias_filter", "default_commands", "design_lqg",
     "double_integration_estimate", "double_integrator", "frequency_response",

@@ -14,7 +14,54 @@ import numpy as np
 from .errors import InputError
 
 __all__ = ["as_vector", "as_matrix", "as_signal", "as_positive_scalar", "as_int",
-           "as_discrete_system"]
+           "as_discrete_system", "as_real_array"]
+
+#: Entries beyond this magnitude are refused: their squares (in every norm, Gram matrix and
+#: least-squares step) would overflow double precision.
+MAX_ABS = 1e100
+
+
+def as_real_array(value, name: str, what: str = "a numeric array") -> np.ndarray:
+    """`value` as a float array, refusing what ``np.asarray(value, float)`` would silently
+    change: complex entries (imaginary part dropped), booleans (become 0/1), strings, objects.
+
+    Parameters
+    ----------
+    value : array_like
+        The input.
+    name : str
+        Its name in messages.
+    what : str
+        What was expected, for the message.
+
+    Returns
+    -------
+    ndarray
+        A float64 array (a copy only if a conversion was needed).
+    """
+    if isinstance(value, (str, bytes)):
+        raise InputError(f"{name} should be {what}; got a string {value[:40]!r}.")
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as err:
+        raise InputError(f"{name} should be {what}; got {type(value).__name__} "
+                         f"({' '.join(str(err).split())[:80]}).") from err
+    kind = raw.dtype.kind
+    if kind == "c":
+        raise InputError(f"{name} should be real; got complex values (the imaginary part would "
+                         f"be lost). Pass the real part explicitly if that is meant.")
+    if kind == "b":
+        raise InputError(f"{name} should be {what}; got booleans.")
+    if kind not in "iuf":
+        raise InputError(f"{name} should be {what}; got {type(value).__name__} of dtype "
+                         f"{raw.dtype}.")
+    arr = raw.astype(float, copy=False)
+    finite = np.isfinite(arr)
+    big = np.abs(arr[finite])
+    if big.size and big.max() > MAX_ABS:
+        raise InputError(f"{name} has entries of magnitude up to {big.max():.3g}; expected at "
+                         f"most {MAX_ABS:g} (their squares would overflow). Rescale the units.")
+    return arr
 
 
 def as_matrix(value, name: str, *, shape: tuple[int | None, int | None] | None = None,
@@ -24,10 +71,7 @@ def as_matrix(value, name: str, *, shape: tuple[int | None, int | None] | None =
     A 1-D input is not silently promoted: matrices must be 2-D.  ``None`` in `shape` means any size
     along that axis.
     """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise InputError(f"{name} should be a numeric matrix; got {type(value).__name__}.") from err
+    arr = as_real_array(value, name, "a numeric matrix")
     if arr.ndim != 2:
         raise InputError(f"{name} should be a 2-D matrix; got an array with {arr.ndim} "
                          f"dimension(s) of shape {arr.shape}.")
@@ -46,11 +90,7 @@ def as_matrix(value, name: str, *, shape: tuple[int | None, int | None] | None =
 
 def as_vector(value, name: str, *, size: int | None = None) -> np.ndarray:
     """Return `value` as a finite 1-D float array (a scalar is a vector of one), of `size`."""
-    try:
-        arr = np.atleast_1d(np.asarray(value, dtype=float))
-    except (TypeError, ValueError) as err:
-        raise InputError(f"{name} should be a vector of numbers; got "
-                         f"{type(value).__name__}.") from err
+    arr = np.atleast_1d(as_real_array(value, name, "a vector of numbers"))
     if arr.ndim != 1 or not np.all(np.isfinite(arr)):
         raise InputError(f"{name} should be a finite vector; got shape {arr.shape}"
                          + ("" if np.all(np.isfinite(arr)) else " with NaN or Inf") + ".")
@@ -65,11 +105,7 @@ def as_signal(value, name: str, *, channels: int | None = None,
 
     A 1-D array is accepted as a single channel (N, 1).
     """
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise InputError(f"{name} should be a numeric array of shape (N, channels); got "
-                         f"{type(value).__name__}.") from err
+    arr = as_real_array(value, name, "a numeric array of shape (N, channels)")
     if arr.ndim == 1:
         arr = arr[:, None]
     if arr.ndim != 2:

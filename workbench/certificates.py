@@ -68,6 +68,8 @@ its Riccati residual, its distance to the DARE solution).
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -78,7 +80,7 @@ import scipy.sparse
 
 from ._results import Result
 from ._validation import as_dare_data, as_matrix, as_positive_scalar
-from .errors import InputError
+from .errors import InputError, TimeLimitError
 from .lyapunov import solve_stein, stein_residual
 from .riccati import balancing_scales, dare_residual, rescale_dare, solve_dare
 
@@ -99,6 +101,55 @@ TOLERANCES = {
     # ‖P_sdp − P‖_F / ‖P‖_F: the issue's target for the SDP cross-check.
     "sdp_difference": 1e-7,
 }
+
+
+_DEADLINE: contextvars.ContextVar = contextvars.ContextVar("workbench_deadline", default=None)
+
+
+@contextlib.contextmanager
+def time_limit(seconds: float | None):
+    """Within this context, :func:`check_deadline` and every SDP solve stop after `seconds`
+    (None: no limit) with :class:`~workbench.errors.TimeLimitError`.
+
+    Parameters
+    ----------
+    seconds : float or None
+        The limit.
+
+    Yields
+    ------
+    None
+    """
+    if seconds is None:
+        yield
+        return
+    token = _DEADLINE.set((time.perf_counter() + float(seconds), float(seconds)))
+    try:
+        yield
+    finally:
+        _DEADLINE.reset(token)
+
+
+def check_deadline(stage: str) -> float | None:
+    """Raise :class:`~workbench.errors.TimeLimitError` if the time limit has passed; return the
+    seconds left (None without a limit).
+
+    Parameters
+    ----------
+    stage : str
+        What is being computed, for the message.
+
+    Returns
+    -------
+    float or None
+    """
+    deadline = _DEADLINE.get()
+    if deadline is None:
+        return None
+    left = deadline[0] - time.perf_counter()
+    if left <= 0:
+        raise TimeLimitError(f"the time limit of {deadline[1]:g} s was reached during {stage}.")
+    return left
 
 
 def solve_problem(prob, solver: str = "CLARABEL", **opts) -> tuple[str, float]:
@@ -125,6 +176,9 @@ def solve_problem(prob, solver: str = "CLARABEL", **opts) -> tuple[str, float]:
     import cvxpy as cp
 
     t0 = time.perf_counter()
+    left = check_deadline(f"an SDP ({solver})")
+    if left is not None and solver == "CLARABEL":
+        opts = {**opts, "time_limit": left}
     try:
         with warnings.catch_warnings():
             warnings.filterwarnings("ignore", message="Solution may be inaccurate")
@@ -132,6 +186,7 @@ def solve_problem(prob, solver: str = "CLARABEL", **opts) -> tuple[str, float]:
         status = str(prob.status)
     except cp.error.SolverError:
         status = f"solver_error ({solver} stopped without a solution)"
+    check_deadline(f"an SDP ({solver})")
     return status, time.perf_counter() - t0
 
 

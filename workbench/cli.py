@@ -32,6 +32,7 @@ from .standard_problem import DEFAULT_E_U, DEFAULT_EPS, VARIANTS
 __all__ = ["main", "read_data", "read_config", "read_plant", "HELP_EPILOG"]
 
 EXIT_OK, EXIT_UNEXPECTED, EXIT_INPUT, EXIT_NUMERICAL, EXIT_NOT_CERTIFIED = 0, 1, 2, 3, 4
+EXIT_SOLVER, EXIT_INTERRUPTED = 5, 130
 
 #: The [design] keys and their defaults; ``compliance = None`` keeps the model file's own
 #: compliance (the method chosen at ``identify``), or ``"zoh"`` if it has none.
@@ -46,12 +47,21 @@ exit codes:
   {EXIT_INPUT}  bad input: the message names the file, column or key and what was expected
   {EXIT_NUMERICAL}  a numerical or solver failure
   {EXIT_NOT_CERTIFIED}  certify: the design is not certified (the verdict says which part failed)
-  {EXIT_UNEXPECTED}  anything unexpected
+  {EXIT_SOLVER}  an external solver (cvxpy/Clarabel, CasADi) failed
+  {EXIT_INTERRUPTED}  interrupted (Ctrl-C, SIGTERM, --time-limit); no output file is half-written
+  {EXIT_UNEXPECTED}  an internal error (a bug): the message says where; --debug shows the traceback
 
 records (identify's DATA, record's output):
-  CSV with a header line naming the columns: t or time (s, optional with --ts),
-  u1, u2, ... (forces, N), y1, y2, ... or acc1, ... (accelerations, m/s^2);
-  or .npz with arrays u (N, m), y_acc (N, p) and optionally ts.
+  UTF-8 CSV (comma, semicolon or tab) with a header line naming the columns: t or time (s) or
+  t_ms (ms), optional with --ts; u1, u2, ... (forces, N); y1, y2, ... or acc1, ...
+  (accelerations, m/s^2).  Channels are taken by name and number, not by position; any other
+  column is refused unless the columns are chosen with --time/--inputs/--outputs.  The time
+  column must step evenly (1 % of a step); a --ts that contradicts it is refused.
+  Or .npz with arrays u (N, m), y_acc (N, p) and optionally ts.
+
+outputs (--out): never one of the inputs; an existing file of another kind or a
+  write-protected one is replaced only with --force (its mode kept); a symbolic link is written
+  through; the write is atomic (a temporary file renamed into place).
 
 design TOML ([design] table, every key optional):
   E_u = {DEFAULT_E_U:g}          control weighting (2.11)
@@ -73,80 +83,49 @@ change the verdict.  --no-sdp checks less and can only certify less.
 """
 
 
-def read_data(path, ts: float | None = None):
-    """``(u, y_acc, ts)`` from a CSV with named columns or an .npz file.
+def read_data(path, ts: float | None = None, **columns):
+    """``(u, y_acc, ts)`` of a record; see :func:`workbench.records.read_record`.
 
     Parameters
     ----------
     path : str or Path
         CSV with named columns (``t``, ``u1``…, ``y1``…) or ``.npz`` (``u``, ``y_acc``, ``ts``).
     ts : float, optional
-        Sampling time (s), when the file has no time column.
+        Sampling time (s), when the file has no time column (checked against it otherwise).
+    **columns
+        ``time=``, ``inputs=``, ``outputs=``: the columns chosen explicitly.
 
     Returns
     -------
     tuple
         ``(u, y_acc, ts)``: (N, m) and (N, p) float arrays and the sampling time.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such file.")
-    if path.stat().st_size == 0:
-        raise InputError(f"{path}: the file is empty.")
-    if path.suffix == ".npz":
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                if "u" not in z.files or "y_acc" not in z.files:
-                    raise InputError(f"{path}: an .npz data file needs arrays 'u' and 'y_acc'; "
-                                     f"found {z.files}.")
-                u, y = z["u"], z["y_acc"]
-                file_ts = float(z["ts"]) if "ts" in z.files else None
-        except (OSError, ValueError) as err:
-            raise InputError(f"{path}: cannot read it as .npz ({err}).") from err
-    else:
-        with open(path, encoding="utf-8") as fh:
-            header = [h.strip().lower() for h in fh.readline().strip().split(",")]
-        if not header or not any(header):
-            raise InputError(f"{path}: the first line should name the columns.")
-        try:
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        except ValueError as err:
-            raise InputError(f"{path}: malformed CSV ({' '.join(str(err).split())[:120]}).") \
-                from err
-        if data.shape[1] != len(header):
-            raise InputError(f"{path}: the header names {len(header)} columns, the rows have "
-                             f"{data.shape[1]}.")
-        ucols = [i for i, h in enumerate(header) if h.startswith("u")]
-        ycols = [i for i, h in enumerate(header) if h.startswith(("y", "acc"))]
-        tcols = [i for i, h in enumerate(header) if h in ("t", "time")]
-        if not ucols or not ycols:
-            raise InputError(f"{path}: need force columns named u1, u2, ... and acceleration "
-                             f"columns named y1, ... or acc1, ...; found {header}.")
-        u, y = data[:, ucols], data[:, ycols]
-        file_ts = None
-        if tcols:
-            t = data[:, tcols[0]]
-            dt = np.diff(t)
-            if dt.size == 0 or np.any(dt <= 0) or np.ptp(dt) > 1e-6 * np.mean(dt):
-                raise InputError(f"{path}: the time column should increase in equal steps.")
-            file_ts = float(np.mean(dt))
-    if ts is None:
-        ts = file_ts
-    if ts is None:
-        raise InputError(f"{path}: no sampling time: add a 't' column or pass --ts.")
-    return np.asarray(u, float), np.asarray(y, float), float(ts)
+    from .records import read_record
+
+    rec = read_record(path, ts=ts, **columns)
+    return rec.u, rec.y_acc, rec.ts
+
+
+#: Largest TOML file read (bytes); a configuration is a few hundred.
+MAX_TOML_BYTES = 2**20
 
 
 def _read_toml(path) -> dict:
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such file.")
+    from ._npz import input_file
+
+    path = input_file(path, "TOML file")
+    if path.stat().st_size > MAX_TOML_BYTES:
+        raise InputError(f"{path}: {path.stat().st_size} bytes; a TOML configuration is at "
+                         f"most {MAX_TOML_BYTES}.")
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8-sig"))
+        return tomllib.loads(path.read_bytes().decode("utf-8-sig"))
     except tomllib.TOMLDecodeError as err:
-        raise InputError(f"{path}: malformed TOML ({err}).") from err
+        raise InputError(f"{path}: malformed TOML ({' '.join(str(err).split())}).") from None
     except UnicodeDecodeError as err:
-        raise InputError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start}).") from err
+        raise InputError(f"{path}: not UTF-8 text ({err.reason} at byte {err.start}).") \
+            from None
+    except RecursionError:
+        raise InputError(f"{path}: nested too deeply to be a configuration.") from None
 
 
 def _only_table(cfg: dict, path, table: str) -> dict:
@@ -186,11 +165,15 @@ def read_config(path) -> dict:
     if unknown:
         raise InputError(f"{path}: unknown key(s) {sorted(unknown)} in [design]; expected "
                          f"{sorted(DESIGN_DEFAULTS)}.")
-    for key in ("E_u", "eps", "force_noise"):
-        if key in table and (isinstance(table[key], bool)
-                             or not isinstance(table[key], (int, float))):
-            raise InputError(f"{path}: [design] {key} should be a number; got "
-                             f"{table[key]!r}.")
+    for key, low in (("E_u", "> 0"), ("eps", ">= 0"), ("force_noise", ">= 0")):
+        if key not in table:
+            continue
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f"{path}: [design] {key} should be a number; got {value!r}.")
+        if not (np.isfinite(value) and (value > 0 if low == "> 0" else value >= 0)):
+            raise InputError(f"{path}: [design] {key} should be a finite number {low}; got "
+                             f"{value!r}.")
     for key, choices in (("variant", VARIANTS), ("compliance", COMPLIANCE_METHODS)):
         if key in table and table[key] not in choices:
             raise InputError(f"{path}: [design] {key} should be one of {list(choices)}; got "
@@ -242,7 +225,7 @@ def read_plant(spec):
 def _progress(args, message: str):
     """A progress line on stderr for a person at a terminal (not with --json, not in pipes)."""
     if not args.json and sys.stderr.isatty():
-        print(f"workbench {args.command}: {message}…", file=sys.stderr, flush=True)
+        print(f"workbench {args.subcommand}: {message}…", file=sys.stderr, flush=True)
 
 
 def _emit(args, result: dict, text: str):
@@ -254,17 +237,29 @@ def _emit(args, result: dict, text: str):
         print(text)
 
 
+def _out(args, kind, suffixes, *inputs):
+    """The checked output path (see :func:`workbench._outputs.prepare_output`)."""
+    from ._outputs import prepare_output
+
+    return prepare_output(args.out, kind=kind, suffixes=suffixes, force=args.force,
+                          inputs=[i for i in inputs if i is not None and str(i) != "paper"])
+
+
 def _cmd_identify(args):
     import workbench as wb
     from workbench import files
+    from workbench.records import read_record
 
-    _progress(args, f"reading {args.data}")
-    u, y, ts = read_data(args.data, args.ts)
-    _progress(args, f"identifying order {args.order} from {u.shape[0]} samples")
+    out = _out(args, "model", (".npz",), args.data)
     if args.hold > 1 and args.decimate > 1:
         raise InputError("--hold and --decimate exclude each other: --hold is for records "
                          "whose force was held, --decimate for records excited at the "
                          "control rate.")
+    _progress(args, f"reading {args.data}")
+    rec = read_record(args.data, ts=args.ts, time=args.time, inputs=args.inputs,
+                      outputs=args.outputs)
+    u, y, ts = rec.u, rec.y_acc, rec.ts
+    _progress(args, f"identifying order {args.order} from {u.shape[0]} samples")
     if args.hold > 1:
         model = wb.identify_multirate(u, y, ts, args.order, hold=args.hold,
                                       block_rows=args.block_rows)
@@ -276,11 +271,14 @@ def _cmd_identify(args):
     _progress(args, f"fitting the compliance ({args.compliance})")
     comp = wb.compliance_from_inertance(model, method=args.compliance)
     config = {"order": args.order, "block_rows": args.block_rows, "hold": args.hold,
-              "decimate": args.decimate, "compliance": args.compliance, "data": str(args.data)}
-    files.save_model(args.out, model, comp, config=config)
+              "decimate": args.decimate, "compliance": args.compliance, "data": str(args.data),
+              "columns": rec.columns}
+    files.save_model(out, model, comp, config=config)
     result = {"out": str(args.out), "order": model.order, "ts": model.ts, "v": model.v,
-              "fit_percent": model.fit_percent, "A": model.A, "C_pos": comp.C_pos}
-    _emit(args, result, f"identified order {model.order} at ts={model.ts:g} s, bias "
+              "fit_percent": model.fit_percent, "A": model.A, "C_pos": comp.C_pos,
+              "columns": rec.columns, "ignored_columns": rec.ignored, "ts_source": rec.ts_source}
+    _emit(args, result, f"read {args.data}: {rec.describe()}\n"
+                        f"identified order {model.order} at ts={model.ts:g} s, bias "
                         f"{np.round(model.v, 6).tolist()}, wrote {args.out}")
     return EXIT_OK
 
@@ -288,12 +286,12 @@ def _cmd_identify(args):
 def _cmd_record(args):
     import workbench as wb
 
+    out = _out(args, "record", (".csv",), args.plant)
     plant = read_plant(args.plant)
     _progress(args, f"simulating a {args.duration:g} s identification record")
     data = wb.simulate_experiment(plant, duration=args.duration, seed=args.seed,
                                   hold=args.hold, bias=args.bias, noise_std=args.noise)
-    _check_out(args.out, (".csv",))
-    data.to_csv(args.out)
+    data.to_csv(out)
     result = {"out": str(args.out), "n_samples": data.n_samples, "ts": plant.ts,
               "m": plant.n_inputs, "p": plant.n_outputs, "bias": data.settings["bias"],
               "seed": args.seed}
@@ -303,15 +301,11 @@ def _cmd_record(args):
     return EXIT_OK
 
 
-def _check_out(path, suffixes):
-    if Path(path).suffix.lower() not in suffixes:
-        raise InputError(f"{path}: the output should end in {' or '.join(suffixes)}.")
-
-
 def _cmd_design(args):
     import workbench as wb
     from workbench import files
 
+    out = _out(args, "design", (".npz",), args.model, args.config)
     model, comp, _ = files.load_model(args.model)
     cfg = read_config(args.config)
     stored = None if comp is None else comp.method
@@ -322,7 +316,7 @@ def _cmd_design(args):
     _progress(args, "solving the control and estimator Riccati equations")
     design = wb.design_lqg(model, comp, E_u=cfg["E_u"], eps=cfg["eps"], variant=cfg["variant"],
                            force_noise=cfg["force_noise"])
-    files.save_design(args.out, design, model, comp, config=cfg)
+    files.save_design(out, design, model, comp, config=cfg)
     c, e = design.control_riccati, design.estimator_riccati
     result = {"out": str(args.out), "config": cfg, "K": design.K, "L": design.L,
               "control_residual": c.relative_residual, "estimator_residual": e.relative_residual,
@@ -339,9 +333,8 @@ def _cmd_certify(args):
 
     design, *_ = files.load_design(args.design)
     plant = None if args.plant is None else read_plant(args.plant)
-    _progress(args, "certifying both Riccati equations, stability and H2"
-              + ("" if args.no_sdp else " (with SDPs)"))
-    cert = wb.certify_design(design, plant, sdp=not args.no_sdp)
+    cert = wb.certify_design(design, plant, sdp=not args.no_sdp, time_limit=args.time_limit,
+                             progress=lambda stage: _progress(args, stage))
     result = cert.summary()
     loop = "the loop with the true plant" if plant is not None else "the design model's loop"
     _emit(args, result, repr(cert) + f"\n(stability certified for {loop})")
@@ -352,16 +345,17 @@ def _cmd_simulate(args):
     import workbench as wb
     from workbench import files
 
+    if args.out is not None:
+        out = _out(args, "trajectory", (".csv", ".npz"), args.design, args.plant)
     design, *_ = files.load_design(args.design)
     plant = read_plant(args.plant)
-    if args.out is not None:
-        _check_out(args.out, (".csv", ".npz"))
     commands = None if args.command is None else [wb.Sinusoid(a, f) for a, f in args.command]
     _progress(args, f"simulating {args.duration:g} s")
     run = wb.simulate_tracking(plant, wb.close_loop(plant, design), duration=args.duration,
-                               commands=commands, bias=args.bias)
+                               commands=commands, bias=args.bias,
+                               steady_window_s=min(10.0, args.duration / 2))
     if args.out is not None:
-        _write_trajectory(args.out, run)
+        _write_trajectory(out, run)
     result = {"steady_rms_relative": run.steady_rms_relative, "steady_rms": run.steady_rms,
               "duration": args.duration, "bias": run.settings["bias"],
               "commands": run.settings["commands"], "plant": str(args.plant),
@@ -418,6 +412,33 @@ def _sinusoid(text: str):
     return amp, freq
 
 
+def _nonnegative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def _nonnegative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not (np.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return value
+
+
+def _column_list(text: str) -> list[str]:
+    names = [n.strip() for n in text.split(",")]
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"expected comma-separated column names, got {text!r}")
+    return names
+
+
 def _positive(kind):
     def parse(text: str):
         try:
@@ -451,12 +472,18 @@ def _parser():
                                 "to a certified LQG position controller (Chandrasekar & "
                                 "Bernstein 2008).", epilog=HELP_EPILOG)
     p.add_argument("--version", action="version", version=f"workbench {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = p.add_subparsers(dest="subcommand", required=True, metavar="COMMAND")
 
-    def add(name, func, help_):
+    def add(name, func, help_, writes=True):
         sp = sub.add_parser(name, help=help_, description=help_, epilog=HELP_EPILOG,
                             formatter_class=_Formatter)
         sp.add_argument("--json", action="store_true", help="machine-readable output")
+        sp.add_argument("--debug", action="store_true",
+                        help="show the Python traceback of an error")
+        if writes:
+            sp.add_argument("--force", action="store_true",
+                            help="replace an existing --out file of another kind or a "
+                                 "write-protected one (never an input)")
         sp.set_defaults(func=func)
         return sp
 
@@ -465,11 +492,12 @@ def _parser():
                                     "as CSV (white force, biased accelerometers)")
     sp.add_argument("plant", help=plant_help)
     sp.add_argument("--duration", type=_positive(float), default=20.0, help="seconds")
-    sp.add_argument("--seed", type=int, default=1, help="seed of the force and noise")
+    sp.add_argument("--seed", type=_nonnegative_int, default=1,
+                    help="seed of the force and noise (an integer >= 0)")
     sp.add_argument("--bias", type=_float_list, default=None,
                     help="accelerometer biases in m/s^2, comma-separated (default: 5,3 "
                          "repeated over the accelerometers)")
-    sp.add_argument("--noise", type=float, default=0.0,
+    sp.add_argument("--noise", type=_nonnegative_float, default=0.0,
                     help="sensor-noise std relative to each channel's RMS (0.01 is 1 %%)")
     sp.add_argument("--hold", type=_positive(int), default=1,
                     help="hold each force sample for HOLD control samples")
@@ -478,7 +506,15 @@ def _parser():
     sp = add("identify", _cmd_identify, "identify the inertance and compliance from a record")
     sp.add_argument("data", type=Path, help="CSV with named columns, or .npz (u, y_acc, ts)")
     sp.add_argument("--ts", type=_positive(float), default=None,
-                    help="sampling time (s), if the record has no time column")
+                    help="sampling time (s): needed if the record has no time column, checked "
+                         "against it if it has one")
+    sp.add_argument("--time", default=None, metavar="COLUMN",
+                    help="the time column (s), choosing the columns explicitly (other "
+                         "columns are then ignored and listed)")
+    sp.add_argument("--inputs", type=_column_list, default=None, metavar="COL,COL",
+                    help="the force columns in channel order, e.g. F_left,F_right")
+    sp.add_argument("--outputs", type=_column_list, default=None, metavar="COL,COL",
+                    help="the acceleration columns in channel order")
     sp.add_argument("--order", type=_positive(int), default=4, help="model order n")
     sp.add_argument("--block-rows", type=_positive(int), default=20,
                     help="block rows of the Hankel matrices")
@@ -499,7 +535,10 @@ def _parser():
     sp.add_argument("--out", type=Path, default=Path("design.npz"), help="design file to write")
 
     sp = add("certify", _cmd_certify, "certify a design file (both Riccati equations, "
-                                      "closed-loop stability, H2); exit 4 if not certified")
+                                      "closed-loop stability, H2); exit 4 if not certified",
+             writes=False)
+    sp.add_argument("--time-limit", type=_positive(float), default=None, metavar="SECONDS",
+                    help="stop (exit 130) if certifying takes longer")
     sp.add_argument("design", type=Path, help="design file written by design")
     sp.add_argument("--plant", default=None,
                     help=plant_help + "; certifies stability of the loop with it (default: "
@@ -522,12 +561,41 @@ def _parser():
                          "0.5:0.25 and 1:0.125 repeated over the outputs)")
     sp.add_argument("--out", type=Path, default=None,
                     help="write the trajectory (t, r, y_pos, y_acc, u) as .csv or .npz")
-    add("reproduce", _cmd_reproduce, "run the paper study (writes reports/paper_two_mass)")
+    add("reproduce", _cmd_reproduce, "run the paper study (writes reports/paper_two_mass)",
+        writes=False)
     return p
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised as an exception so that every ``finally`` (the atomic write's clean-up of
+    its temporary file among them) runs."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+def _one_line(err: BaseException) -> str:
+    return " ".join(str(err).split()) or type(err).__name__
+
+
+def _internal_where(err: BaseException) -> str:
+    import traceback
+
+    frames = traceback.extract_tb(err.__traceback__)
+    ours = [f for f in frames if "workbench" in f.filename] or frames
+    if not ours:
+        return "unknown place"
+    f = ours[-1]
+    return f"{Path(f.filename).name}:{f.lineno} ({f.name})"
 
 
 def main(argv=None) -> int:
     """Entry point of the ``workbench`` console script; returns the exit code.
+
+    Every exception ends here as one line on stderr and an exit code by class (see
+    :data:`HELP_EPILOG`); ``--debug`` adds the traceback.  SIGTERM is handled like Ctrl-C, so
+    that a write in progress removes its temporary file.
 
     Parameters
     ----------
@@ -539,22 +607,75 @@ def main(argv=None) -> int:
     int
         The exit code.
     """
+    import signal
+    import threading
+    import traceback
+
     args = _parser().parse_args(argv)
     t0 = time.perf_counter()
+    name = f"workbench {args.subcommand}"
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main else None
     try:
         code = args.func(args)
-    except InputError as err:
-        print(f"workbench {args.command}: error: {err}", file=sys.stderr)
-        return EXIT_INPUT
-    except (NumericalError, WorkbenchError) as err:
-        print(f"workbench {args.command}: numerical failure: {err}", file=sys.stderr)
-        return EXIT_NUMERICAL
-    except KeyboardInterrupt:  # pragma: no cover
-        print(f"workbench {args.command}: interrupted", file=sys.stderr)
-        return EXIT_UNEXPECTED
+    except BaseException as err:  # noqa: BLE001 - this is the boundary
+        if isinstance(err, SystemExit):
+            raise
+        if args.debug:
+            traceback.print_exc()
+        return _report(name, err)
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
     if not args.json and time.perf_counter() - t0 > 2:
         print(f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
     return code
+
+
+def _report(name: str, err: BaseException) -> int:
+    """Print `err` as one line; return its exit code."""
+    from .errors import ResourceError, SolverError, TimeLimitError
+
+    def say(kind, text):
+        print(f"{name}: {kind}: {text}", file=sys.stderr)
+
+    if isinstance(err, KeyboardInterrupt):
+        how = "SIGTERM" if isinstance(err, _Terminated) else "Ctrl-C"
+        say("interrupted", f"{how}; no output file was half-written.")
+        return EXIT_INTERRUPTED
+    if isinstance(err, TimeLimitError):
+        say("interrupted", _one_line(err))
+        return EXIT_INTERRUPTED
+    if isinstance(err, ResourceError):
+        say("too large", _one_line(err))
+        return EXIT_INPUT
+    if isinstance(err, InputError):
+        say("error", _one_line(err))
+        return EXIT_INPUT
+    if isinstance(err, SolverError):
+        say(f"solver failure ({err.solver}: {err.status})", _one_line(err))
+        return EXIT_SOLVER
+    if isinstance(err, (NumericalError, WorkbenchError)):
+        say("numerical failure", _one_line(err))
+        return EXIT_NUMERICAL
+    if isinstance(err, OSError):
+        target = f"{err.filename}: " if err.filename else ""
+        say("error", f"{target}{err.strerror or _one_line(err)} (operating system error "
+                     f"{err.errno}); nothing was written.")
+        return EXIT_INPUT
+    if isinstance(err, MemoryError):
+        say("out of memory", "the computation needed more memory than the machine could give; "
+                             "use a shorter record or a smaller order, or set "
+                             "WORKBENCH_MEMORY_LIMIT lower so that it is refused before it "
+                             "starts.")
+        return EXIT_NUMERICAL
+    if isinstance(err, RecursionError):
+        say("error", "an input is nested too deeply to be read.")
+        return EXIT_INPUT
+    say("internal error", f"{type(err).__name__}: {_one_line(err)} at {_internal_where(err)}. "
+                          "This is a bug in the workbench: please report it with the command "
+                          "line and the output of --debug.")
+    return EXIT_UNEXPECTED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -12,13 +12,21 @@ catch the workbench's own failures in one clause and let genuine bugs through.
   failed numerically (for example no stabilizing Riccati solution).
 - :class:`SolverError`: an external solver (cvxpy, CasADi) failed; it carries the solver's own
   status.
+- :class:`ResourceError` (an :class:`InputError`): the request is well formed but would need more
+  memory or time than is available; the message says how much and what to change.
+- :class:`TimeLimitError`: a computation given a time limit (``certify --time-limit``) ran out
+  of it.
+- :class:`FileFormatError` (an :class:`InputError`): a file is not what it claims to be: not a
+  workbench file, a member of the wrong type or size, an unknown format version, or contents
+  edited after writing.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["WorkbenchError", "InputError", "AssumptionError", "NumericalError", "SolverError"]
+__all__ = ["WorkbenchError", "InputError", "AssumptionError", "NumericalError", "SolverError",
+           "ResourceError", "FileFormatError", "TimeLimitError"]
 
 
 class WorkbenchError(Exception):
@@ -62,3 +70,15 @@ class SolverError(WorkbenchError):
         super().__init__(message)
         self.solver = solver
         self.status = status
+
+
+class ResourceError(InputError):
+    """A well-formed request needs more memory (or time) than is available."""
+
+
+class FileFormatError(InputError):
+    """A file does not follow its schema, or was changed after the workbench wrote it."""
+
+
+class TimeLimitError(WorkbenchError):
+    """A computation ran past the time limit it was given."""

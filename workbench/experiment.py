@@ -16,6 +16,7 @@ from ._results import Result
 from ._validation import as_int, as_positive_scalar
 from .errors import AssumptionError, InputError
 from .plant import Plant
+from .resources import check_memory
 
 __all__ = ["ExperimentData", "simulate_experiment", "bias_signal", "PAPER_BIAS",
            "default_bias"]
@@ -200,7 +201,11 @@ def simulate_experiment(plant: Plant, *, duration: float = 60.0, seed: int = 0,
         raise AssumptionError("stable plant", f"the plant is not stable (spectral radius "
                               f"{rho:.9f}): the method identifies a stable system from an "
                               "open-loop experiment (Sec. 3).")
-    n_samples = int(round(duration / plant.ts))
+    n_float = duration / plant.ts
+    check_memory(8.0 * 3 * n_float * (plant.n_states + 4 * plant.n_outputs + 2 * plant.n_inputs),
+                 f"a {duration:g} s record at ts={plant.ts:g} s ({n_float:.3g} samples)",
+                 "Use a shorter duration.")
+    n_samples = int(round(n_float))
     if n_samples < 2 * hold:
         raise InputError(f"duration {duration} s gives {n_samples} samples; need at least "
                          f"{2 * hold} for hold={hold}.")

@@ -1,15 +1,28 @@
 """Models and designs on disk: ``.npz`` arrays plus JSON metadata, no pickle, atomic writes.
 
-A file holds plain float arrays and one JSON document (``__meta__``) with the kind, the settings
-and provenance: workbench and dependency versions, the git commit of the source tree (when it is
-a checkout), the seed, and the SHA-256 of the configuration that produced it.  Writes go to a
-temporary file that is renamed into place, so an interrupted run leaves the previous file intact.
+A file holds plain float64 arrays and one JSON document (``__meta__``) with the kind, the format
+version, the settings, provenance (workbench and dependency versions, the git commit of the
+source tree when it is a checkout, the seed, the SHA-256 of the configuration) and a SHA-256
+content hash over the arrays and the rest of the metadata.  Writes go to a temporary file that
+is renamed into place, so an interrupted run leaves the previous file intact.
+
+What reading promises (version 2 of the format):
+
+- the archive is checked against a schema before any data is read: known member names only,
+  each member's dtype and shape from its ``.npy`` header, its size bounded, never a pickle;
+- the metadata's keys and types are checked, and an unknown format version is refused;
+- every array the workbench uses is finite and of consistent shape;
+- the content hash detects any edit made without recomputing it;
+- a design file is consistent or refused: :func:`load_design` rebuilds the design from the
+  stored model, filters and settings and compares every stored matrix with the rebuilt one.
+
+What it does not promise: the files are not signed.  Whoever can write a file can recompute its
+hash; what :func:`load_design` returns is still the design rebuilt from the stored model and
+settings, never a stored controller taken on trust.
 
 - ``save_model`` / ``load_model``: an identified inertance and, optionally, its compliance.
 - ``save_design`` / ``load_design``: a design's inputs (the model it was built on, the filters,
-  E_u, ε, variant) and its outputs (controller, K, L, P, Y).  Loading rebuilds the
-  :class:`~workbench.synthesis.LQGDesign` from the inputs and checks that the stored controller
-  agrees with the rebuilt one, so a file cannot silently describe another controller.
+  E_u, ε, variant) and its outputs (controller, K, L, P, Y).
 """
 
 from __future__ import annotations
@@ -23,15 +36,18 @@ from pathlib import Path
 import control
 import numpy as np
 
+from ._npz import Member, read_npz
 from .compliance import ComplianceModel
-from .errors import InputError
+from .errors import FileFormatError, InputError
 from .identification import InertanceModel
 from .reporting import _atomic_write, environment, to_jsonable
+from .standard_problem import VARIANTS
 
 __all__ = ["save_model", "load_model", "save_design", "load_design", "config_hash",
-           "provenance"]
+           "content_hash", "provenance", "FORMAT_VERSION"]
 
-FORMAT_VERSION = 1
+#: Version 2 added the content hash and the schema; version 1 files are refused.
+FORMAT_VERSION = 2
 
 
 def config_hash(config) -> str:
@@ -78,47 +94,165 @@ def provenance(*, seed=None, config=None) -> dict:
     env = environment()
     return {"workbench": env["packages"].get("workbench"), "python": env["python"],
             "packages": env["packages"], "git_commit": _git_commit(), "seed": seed,
-            "config_sha256": None if config is None else config_hash(config),
-            "format_version": FORMAT_VERSION}
+            "config_sha256": None if config is None else config_hash(config)}
+
+
+def content_hash(arrays: dict, meta: dict) -> str:
+    """SHA-256 over a file's arrays (name, shape, float64 bytes) and its metadata (canonical
+    JSON, without the ``content_sha256`` entry itself).
+
+    Parameters
+    ----------
+    arrays : dict
+        Member name to array.
+    meta : dict
+        The metadata.
+
+    Returns
+    -------
+    str
+        Hex digest.
+    """
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name], dtype="<f8")
+        h.update(f"{name}\0{a.shape}\0".encode())
+        h.update(a.tobytes())
+    body = {k: v for k, v in meta.items() if k != "content_sha256"}
+    h.update(json.dumps(to_jsonable(body), sort_keys=True, separators=(",", ":")).encode())
+    return h.hexdigest()
 
 
 def _write_npz(path, arrays: dict, meta: dict) -> Path:
     path = Path(path)
-    if path.suffix != ".npz":
+    if path.suffix.lower() != ".npz":
         raise InputError(f"{path}: model and design files end in .npz.")
+    arrays = {k: np.ascontiguousarray(v, dtype=float) for k, v in arrays.items()}
+    meta = json.loads(json.dumps(to_jsonable(meta), sort_keys=True))
+    meta["format_version"] = FORMAT_VERSION
+    meta["content_sha256"] = content_hash(arrays, meta)
     buf = io.BytesIO()
-    np.savez(buf, __meta__=np.array(json.dumps(to_jsonable(meta), sort_keys=True)),
-             **{k: np.asarray(v, dtype=float) for k, v in arrays.items()})
+    np.savez(buf, __meta__=np.array(json.dumps(meta, sort_keys=True)), **arrays)
     _atomic_write(path, buf.getvalue())
     return path
 
 
-def _read_npz(path, kind: str):
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such file.")
-    if path.stat().st_size == 0:
-        raise InputError(f"{path}: the file is empty.")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as err:
-        raise InputError(f"{path}: not a workbench .npz file ({err}).") from err
-    if "__meta__" not in arrays:
-        raise InputError(f"{path}: no __meta__ entry; not written by the workbench.")
+#: Largest state dimension a model or design file may describe.
+MAX_ORDER = 4000
+
+_MATRIX = Member(kinds="f", ndim=(2,))
+_VECTOR = Member(kinds="f", ndim=(1,))
+_META = Member(kinds="U", ndim=(0,), max_bytes=2**22)
+
+_MODEL_SCHEMA = {"__meta__": _META, "A": _MATRIX, "B": _MATRIX, "C_acc": _MATRIX,
+                 "D_acc": _MATRIX, "v": _VECTOR, "x0": _VECTOR,
+                 "singular_values": Member("f", (1,), required=False),
+                 "fit_percent": Member("f", (1,), required=False),
+                 "C_pos": Member("f", (2,), required=False)}
+
+_SS = {f"{prefix}_{k}": _MATRIX for prefix in ("controller", "G_bp", "W_r", "W_b")
+       for k in "ABCD"}
+_DESIGN_SCHEMA = {"__meta__": _META, "A": _MATRIX, "B": _MATRIX, "C_acc": _MATRIX,
+                  "D_acc": _MATRIX, "C_pos": _MATRIX, "K": _MATRIX, "L": _MATRIX, "P": _MATRIX,
+                  "Y": _MATRIX, **_SS}
+
+
+def _read_npz(path, kind: str, schema: dict):
+    from ._outputs import file_kind
+
+    what = f"workbench {kind} file"
+    found = file_kind(path) if Path(path).is_file() else None
+    if found is not None and found != kind:
+        raise FileFormatError(f"{path}: holds a {found}, expected a {kind}"
+                              + (" (design takes the model file written by identify)"
+                                 if found == "design" else "")
+                              + (" (certify and simulate take the design file written by "
+                                 "design)" if found == "model" else "") + ".")
+    arrays = read_npz(path, schema, what=what)
     try:
         meta = json.loads(str(arrays.pop("__meta__")))
-    except json.JSONDecodeError as err:
-        raise InputError(f"{path}: its metadata is not valid JSON ({err}).") from err
+    except (json.JSONDecodeError, RecursionError) as err:
+        raise FileFormatError(f"{path}: its metadata (__meta__) is not valid JSON "
+                              f"({' '.join(str(err).split())[:100]}).") from None
+    if not isinstance(meta, dict):
+        raise FileFormatError(f"{path}: its metadata should be a JSON object; got "
+                              f"{type(meta).__name__}.")
     if meta.get("kind") != kind:
-        raise InputError(f"{path}: holds a {meta.get('kind')!r}, expected a {kind!r}.")
+        raise FileFormatError(f"{path}: holds a {meta.get('kind')!r}, expected a {kind!r}"
+                              + (" (the design command takes the model file written by "
+                                 "identify)" if meta.get("kind") == "design" else "") + ".")
+    version = meta.get("format_version")
+    if version != FORMAT_VERSION:
+        raise FileFormatError(f"{path}: format version {version!r}; this workbench reads "
+                              f"version {FORMAT_VERSION} only"
+                              + (" (version 1 had no content hash: write the file again with "
+                                 "this workbench)" if version == 1 else "") + ".")
+    stored = meta.get("content_sha256")
+    if not isinstance(stored, str) or stored != content_hash(arrays, meta):
+        raise FileFormatError(f"{path}: its content hash does not match: the arrays or the "
+                              "metadata were changed after the workbench wrote the file.")
     return arrays, meta
 
 
-def _require(arrays, path, names):
-    missing = [n for n in names if n not in arrays]
-    if missing:
-        raise InputError(f"{path}: missing array(s) {missing}.")
+def _check(meta: dict, path, spec: dict, where: str = "metadata") -> None:
+    """Metadata keys against `spec` (key -> (checker, required)); unknown keys refused."""
+    unknown = sorted(set(meta) - set(spec))
+    if unknown:
+        raise FileFormatError(f"{path}: unknown {where} key(s) {unknown}.")
+    for key, (ok, required, expected) in spec.items():
+        if key not in meta:
+            if required:
+                raise FileFormatError(f"{path}: {where} has no {key!r}.")
+            continue
+        if not ok(meta[key]):
+            raise FileFormatError(f"{path}: {where} {key!r} should be {expected}; got "
+                                  f"{str(meta[key])[:60]!r}.")
+
+
+def _is_num(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _positive(x) -> bool:
+    return _is_num(x) and np.isfinite(x) and x > 0
+
+
+def _nonneg(x) -> bool:
+    return _is_num(x) and np.isfinite(x) and x >= 0
+
+
+def _numbers(x) -> bool:
+    return _nonneg(x) or (isinstance(x, list) and len(x) > 0 and all(
+        _nonneg(v) or (isinstance(v, list) and all(_is_num(w) and np.isfinite(w) for w in v))
+        for v in x))
+
+
+_COMMON = {"kind": (lambda x: isinstance(x, str), True, "a string"),
+           "ts": (_positive, True, "a positive number of seconds"),
+           "provenance": (lambda x: isinstance(x, dict), True, "a table"),
+           "format_version": (lambda x: x == FORMAT_VERSION, True, str(FORMAT_VERSION)),
+           "content_sha256": (lambda x: isinstance(x, str), True, "a hex digest"),
+           "settings": (lambda x: isinstance(x, dict), True, "a table")}
+
+
+def _model_dims(arrays, path, names=("A", "B", "C_acc", "D_acc")) -> tuple[int, int, int]:
+    A, B, C, D = (arrays[k] for k in names)
+    n = A.shape[0]
+    if not 1 <= n <= MAX_ORDER or A.shape != (n, n):
+        raise FileFormatError(f"{path}: A has shape {A.shape}; expected a square matrix of "
+                              f"order 1 to {MAX_ORDER}.")
+    m, p = B.shape[1], C.shape[0]
+    for name, arr, shape in zip(names[1:], (B, C, D), ((n, m), (p, n), (p, m)), strict=True):
+        if arr.shape != shape or 0 in shape:
+            raise FileFormatError(f"{path}: {name} has shape {arr.shape}; expected {shape} "
+                                  f"(n={n} states, m={m} forces, p={p} accelerometers).")
+    return n, m, p
+
+
+def _finite(arrays, path, names) -> None:
+    bad = [k for k in names if k in arrays and not np.all(np.isfinite(arrays[k]))]
+    if bad:
+        raise FileFormatError(f"{path}: array(s) {bad} contain NaN or Inf.")
 
 
 def save_model(path, model: InertanceModel, compliance: ComplianceModel | None = None, *,
@@ -167,20 +301,36 @@ def load_model(path) -> tuple[InertanceModel, ComplianceModel | None, dict]:
     tuple
         ``(inertance, compliance or None, metadata)``.
     """
-    arrays, meta = _read_npz(path, "model")
-    _require(arrays, path, ["A", "B", "C_acc", "D_acc", "v", "x0"])
+    arrays, meta = _read_npz(path, "model", _MODEL_SCHEMA)
+    _check(meta, path, {**_COMMON, "compliance": (lambda x: isinstance(x, dict), False,
+                                                  "a table")})
+    n, m, p = _model_dims(arrays, path)
+    for name, size in (("v", p), ("x0", n)):
+        if arrays[name].shape != (size,):
+            raise FileFormatError(f"{path}: {name} has shape {arrays[name].shape}; expected "
+                                  f"({size},).")
+    _finite(arrays, path, ["A", "B", "C_acc", "D_acc", "v", "x0", "C_pos"])
     model = InertanceModel(A=arrays["A"], B=arrays["B"], C_acc=arrays["C_acc"],
                            D_acc=arrays["D_acc"], v=arrays["v"], x0=arrays["x0"],
                            ts=float(meta["ts"]),
                            singular_values=arrays.get("singular_values", np.zeros(0)),
-                           settings=meta.get("settings", {}),
+                           settings=meta["settings"],
                            fit_percent=arrays.get("fit_percent", np.zeros(0)))
     comp = None
     if "C_pos" in arrays:
-        c = meta.get("compliance", {})
+        if arrays["C_pos"].shape[1] != n or "compliance" not in meta:
+            raise FileFormatError(f"{path}: C_pos has shape {arrays['C_pos'].shape}; expected "
+                                  f"(p, {n}) with a 'compliance' metadata table.")
+        c = meta["compliance"]
+        _check(c, path, {"method": (lambda x: isinstance(x, str), True, "a string"),
+                         "horizon": (lambda x: isinstance(x, int) and not isinstance(x, bool)
+                                     and x >= 0, True, "an integer >= 0"),
+                         "fit_residual": (lambda x: x is None or _is_num(x), True, "a number")},
+               "compliance metadata")
         comp = ComplianceModel(A=model.A, B=model.B, C_pos=arrays["C_pos"], ts=model.ts,
-                               method=c.get("method", "unknown"), horizon=c.get("horizon", 0),
-                               fit_residual=c.get("fit_residual", float("nan")))
+                               method=c["method"], horizon=c["horizon"],
+                               fit_residual=float("nan") if c["fit_residual"] is None
+                               else float(c["fit_residual"]))
     return model, comp, meta
 
 
@@ -223,48 +373,92 @@ def save_design(path, design, model: InertanceModel, compliance: ComplianceModel
     return _write_npz(path, arrays, meta)
 
 
-def load_design(path, *, rtol: float = 1e-9):
+_DESIGN_SETTINGS = {
+    "E_u": (_numbers, True, "a number >= 0 or a list of them"),
+    "eps": (_nonneg, True, "a number >= 0"),
+    "variant": (lambda x: x in VARIANTS, True, f"one of {list(VARIANTS)}"),
+    "force_noise": (_nonneg, True, "a number >= 0"),
+    "n_c": (lambda x: isinstance(x, int) and not isinstance(x, bool) and x > 0, True,
+            "a positive integer"),
+    "G_bp_dc_gain": (lambda x: _is_num(x), True, "a number"),
+}
+
+
+def load_design(path, *, rtol: float = 1e-9, riccati_rtol: float = 1e-7):
     """Read a design file and rebuild the design: ``(design, model, compliance, metadata)``.
 
-    Raises :class:`InputError` when the stored controller differs from the rebuilt one by more
-    than `rtol` (relative, Frobenius), i.e. the file is inconsistent.
+    The file is read against its schema (known members only, each member's dtype and shape
+    checked before it is read, sizes bounded), its content hash is checked, and the design is
+    rebuilt from the stored model, filters and settings.  Every stored matrix the workbench
+    uses (the controller's A, B, C, D, the gains K and L, the Riccati solutions P and Y) is
+    then compared with the rebuilt one by a NaN-safe relative test; a file that disagrees is
+    refused.  The content hash is not a signature: someone who edits a file and recomputes
+    the hash can change what the file claims, but not what :func:`load_design` returns, which
+    is always the design rebuilt from the stored model and settings.
 
     Parameters
     ----------
     path : str or Path
         A ``.npz`` written by :func:`save_design`.
     rtol : float, keyword-only
-        Accepted relative difference between the stored and rebuilt controller.
+        Accepted relative (Frobenius) difference between a stored and a rebuilt controller
+        matrix or gain.
+    riccati_rtol : float, keyword-only
+        The same for the Riccati solutions P and Y, which an ill-conditioned equation determines
+        to fewer digits than the gains.
 
     Returns
     -------
     tuple
         ``(design, model, compliance, metadata)``.
+
+    Raises
+    ------
+    FileFormatError
+        If the file does not follow the schema, its hash does not match, or a stored matrix
+        differs from the rebuilt one.
     """
     from .synthesis import design_lqg
 
-    arrays, meta = _read_npz(path, "design")
-    _require(arrays, path, ["A", "B", "C_acc", "D_acc", "C_pos", "controller_A"])
+    arrays, meta = _read_npz(path, "design", _DESIGN_SCHEMA)
+    _check(meta, path, {**_COMMON, "variant": (lambda x: x in VARIANTS, True,
+                                               f"one of {list(VARIANTS)}")})
+    _check(meta["settings"], path, _DESIGN_SETTINGS, "design settings")
+    if meta["settings"]["variant"] != meta["variant"]:
+        raise FileFormatError(f"{path}: the metadata name two variants "
+                              f"({meta['variant']!r} and {meta['settings']['variant']!r}).")
+    n, _, p = _model_dims(arrays, path)
+    if arrays["C_pos"].shape != (p, n):
+        raise FileFormatError(f"{path}: C_pos has shape {arrays['C_pos'].shape}; expected "
+                              f"({p}, {n}).")
+    _finite(arrays, path, sorted(arrays))
     ts = float(meta["ts"])
     model = InertanceModel(A=arrays["A"], B=arrays["B"], C_acc=arrays["C_acc"],
-                           D_acc=arrays["D_acc"], v=np.zeros(arrays["C_acc"].shape[0]),
-                           x0=np.zeros(arrays["A"].shape[0]), ts=ts,
+                           D_acc=arrays["D_acc"], v=np.zeros(p), x0=np.zeros(n), ts=ts,
                            singular_values=np.zeros(0))
     comp = ComplianceModel(A=model.A, B=model.B, C_pos=arrays["C_pos"], ts=ts, method="file",
                            horizon=0, fit_residual=float("nan"))
+    filters = {}
+    for prefix in ("G_bp", "W_r", "W_b"):
+        try:
+            filters[prefix] = _ss_from(arrays, prefix, ts)
+        except (ValueError, TypeError) as err:
+            raise FileFormatError(f"{path}: the stored {prefix} is not a state-space system "
+                                  f"({' '.join(str(err).split())[:100]}).") from None
     s = meta["settings"]
-    design = design_lqg(model, comp, G_bp=_ss_from(arrays, "G_bp", ts),
-                        W_r=_ss_from(arrays, "W_r", ts), W_b=_ss_from(arrays, "W_b", ts),
-                        E_u=s["E_u"], eps=s["eps"], variant=meta["variant"],
-                        force_noise=s.get("force_noise", 0.0))
-    for key, stored in (("A", arrays["controller_A"]), ("B", arrays["controller_B"]),
-                        ("C", arrays["controller_C"])):
-        new = np.asarray(getattr(design.controller, key))
-        scale = max(np.linalg.norm(stored), 1e-300)
-        if new.shape != stored.shape or np.linalg.norm(new - stored) > rtol * scale:
-            raise InputError(f"{path}: the stored controller ({key}_c) does not match the one "
-                             "rebuilt from the stored model and settings; the file is "
-                             "inconsistent.")
+    design = design_lqg(model, comp, **filters, E_u=s["E_u"], eps=s["eps"],
+                        variant=meta["variant"], force_noise=s["force_noise"])
+    rebuilt = {f"controller_{k}": np.asarray(getattr(design.controller, k)) for k in "ABCD"}
+    rebuilt.update(K=design.K, L=design.L, P=design.P, Y=design.Y)
+    for key, new in rebuilt.items():
+        stored = arrays[key]
+        tol = riccati_rtol if key in ("P", "Y") else rtol
+        scale = max(float(np.linalg.norm(new)), 1e-300)
+        same = stored.shape == new.shape and bool(np.linalg.norm(stored - new) <= tol * scale)
+        if not same:
+            shown = key.replace("controller_", "") + ("_c" if key.startswith("controller")
+                                                       else "")
+            raise FileFormatError(f"{path}: the stored {shown} does not match the one rebuilt "
+                                  "from the stored model and settings; the file is "
+                                  "inconsistent.")
     return design, model, comp, meta
-
-

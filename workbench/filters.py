@@ -10,7 +10,7 @@ import numpy as np
 import scipy.signal
 
 from ._validation import as_int, as_positive_scalar
-from .errors import InputError
+from .errors import AssumptionError, InputError
 
 __all__ = ["diagonal_filter", "paper_reference_filter", "paper_backward_path_filter",
            "default_bias_filter", "identity_filter", "dc_gain"]
@@ -129,4 +129,8 @@ def dc_gain(system: control.StateSpace) -> np.ndarray:
     n = system.nstates
     if n == 0:
         return np.asarray(system.D, dtype=float)
-    return system.C @ np.linalg.solve(np.eye(n) - system.A, system.B) + system.D
+    try:
+        return system.C @ np.linalg.solve(np.eye(n) - system.A, system.B) + system.D
+    except np.linalg.LinAlgError:
+        raise AssumptionError("no pole at z = 1", "the system has a pole at z = 1 (I - A is "
+                              "singular): its DC gain is infinite.") from None

@@ -33,6 +33,7 @@ import scipy.signal
 from ._results import Result
 from ._validation import as_int, as_positive_scalar, as_record, as_signal
 from .errors import InputError, NumericalError
+from .resources import check_memory
 
 __all__ = ["InertanceModel", "identify_inertance", "hankel_singular_values", "markov_parameters",
            "relative_markov_error", "continuous_poles", "pole_error", "output_regressors",
@@ -329,6 +330,7 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
         raise InputError("u has a constant channel; the input must excite the system "
                          "(white noise, as in Sec. 5).")
 
+    _check_identification_memory(n_samples, m, p, s, order)
     L32 = _projected_factor(u, y, s)
     U, sv, _ = np.linalg.svd(L32, full_matrices=False)
     if sv[order - 1] <= sv[0] * 1e-14:
@@ -342,10 +344,27 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
         raise NumericalError(f"shift-invariance step is rank-deficient (rank {rank} < {order}).")
 
     fit_out = fit_output_parameters(A, C, u, y, estimate_bias=estimate_bias)
+    bad = [k for k, val in (("A", A), ("C_acc", C), *fit_out.items())
+           if isinstance(val, np.ndarray) and not np.all(np.isfinite(val))]
+    if bad:
+        raise NumericalError(f"the identified model has non-finite entries in {bad}: the data "
+                             "overflow double precision or do not determine the model; rescale "
+                             "the units or check the record.")
     settings = dict(order=order, block_rows=s, n_samples=n_samples, estimate_bias=estimate_bias,
                     algorithm="PO-MOESP, constant input projected out, bias in final LS")
     return InertanceModel(A=A, C_acc=C, ts=ts, singular_values=sv, settings=settings,
                           elapsed_s=time.perf_counter() - start, **fit_out)
+
+
+def _check_identification_memory(n_samples, m, p, s, order):
+    """The Hankel matrices (and the QR's copy) and the output least squares' regressors."""
+    hankel = 2.0 * (2 * m + 2 * p) * s * n_samples
+    regress = float(n_samples) * p * (2 * order + 2 * order * m + p * m + p + 4 * order)
+    check_memory(8.0 * max(hankel, regress),
+                 f"identifying order {order} from {n_samples} samples of {m} force(s) and {p} "
+                 f"acceleration(s) with block_rows={s}",
+                 "Use fewer samples (a shorter record), decimate it (identify_decimated, "
+                 "--decimate), or fewer block rows.")
 
 
 def as_inertance_model(model) -> InertanceModel:
@@ -403,6 +422,9 @@ def markov_parameters(system, n: int) -> np.ndarray:
         A, B, C, D = (np.asarray(M, dtype=float) for M in (system.A, system.B, system.C, system.D))
     else:
         A, B, C, D = system.A, system.B, system.C_acc, system.D_acc
+    check_memory(8.0 * n * B.shape[1] * (2.0 * A.shape[0] + C.shape[0]),
+                 f"{n} Markov parameters of an order-{A.shape[0]} system",
+                 "Ask for fewer Markov parameters.")
     blocks = B[None, :, :]
     A_pow = A.copy()
     while blocks.shape[0] < n - 1:

@@ -110,6 +110,14 @@ class Plant(Result):
                 f"ts={self.ts:g} s, modes=[{f}] Hz, spectral radius={rho:.9f})")
 
 
+#: Relative margin of the stability test: an eigenvalue of A_ct counts as stable when its real
+#: part is below ``-STABILITY_RTOL * max(1, ||A_ct||_2)``.  Round-off in the eigenvalues of a
+#: matrix of norm a is about 1e-16 a, so a rigid-body or undamped mode lands within 1e-15 a of
+#: the axis on either side; 1e-9 leaves six decades for that and still accepts a damping ratio
+#: of 1e-8 on a mode of the largest frequency.
+STABILITY_RTOL = 1e-9
+
+
 def mechanical_plant(M, C, K, F, ts: float, *, parameters: dict | None = None) -> Plant:
     """Sample :math:`M\\ddot q + C\\dot q + K q = F u` by zero-order hold.
 
@@ -158,11 +166,15 @@ def mechanical_plant(M, C, K, F, ts: float, *, parameters: dict | None = None) -
     D_acc = B_ct[q:, :].copy()
     C_pos = np.hstack([I, Z])
     eig = np.linalg.eigvals(A_ct)
-    if np.max(eig.real) >= 0:
+    margin = STABILITY_RTOL * max(1.0, float(np.linalg.norm(A_ct, 2)))
+    if not np.max(eig.real) < -margin:
         raise AssumptionError(
             "asymptotically stable",
-            f"The plant should be asymptotically stable; A_ct has an eigenvalue with real part "
-            f"{np.max(eig.real):.3g} >= 0 (add damping or check K and C).")
+            f"The plant should be asymptotically stable: every eigenvalue of A_ct needs real part "
+            f"< -{margin:.2g} (-{STABILITY_RTOL:g} x max(1, ||A_ct||), below which round-off "
+            f"decides the sign); the largest is {np.max(eig.real):.3g}. A rigid-body mode (free "
+            f"masses, K singular) or an undamped mode (C = 0) is not stable; add damping or "
+            f"check K and C.")
     A, B, *_ = scipy.signal.cont2discrete((A_ct, B_ct, C_pos, np.zeros((q, m))), ts, method="zoh")
     return Plant(A=A, B=B, C_acc=C_acc, D_acc=D_acc, C_pos=C_pos, ts=ts, A_ct=A_ct, B_ct=B_ct,
                  parameters={"builder": "mechanical_plant", **(parameters or {})},

@@ -13,12 +13,13 @@ import numpy as np
 import scipy.signal
 
 from ._results import Result
-from ._validation import as_positive_scalar, as_signal
+from ._validation import as_positive_scalar, as_real_array, as_signal
 from .closed_loop import ClosedLoop, close_loop
 from .compliance import double_integrator
 from .errors import InputError
 from .experiment import _bias_vector
 from .plant import Plant
+from .resources import check_memory
 from .synthesis import LQGDesign
 
 __all__ = ["Sinusoid", "PAPER_COMMANDS", "TrackingRun", "simulate_tracking",
@@ -137,13 +138,23 @@ def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration:
     if len(commands) != p:
         raise InputError(f"commands should give one Sinusoid per position output ({p}); got "
                          f"{len(commands)}.")
-    if steady_window_s > duration:
-        raise InputError(f"steady_window_s ({steady_window_s}) exceeds duration ({duration}).")
     cl = design if isinstance(design, ClosedLoop) else close_loop(plant, design)
-    n_samples = int(round(duration / plant.ts))
+    sys_ = cl.system
+    n_float = duration / plant.ts
+    check_memory(8.0 * 3 * n_float * (sys_.nstates + sys_.ninputs + sys_.noutputs + 2 * p),
+                 f"a {duration:g} s closed-loop simulation at ts={plant.ts:g} s "
+                 f"({n_float:.3g} samples, {sys_.nstates} states)", "Use a shorter duration.")
+    n_samples = int(round(n_float))
+    if n_samples < 2:
+        raise InputError(f"duration {duration:g} s gives {n_samples} sample(s) at "
+                         f"ts={plant.ts:g} s; need at least 2.")
+    if steady_window_s > duration:
+        raise InputError(f"the steady-state window (steady_window_s = {steady_window_s:g} s) is "
+                         f"longer than the run (duration = {duration:g} s); shorten the window "
+                         "or lengthen the run.")
     t = np.arange(n_samples) * plant.ts
     r = command_signal(commands, t)
-    bias = _bias_vector(None, p) if bias is None else np.asarray(bias, dtype=float)
+    bias = _bias_vector(None, p) if bias is None else as_real_array(bias, "bias")
     if bias.ndim <= 1:
         bias = _bias_vector(bias, p)
         v = np.broadcast_to(bias, (n_samples, p))

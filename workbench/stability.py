@@ -22,6 +22,7 @@ import control
 import numpy as np
 
 from ._results import Result
+from ._validation import as_positive_scalar
 from .certificates import (
     DareCertificate,
     _complement,
@@ -31,6 +32,7 @@ from .certificates import (
 )
 from .errors import InputError
 from .lyapunov import balancing_scales_of, solve_stein, stein_residual
+from .resources import check_memory
 
 __all__ = ["LyapunovCertificate", "H2Certificate", "DesignCertificate", "certify_stability",
            "certify_h2", "h2_extended", "certify_design", "design_closed_loop", "plant_polytope"]
@@ -552,7 +554,8 @@ class DesignCertificate(Result):
 
 
 def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
-                   polytope=None) -> DesignCertificate:
+                   polytope=None, time_limit: float | None = None,
+                   progress=None) -> DesignCertificate:
     """Certify an :class:`~workbench.synthesis.LQGDesign` in one call.
 
     Parameters
@@ -570,6 +573,11 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
     polytope : sequence of Plant, optional
         Plants over which quadratic stability of the loop is certified (see
         :func:`plant_polytope`); needs `plant` as the nominal one.
+    time_limit : float, optional
+        Seconds; past them :class:`~workbench.errors.TimeLimitError` is raised (between the
+        parts, and inside an SDP through Clarabel's own time limit).
+    progress : callable, optional
+        Called with a short description before each part (the command line prints it).
 
     Returns
     -------
@@ -581,18 +589,42 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
 
     if polytope is not None and plant is None:
         raise InputError("quadratic stability over a polytope needs the nominal plant.")
+    from .certificates import check_deadline
+    from .certificates import time_limit as limit
+
+    if time_limit is not None:
+        time_limit = as_positive_scalar(time_limit, "time_limit")
     pr = design.problem
-    ctrl = certify_dare(pr.A, pr.B, pr.Q, pr.R, pr.S, P=design.P, sdp=sdp, name="control")
-    est = certify_dare(pr.A.T, pr.C.T, pr.V, pr.W, pr.N, P=design.Y, sdp=sdp, name="estimator")
     loop_sys = design_closed_loop(design)
-    if plant is None:
-        A_nom = np.asarray(loop_sys.A)
-    else:
-        A_nom = close_loop(plant, design).A_cl
-    stab = certify_stability(A_nom, sdp=sdp)
-    h2_cert = certify_h2(loop_sys, sdp=sdp) if h2 else None
-    qs = None
-    if polytope is not None:
-        verts = [close_loop(p, design).A_cl for p in polytope]
-        qs = certify_stability(A_nom, verts, sdp=True)
+    A_nom = np.asarray(loop_sys.A) if plant is None else close_loop(plant, design).A_cl
+    if sdp or polytope is not None:
+        size = max(A_nom.shape[0], pr.A.shape[0] + pr.B.shape[1])
+        check_memory(8.0 * 4 * (size * (size + 1) / 2) ** 2,
+                     f"the SDPs of an order-{size} closed loop",
+                     "Certify without SDPs (sdp=False, certify --no-sdp): the closed-form "
+                     "certificates and the Lyapunov equations scale to large orders.")
+
+    def stage(text):
+        check_deadline(text)
+        if progress is not None:
+            progress(text)
+
+    with limit(time_limit):
+        stage("the control Riccati equation")
+        ctrl = certify_dare(pr.A, pr.B, pr.Q, pr.R, pr.S, P=design.P, sdp=sdp, name="control")
+        stage("the estimator Riccati equation")
+        est = certify_dare(pr.A.T, pr.C.T, pr.V, pr.W, pr.N, P=design.Y, sdp=sdp,
+                           name="estimator")
+        stage("closed-loop stability")
+        stab = certify_stability(A_nom, sdp=sdp)
+        h2_cert = None
+        if h2:
+            stage("the H2 norm")
+            h2_cert = certify_h2(loop_sys, sdp=sdp)
+        qs = None
+        if polytope is not None:
+            stage(f"quadratic stability over {len(polytope)} plants")
+            verts = [close_loop(p, design).A_cl for p in polytope]
+            qs = certify_stability(A_nom, verts, sdp=True)
+        check_deadline("the verdict")
     return DesignCertificate(ctrl, est, stab, h2_cert, qs, sdp)

@@ -226,7 +226,12 @@ def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u
                             eps=eps, variant=variant, force_noise=force_noise)
     gbp = control.ss(G_bp) if isinstance(G_bp, control.TransferFunction) else G_bp
     gbp = control.ss(gbp.A, gbp.B, gbp.C, gbp.D, ts)
-    g1 = dc_gain(gbp)
+    try:
+        g1 = dc_gain(gbp)
+    except AssumptionError:
+        raise AssumptionError("G_bp(1) = 0", "G_bp has a pole at z = 1, so G_bp(1) is infinite; "
+                              "bias rejection (Proposition 2.1) needs a zero there, "
+                              "G_bp(1) = 0.") from None
     if require_gbp_zero_dc and np.linalg.norm(g1) > 1e-9 * max(1.0, np.linalg.norm(gbp.D)):
         raise AssumptionError("G_bp(1) = 0", f"G_bp(1) should be 0 for bias rejection "
                               f"(Proposition 2.1); ‖G_bp(1)‖ = {np.linalg.norm(g1):.3g}.")

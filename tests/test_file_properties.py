@@ -1,0 +1,178 @@
+"""Property-based tests (Hypothesis) of the readers and of the model/design file round trip.
+
+- Any text given to the record reader, and any TOML to the configuration reader, either reads
+  or raises the workbench's :class:`~workbench.errors.InputError`; nothing else escapes.
+- A valid record reads the same whatever the order of its columns.
+- Random valid models round-trip exactly through a model file.
+- Random mutations of a model or design file's bytes are either read back identically or
+  refused with :class:`~workbench.errors.InputError`.
+
+Examples are derandomized (the same on every run), so the suite stays reproducible.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import workbench as wb
+from workbench import cli, files
+from workbench.records import read_record
+
+SETTINGS = settings(derandomize=True, deadline=None, database=None,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                           HealthCheck.too_slow])
+
+TOKENS = st.sampled_from(["t", "u1", "u2", "y1", "y2", "acc1", "time", "t_ms", "x", "T", '"u1"',
+                          "0", "1.5", "-2e-3", "nan", "inf", "1e306", "1+2j", "True", "", " ",
+                          "\ufeff", "#", "0.001", "0.002", "abc", "\x00", "é"])
+LINE = st.lists(TOKENS, min_size=0, max_size=6).map(
+    lambda xs: xs) .flatmap(lambda xs: st.sampled_from([",", ";", "\t", " "]).map(
+        lambda d: d.join(xs)))
+TEXT = st.lists(LINE, min_size=0, max_size=12).flatmap(
+    lambda lines: st.sampled_from(["\n", "\r\n"]).map(lambda nl: nl.join(lines)))
+
+
+@SETTINGS
+@given(text=TEXT)
+def test_record_reader_reads_or_refuses(tmp_path_factory, text):
+    path = tmp_path_factory.mktemp("r") / "r.csv"
+    path.write_bytes(text.encode("utf-8"))
+    try:
+        rec = read_record(path)
+    except wb.InputError:
+        return
+    assert np.all(np.isfinite(rec.u)) and np.all(np.isfinite(rec.y_acc)) and rec.ts > 0
+    assert rec.u.shape[0] == rec.y_acc.shape[0] >= 2
+
+
+@SETTINGS
+@given(raw=st.binary(max_size=400))
+def test_record_reader_on_bytes(tmp_path_factory, raw):
+    path = tmp_path_factory.mktemp("b") / "r.csv"
+    path.write_bytes(b"t,u1,y1\n" + raw)
+    try:
+        read_record(path)
+    except wb.InputError:
+        pass
+
+
+TOML_TEXT = st.lists(st.sampled_from(["[design]", "[plant]", "[desgin]", "E_u = 1e-6",
+                                      "eps = -1", 'variant = "consistent"', "variant = 3",
+                                      "E_u = [1, 2]", "E_u = true", "x = {a = 1}", "[[design]]",
+                                      'compliance = "zoh"', "force_noise = 0.5", "= 1", "[",
+                                      "E_u = 1e400", "eps = nan"]), max_size=6).map("\n".join)
+
+
+@SETTINGS
+@given(text=TOML_TEXT)
+def test_config_reader_reads_or_refuses(tmp_path_factory, text):
+    path = tmp_path_factory.mktemp("c") / "c.toml"
+    path.write_text(text)
+    try:
+        cfg = cli.read_config(path)
+    except wb.InputError:
+        return
+    assert set(cfg) == set(cli.DESIGN_DEFAULTS)
+
+
+@SETTINGS
+@given(m=st.integers(1, 3), p=st.integers(1, 3), n=st.integers(4, 40),
+       perm_seed=st.integers(0, 2**32 - 1), data_seed=st.integers(0, 2**32 - 1))
+def test_column_order_does_not_matter(tmp_path_factory, m, p, n, perm_seed, data_seed):
+    rng = np.random.default_rng(data_seed)
+    u, y = rng.standard_normal((n, m)), rng.standard_normal((n, p))
+    names = ["t"] + [f"u{i + 1}" for i in range(m)] + [f"y{i + 1}" for i in range(p)]
+    cols = np.hstack([np.arange(n)[:, None] * 1e-3, u, y])
+    order = np.random.default_rng(perm_seed).permutation(len(names))
+    path = tmp_path_factory.mktemp("p") / "r.csv"
+    body = "\n".join(",".join(repr(float(v)) for v in row[order]) for row in cols)
+    path.write_text(",".join(names[i] for i in order) + "\n" + body + "\n")
+    rec = read_record(path)
+    np.testing.assert_array_equal(rec.u, u)
+    np.testing.assert_array_equal(rec.y_acc, y)
+    assert rec.ts == pytest.approx(1e-3, rel=1e-12)
+
+
+def _model(n, m, p, seed):
+    rng = np.random.default_rng(seed)
+    return wb.InertanceModel(A=rng.standard_normal((n, n)) * 0.3, B=rng.standard_normal((n, m)),
+                             C_acc=rng.standard_normal((p, n)), D_acc=rng.standard_normal((p, m)),
+                             v=rng.standard_normal(p), x0=rng.standard_normal(n),
+                             ts=float(rng.uniform(1e-4, 1.0)),
+                             singular_values=np.sort(rng.uniform(0, 1, 5))[::-1],
+                             settings={"order": n, "note": "random"})
+
+
+@SETTINGS
+@given(n=st.integers(1, 8), m=st.integers(1, 3), p=st.integers(1, 3), seed=st.integers(0, 9999))
+def test_model_files_round_trip_exactly(tmp_path_factory, n, m, p, seed):
+    model = _model(n, m, p, seed)
+    path = files.save_model(tmp_path_factory.mktemp("m") / "m.npz", model)
+    back, comp, meta = files.load_model(path)
+    assert comp is None and back.ts == model.ts
+    for key in ("A", "B", "C_acc", "D_acc", "v", "x0", "singular_values"):
+        np.testing.assert_array_equal(getattr(back, key), getattr(model, key))
+    assert back.settings == model.settings
+
+
+MUTATION = st.tuples(st.sampled_from(["flip", "truncate", "insert", "zero"]),
+                     st.floats(0.0, 1.0), st.integers(1, 255))
+
+
+def _mutate(data: bytes, how) -> bytes:
+    kind, where, value = how
+    i = min(int(where * len(data)), len(data) - 1)
+    if kind == "flip":
+        return data[:i] + bytes([data[i] ^ value]) + data[i + 1:]
+    if kind == "truncate":
+        return data[:i]
+    if kind == "insert":
+        return data[:i] + bytes([value]) * 3 + data[i:]
+    return data[:i] + b"\0" * 16 + data[i + 16:]
+
+
+@pytest.fixture(scope="module")
+def small_files(tmp_path_factory):
+    plant = wb.chain_plant([1.0, 2.0], [3.0, 1.0], [0.3, 0.2], ts=0.01)
+    d = wb.simulate_experiment(plant, duration=20.0, seed=2)
+    model = wb.identify_inertance(d.u, d.y_acc, plant.ts, 4)
+    comp = wb.compliance_from_inertance(model)
+    root = tmp_path_factory.mktemp("files")
+    mf = files.save_model(root / "m.npz", model, comp)
+    df = files.save_design(root / "d.npz", wb.design_lqg(model, comp), model, comp)
+    return mf, df
+
+
+@SETTINGS
+@given(how=MUTATION)
+def test_mutated_model_files_are_refused_or_identical(tmp_path_factory, small_files, how):
+    mf, _ = small_files
+    original, ocomp, _ = files.load_model(mf)
+    path = tmp_path_factory.mktemp("mm") / "m.npz"
+    path.write_bytes(_mutate(mf.read_bytes(), how))
+    try:
+        model, comp, _ = files.load_model(path)
+    except wb.InputError:
+        return
+    for key in ("A", "B", "C_acc", "D_acc", "v", "x0"):
+        np.testing.assert_array_equal(getattr(model, key), getattr(original, key))
+    np.testing.assert_array_equal(comp.C_pos, ocomp.C_pos)
+
+
+@settings(SETTINGS, max_examples=30)
+@given(how=MUTATION)
+def test_mutated_design_files_are_refused_or_identical(tmp_path_factory, small_files, how):
+    _, df = small_files
+    original, *_ = files.load_design(df)
+    path = tmp_path_factory.mktemp("dm") / "d.npz"
+    path.write_bytes(_mutate(df.read_bytes(), how))
+    try:
+        design, *_ = files.load_design(path)
+    except wb.InputError:
+        return
+    for key in ("K", "L", "P", "Y"):
+        np.testing.assert_array_equal(getattr(design, key), getattr(original, key))
+    np.testing.assert_array_equal(design.A_c, original.A_c)

@@ -251,6 +251,37 @@ def diagnose_no_solution(A, B, Q, R, S, *, tol: float = 1e-9) -> str:
             f"||λ| − 1| = {closest:.2e}), so no stabilizing solution can be computed")
 
 
+def hamiltonian_balancing_scales(A, B, Q, R, S) -> np.ndarray | None:
+    """Power-of-two state scales ``d`` (``x = diag(d) ξ``) that balance the DARE's Hamiltonian
+    ``[[Ã, G], [Q̃, Ãᵀ]]`` (``G = B R⁻¹ Bᵀ``, ``Ã = A − B R⁻¹ Sᵀ``, ``Q̃ = Q − S R⁻¹ Sᵀ``).
+
+    Balancing A alone cannot undo a scaling across blocks that A does not couple (a plant and
+    its filters); the Hamiltonian couples them through B and Q.  xGEBAL gives free scales
+    ``(t₁, t₂)``; a state scaling needs ``t₂ = 1/t₁``, so ``d = 2^round(log₂ √(t₁/t₂))``.
+    Measured: on the paper's control equation scaled by 2^±20, no solver succeeds in the user's
+    basis or A's balanced basis with single-threaded BLAS, and all do in this one.
+
+    Returns
+    -------
+    ndarray or None
+        The scales, or None when R is singular.
+    """
+    n = A.shape[0]
+    try:
+        RiB = np.linalg.solve(R, B.T)
+        RiS = np.linalg.solve(R, S.T)
+    except np.linalg.LinAlgError:
+        return None
+    H = np.block([[np.abs(A - B @ RiS), np.abs(B @ RiB)],
+                  [np.abs(Q - S @ RiS), np.abs((A - B @ RiS).T)]])
+    if not np.all(np.isfinite(H)):
+        return None
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="invalid value encountered in cast")
+        _, (t, _) = scipy.linalg.matrix_balance(H, permute=False, separate=True)
+    return 2.0 ** np.round(0.5 * (np.log2(t[:n]) - np.log2(t[n:])))
+
+
 def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
                max_refinement_steps: int = 20, require_stabilizing: bool = True
                ) -> RiccatiSolution:
@@ -304,6 +335,9 @@ def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
     bases = [("", np.ones(n))]
     if not np.all(d_bal == 1):
         bases.append((" on the balanced state basis", d_bal))
+    d_ham = hamiltonian_balancing_scales(A, B, Q, R, S)
+    if d_ham is not None and not np.all(d_ham == 1) and not np.array_equal(d_ham, d_bal):
+        bases.append((" on the Hamiltonian-balanced state basis", d_ham))
     done = False
     for basis_label, d in bases:
         Ab, Bb, Qb, _, Sb = rescale_dare(A, B, Q, R, S, d)

@@ -45,3 +45,14 @@ def test_returns_are_documented(module, name):
         return
     doc = inspect.getdoc(func) or ""
     assert "Returns\n-------" in doc, f"{module}.{name} has no Returns section"
+
+
+def test_every_public_function_has_a_return_annotation():
+    import inspect
+
+    import workbench as wb
+
+    missing = [name for name in wb.__all__ if inspect.isfunction(getattr(wb, name))
+               and inspect.signature(getattr(wb, name)).return_annotation
+               is inspect.Signature.empty]
+    assert missing == []

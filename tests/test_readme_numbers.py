@@ -26,3 +26,36 @@ def test_identification_numbers(path, text):
     for key in path:
         value = value[key]
     assert text.format(_sci(value)) in README, (path, _sci(value))
+
+
+def test_the_open_loop_finding_quotes_the_summary():
+    con = SUMMARY["variants"]["consistent"]
+    assert f"largest entry {_sci(con['L_plant_block_max_abs'])}" in README
+    assert f"|G_c,y| = {_sci(con['controller_gain_acc_max'])} (40 digits)" in README
+    assert f"|G_c,r| = {con['controller_gain_r_max']:.1f}" in README
+
+
+BENCH = json.loads((ROOT / "reports" / "identification_benchmark" / "summary.json").read_text())
+
+
+def test_the_benchmark_sentence_quotes_its_summary():
+    cases = {c["case"]: c["tools"] for c in BENCH["cases"]}
+    free, noisy = cases["control rate, noise-free, 20 s"], cases["control rate, 1 % noise, 60 s"]
+    held_free = cases["multirate (hold 100), noise-free, 300 s"]
+    held_noisy = cases["multirate (hold 100), 5 % noise, 300 s"]
+    assert (f"pole errors {_sci(free['workbench']['pole_error_rad_s'])} and "
+            f"{_sci(held_free['workbench']['pole_error_rad_s'])} rad/s") in README
+
+    def best_peer(tools):
+        return min(t["pole_error_rad_s"] for k, t in tools.items()
+                   if not k.startswith("workbench") and "pole_error_rad_s" in t)
+
+    assert (f"against {_sci(best_peer(free))} and {_sci(best_peer(held_free))} for the best "
+            "peer") in README
+    assert (f"errors are {_sci(held_noisy['workbench']['markov_rel_error'], 2)} and "
+            f"{_sci(held_noisy['ctrlsys']['markov_rel_error'], 2)}") in README
+    wd, cd = noisy["workbench_dec"], noisy["ctrlsys_dec"]
+    assert f"({_sci(cd['pole_error_rad_s'])} against {_sci(wd['pole_error_rad_s'])} rad/s)" \
+        in README
+    assert f"({_sci(wd['markov_rel_error'])} against {_sci(cd['markov_rel_error'])})" in README
+    assert f"bias ({_sci(wd['bias_error'])} against {cd['bias_error']:.2f} m/s²)" in README

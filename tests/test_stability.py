@@ -10,6 +10,7 @@ from workbench.stability import (
     certify_h2,
     certify_stability,
     design_closed_loop,
+    h2_extended,
     plant_polytope,
 )
 
@@ -66,36 +67,72 @@ def test_h2_three_ways_agree_on_a_well_conditioned_system(plant):
     assert cert.lmi == pytest.approx(cert.lyapunov, rel=1e-6)
 
 
-def test_a_peers_error_never_vetoes_the_h2_certificate(paper_design):
-    # On the paper's design loop python-control's dlyap is 0.13 % off and the workbench's own
-    # Lyapunov value 1.1e-6 off; the LMI agrees with the 40-digit arbiter, so the norm is
-    # certified and the peer's error is only reported.
+def _lyapunov_off_by(monkeypatch, rel):
+    """Make certify_h2's Lyapunov solution wrong by `rel` (its H2 value by about rel/2): the
+    verdict logic is tested on a known disagreement, not on the platform's round-off (on the
+    paper's loop the true Lyapunov error is 0.5e-6 to 1.1e-6 depending on BLAS threading)."""
+    from workbench import stability
+
+    real = stability.solve_stein
+    monkeypatch.setattr(stability, "solve_stein", lambda A, Q: (1 + rel) * real(A, Q))
+
+
+def test_a_peers_error_never_vetoes_the_h2_certificate(paper_design, monkeypatch):
+    from workbench import stability
+
+    sys = design_closed_loop(paper_design)
+    honest = certify_h2(sys)
+    assert honest.certified
+    real_dlyap = stability.control.dlyap
+    monkeypatch.setattr(stability.control, "dlyap", lambda A, Q: 1.5 * real_dlyap(A, Q))
+    cert = certify_h2(sys)
+    assert cert.certified and cert.value == honest.value
+    # reported only: sqrt(1.5) - 1 = 0.2247, less dlyap's own 0.1-0.2 % error
+    assert cert.peer_rel_error == pytest.approx(np.sqrt(1.5) - 1, rel=2e-2)
+    assert abs(cert.lmi / h2_extended(sys, 40) - 1) < 1e-9
+
+
+def test_the_arbiter_decides_when_the_own_methods_disagree(paper_design, monkeypatch):
+    _lyapunov_off_by(monkeypatch, 2e-5)  # Lyapunov value 1e-5 off, the LMI right
     cert = certify_h2(design_closed_loop(paper_design))
     assert cert.certified
-    assert "LMI" in cert.basis and "40-digit" in cert.basis
+    assert "LMI" in cert.basis and "40-digit" in cert.basis and "Lyapunov" not in cert.basis
     assert cert.value == cert.extended
-    assert cert.peer_rel_error > 1e-3
     assert abs(cert.lmi / cert.extended - 1) < 1e-9
+    # 1e-5 injected, plus or minus the Lyapunov equation's own 0.5e-6 to 1.1e-6
+    assert 8e-6 < abs(cert.lyapunov / cert.extended - 1) < 1.2e-5
 
 
-def test_h2_without_the_lmi_is_checked_not_skipped(paper_design):
-    # Without the LMI only the Lyapunov value is left; it is 1.09e-6 from the arbiter, outside
+def test_h2_without_the_lmi_is_checked_not_skipped(paper_design, monkeypatch):
+    # Without the LMI only the Lyapunov value is left; 1e-5 from the arbiter is outside
     # rtol = 1e-6: the lighter check gives the weaker verdict, with the numbers in its reason.
+    _lyapunov_off_by(monkeypatch, 2e-5)
     sys = design_closed_loop(paper_design)
     light = certify_h2(sys, sdp=False)
     assert not light.certified and np.isnan(light.value)
     assert "no double-precision method agrees" in light.basis
-    loose = certify_h2(sys, sdp=False, rtol=1e-5)
+    loose = certify_h2(sys, sdp=False, rtol=1e-4)
     assert loose.certified and loose.basis.startswith("Lyapunov equation agree")
 
 
-def test_design_verdict_lists_what_it_combines(design_cert, paper_design):
+def test_design_verdict_lists_what_it_combines(design_cert, paper_design, monkeypatch):
+    from workbench import stability
+
     assert design_cert.certified
     assert list(design_cert.checks) == ["control", "estimator", "stability", "h2",
                                         "quadratic_stability"]
     assert "with SDPs" in design_cert.scope
+    real_h2 = stability.certify_h2
+
+    def h2_with_a_wrong_lyapunov(sys, **kw):
+        with monkeypatch.context() as m:
+            _lyapunov_off_by(m, 2e-5)
+            return real_h2(sys, **kw)
+
+    monkeypatch.setattr(stability, "certify_h2", h2_with_a_wrong_lyapunov)
     light = certify_design(paper_design, sdp=False)
     assert light.checks["h2"] is False and not light.certified
+    assert light.checks["control"] and light.checks["stability"]
     assert "no SDP" in light.scope
 
 

@@ -65,10 +65,10 @@ def file_kind(path) -> str | None:
     except (OSError, ValueError, zipfile.BadZipFile, UnicodeDecodeError, RecursionError,
             InputError):
         return None
-    names = [n.strip().strip('"') for n in first.split(",")]
-    if all(_TRAJECTORY.fullmatch(n) for n in names) and "y_pos1" in names:
+    columns = [n.strip().strip('"') for n in first.split(",")]
+    if all(_TRAJECTORY.fullmatch(n) for n in columns) and "y_pos1" in columns:
         return "trajectory"
-    if all(_RECORD.fullmatch(n) for n in names) and any(n.startswith("u") for n in names):
+    if all(_RECORD.fullmatch(n) for n in columns) and any(n.startswith("u") for n in columns):
         return "record"
     return None
 
@@ -139,7 +139,7 @@ def prepare_output(path, *, kind: str, suffixes, inputs=(), force: bool = False)
                                  "input. Choose another output.")
         existing = file_kind(target)
         if existing != kind and not force:
-            found = _KIND_NAMES.get(existing, "a file the workbench did not write")
+            found = _KIND_NAMES.get(existing or "", "a file the workbench did not write")
             raise InputError(f"{path}: exists and is {found}, not {_KIND_NAMES[kind]}; pass "
                              "--force to replace it, or choose another output.")
         if not (st.st_mode & stat.S_IWUSR) or not os.access(target, os.W_OK):

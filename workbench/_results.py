@@ -64,7 +64,7 @@ class Result:
     """Mixin of the frozen result dataclasses: read-only arrays, equality by value."""
 
     def __post_init__(self):
-        for f in dataclasses.fields(self):
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]  # subclasses are dataclasses
             value = getattr(self, f.name)
             if isinstance(value, np.ndarray):
                 frozen = np.array(value, copy=True)
@@ -75,6 +75,6 @@ class Result:
         if type(other) is not type(self):
             return NotImplemented
         return all(values_equal(getattr(self, f.name), getattr(other, f.name))
-                   for f in dataclasses.fields(self))
+                   for f in dataclasses.fields(self))  # type: ignore[arg-type]
 
     __hash__ = None  # type: ignore[assignment]

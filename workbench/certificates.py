@@ -240,7 +240,7 @@ def zero_cost_subspace(A, Q, S, *, rtol: float = 1e-10) -> np.ndarray:
         return vt[r:].T
 
     V = kernel(C, np.linalg.norm(C))
-    a_scale = max(np.linalg.norm(A), 1.0)
+    a_scale = max(float(np.linalg.norm(A)), 1.0)
     while V.shape[1] > 0:
         W = kernel((np.eye(n) - V @ V.T) @ A @ V, a_scale)
         if W.shape[1] == V.shape[1]:
@@ -345,8 +345,9 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
         d, e = balancing_scales(A, B, R, S, P_ref)
     except np.linalg.LinAlgError:
         return res
-    bal = _sdp_plan(*rescale_dare(A, B, Q, R, S, d, e), P_ref * np.outer(d, d), formulation,
-                    solver, tol, floor, max_iter, verbose)
+    Ab, Bb, Qb, Rb, Sb = rescale_dare(A, B, Q, R, S, d, e)
+    bal = _sdp_plan(Ab, Bb, Qb, Rb, Sb, P_ref * np.outer(d, d), formulation, solver, tol, floor,
+                    max_iter, verbose)
     attempts = (res.attempts or (f"{res.formulation}: {res.status}",)) + tuple(
         f"balanced, {a}" for a in (bal.attempts or (f"{bal.formulation}: {bal.status}",)))
     if bal.status != "optimal" and res.P is not None:
@@ -377,6 +378,7 @@ def _sdp_plan(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, max_iter,
         if res.status == "optimal":
             break
     else:
+        assert first is not None  # the plan has at least one step
         res = first
     return SdpResult(**{**res.__dict__, "attempts": tuple(attempts)})
 
@@ -544,7 +546,7 @@ def _sdp_centered(A, B, Q, R, S, P_ref, solver, tol, floor, max_iter, verbose) -
         D = delta * (Wp.T @ ((X.value + X.value.T) / 2) @ Wp)
         Pk = Pk + D.astype(ld)
         Pk = (Pk + Pk.T) / 2
-        steps.append(float(np.linalg.norm(D) / max(np.linalg.norm(Pd), 1e-300)))
+        steps.append(float(np.linalg.norm(D) / max(float(np.linalg.norm(Pd)), 1e-300)))
         if steps[-1] <= CENTERED_STEP_TOL:
             break
     P_full = None
@@ -722,7 +724,8 @@ def certify_dare(A, B, Q, R, S=None, *, P=None, sdp: bool = True, solver: str = 
         rel_gap = abs(gap) / trP if trP > 0 else abs(gap)
         IK = np.vstack([np.eye(n), K])
         Z = IK @ W @ IK.T
-        compl = float(np.linalg.norm(M @ Z) / max(np.linalg.norm(M) * np.linalg.norm(Z), 1e-300))
+        compl = float(np.linalg.norm(M @ Z)
+                      / max(float(np.linalg.norm(M) * np.linalg.norm(Z)), 1e-300))
     else:
         dual_res = dual_min = gap = rel_gap = compl = float("nan")
         failures.append(f"P is not stabilizing (spectral radius of A + BK {rho:.12f}), so no "

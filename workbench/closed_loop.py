@@ -39,7 +39,7 @@ class SlowMode(Result):
 
     @property
     def dominant_block(self) -> str:
-        return max(self.shares, key=self.shares.get)
+        return max(self.shares, key=lambda k: self.shares[k])
 
 
 @dataclass(frozen=True, repr=False, eq=False)

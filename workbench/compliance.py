@@ -179,7 +179,7 @@ def _continuous_c_pos(model, structure_tol: float):
     C_acc = np.asarray(model.C_acc, float)
     C_pos = np.linalg.solve((A_ct @ A_ct).T, C_acc.T).T
     # Structure check: C_pos B_ct = 0 for force-actuated masses (then D_acc = C_pos A_ct B_ct).
-    scale = max(np.linalg.norm(C_pos) * np.linalg.norm(B_ct), 1e-300)
+    scale = max(float(np.linalg.norm(C_pos) * np.linalg.norm(B_ct)), 1e-300)
     structure = float(np.linalg.norm(C_pos @ B_ct) / scale)
     if structure > structure_tol:
         raise AssumptionError(
@@ -188,7 +188,7 @@ def _continuous_c_pos(model, structure_tol: float):
             f"{structure_tol:g}); the force does not act through accelerations alone in this "
             "model (a force-actuated mass system has C_pos B_ct = 0).")
     d_resid = float(np.linalg.norm(C_pos @ A_ct @ B_ct - model.D_acc)
-                    / max(np.linalg.norm(model.D_acc), 1e-300))
+                    / max(float(np.linalg.norm(model.D_acc)), 1e-300))
     return C_pos, {"structure_residual": structure, "D_acc_residual": d_resid}
 
 

@@ -31,8 +31,9 @@ from .errors import InputError, SolverError
 __all__ = ["casadi_fit"]
 
 _SENSES = ("==", "<=", ">=")
-_QUIET = {"qpoases": {"printLevel": "none"}, "highs": {"highs": {"output_flag": False}},
-          "osqp": {"osqp": {"verbose": False}}}
+_QUIET: dict[str, dict] = {"qpoases": {"printLevel": "none"},
+                           "highs": {"highs": {"output_flag": False}},
+                           "osqp": {"osqp": {"verbose": False}}}
 
 
 @contextlib.contextmanager
@@ -68,7 +69,7 @@ def _eliminate(E, e):
     U, sv, Vt = np.linalg.svd(E)
     rank = int(np.sum(sv > max(E.shape) * np.finfo(float).eps * sv[0])) if sv.size else 0
     y_p = Vt[:rank].T @ ((U[:, :rank].T @ e) / sv[:rank])
-    resid = float(np.linalg.norm(E @ y_p - e) / max(np.linalg.norm(e), 1.0))
+    resid = float(np.linalg.norm(E @ y_p - e) / max(float(np.linalg.norm(e)), 1.0))
     return y_p, Vt[rank:].T, resid, rank
 
 
@@ -211,7 +212,7 @@ def casadi_fit(model, F, G, *, exact_markov: int = 0, continuous: str | None = N
         opti.minimize(ca.sumsqr(ca.mtimes(H, y_expr) - t))
         if L.shape[0]:
             opti.subject_to(ca.mtimes(L, y_expr) <= l_bound)
-        plugin = {"error_on_fail": False}
+        plugin: dict = {"error_on_fail": False}
         plugin.update(_QUIET.get(qp_solver, {}))
         opti.solver(qp_solver, plugin)
         try:

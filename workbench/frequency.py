@@ -55,14 +55,14 @@ def frequency_response(sys: control.StateSpace, freq_hz, *, digits: int | None =
 
     ctx = mpmath.MPContext()
     ctx.dps = digits
-    A, B, C, D = (ctx.matrix(np.asarray(M, dtype=float).tolist()) if np.size(M) else None
-                  for M in (sys.A, sys.B, sys.C, sys.D))
     n, p, m = sys.nstates, sys.noutputs, sys.ninputs
+    if n == 0:
+        gain = np.asarray(sys.D, dtype=float)
+        return np.repeat(gain[:, :, None], f.size, axis=2).astype(complex)
+    A, B, C, D = (ctx.matrix(np.asarray(M, dtype=float).tolist())
+                  for M in (sys.A, sys.B, sys.C, sys.D))
     out = np.empty((f.size, p, m), dtype=complex)
     for k, fk in enumerate(f):
-        if n == 0:
-            out[k] = np.asarray(sys.D, dtype=float)
-            continue
         z = ctx.exp(2j * ctx.pi * ctx.mpf(fk) * ctx.mpf(ts))
         LU, perm = ctx.LU_decomp(z * ctx.eye(n) - A)  # once per frequency, for all columns
         for j in range(m):

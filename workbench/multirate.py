@@ -249,7 +249,7 @@ class ValidationResult(Result):
     input_correlation: np.ndarray
     x0: np.ndarray
     v: np.ndarray
-    residual: np.ndarray = field(repr=False, default=None)
+    residual: np.ndarray | None = field(repr=False, default=None)
 
     def __repr__(self) -> str:
         f = ", ".join(f"{x:.2f}" for x in self.fit_percent)

@@ -119,7 +119,7 @@ def refine_pem(model: InertanceModel, u, y_acc, *, max_iter: int = 100, gauge: f
     obj = cost + gauge * ca.sumsqr(th - theta0)
     f_cost = ca.Function("cost", [th], [cost])
     nlp = {"x": th, "f": obj}
-    opts = {"ipopt": {"max_iter": int(max_iter), "tol": tol, "print_level": 0, "sb": "yes",
+    opts: dict = {"ipopt": {"max_iter": int(max_iter), "tol": tol, "print_level": 0, "sb": "yes",
                       "hessian_approximation": hessian},
             "print_time": False}
     solver = ca.nlpsol("pem", "ipopt", nlp, opts)
@@ -146,7 +146,7 @@ def refine_pem(model: InertanceModel, u, y_acc, *, max_iter: int = 100, gauge: f
     if not rho < 1:
         raise NumericalError(f"PEM left the unit disk (spectral radius {rho:.9f}); keep the "
                              "subspace estimate or use more data.")
-    info = {"initial_cost": float(f_cost(theta0)), "final_cost": float(f_cost(t)),
+    info: dict = {"initial_cost": float(f_cost(theta0)), "final_cost": float(f_cost(t)),
             "status": status, "iterations": int(stats.get("iter_count", -1)),
             "time_s": time.perf_counter() - t0, "spectral_radius": rho}
     x0_new = T @ x02

@@ -173,7 +173,8 @@ def _scan_text(path) -> tuple[list[str], int]:
     """The first lines (for the header) and the number of lines; refuses NUL bytes, invalid
     UTF-8 and over-long lines while reading 1 MiB at a time."""
     decoder = codecs.getincrementaldecoder("utf-8")()
-    head, partial, n_lines, offset = [], "", 0, 0
+    head: list[str] = []
+    partial, n_lines, offset = "", 0, 0
     with open(path, "rb") as fh:
         while True:
             chunk = fh.read(2**20)
@@ -219,7 +220,7 @@ def _header(path, head: list[str]) -> tuple[int, str | None, list[str]]:
         raise InputError(f"{path}: no header line; the first line should name the columns "
                          "(t, u1, u2, ..., y1, y2, ...).")
     counts = {d: line.count(d) for d in (",", ";", "\t")}
-    delim = max(counts, key=counts.get) if max(counts.values()) > 0 else None
+    delim = max(counts, key=lambda d: counts[d]) if max(counts.values()) > 0 else None
     if delim is None:
         names = [line]
     else:
@@ -249,7 +250,7 @@ def _is_number(text: str) -> bool:
 
 def _channels(path, names, pattern, role) -> list[int]:
     """Indices of the columns matching `pattern`, in the order of their channel number."""
-    found = {}
+    found: dict[int, int] = {}
     prefixes = set()
     for i, name in enumerate(names):
         match = pattern.fullmatch(name)

@@ -39,6 +39,14 @@ def _new_file_mode(path: Path) -> int:
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
+    """Write `data` to a temporary file beside `path` and rename it into place.
+
+    A symbolic link is written through (the file it names is replaced, the link kept); the mode
+    is what ``open()`` would give; the temporary file is removed on any exception (the command
+    line turns SIGTERM into one)."""
+    path = Path(path)
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
     path.parent.mkdir(parents=True, exist_ok=True)
     mode = _new_file_mode(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -48,8 +56,10 @@ def _atomic_write(path: Path, data: bytes) -> None:
             fh.write(data)
         os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
+        try:
             os.unlink(tmp)
+        except OSError:
+            pass
         raise
 
 
@@ -158,7 +168,8 @@ _HTML_TEMPLATE = """<!DOCTYPE html>
 <style>
 body {{ font-family: sans-serif; max-width: 60rem; margin: 2rem auto; line-height: 1.45;
        color: #222; padding: 0 1rem; }}
-table {{ border-collapse: collapse; font-size: 0.85rem; margin: 1rem 0; }}
+table {{ border-collapse: collapse; font-size: 0.85rem; margin: 1rem 0; display: block;
+         max-width: 100%; overflow-x: auto; }}
 th, td {{ border: 1px solid #ccc; padding: 0.25rem 0.5rem; text-align: left; }}
 th {{ background: #f3f3f3; }}
 img {{ max-width: 100%; }}

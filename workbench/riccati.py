@@ -222,7 +222,7 @@ def diagnose_no_solution(A, B, Q, R, S, *, tol: float = 1e-9) -> str:
     """
     n, m = B.shape
     lam, vecs = np.linalg.eig(A)
-    scale = max(np.linalg.norm(A), np.linalg.norm(B), 1.0)
+    scale = max(float(np.linalg.norm(A)), float(np.linalg.norm(B)), 1.0)
     for k in np.argsort(-np.abs(lam)):
         if abs(lam[k]) < 1 - tol:
             break
@@ -231,7 +231,7 @@ def diagnose_no_solution(A, B, Q, R, S, *, tol: float = 1e-9) -> str:
             return (f"(A, B) is not stabilizable: the mode λ = {lam[k]:.6g} (|λ| = "
                     f"{abs(lam[k]):.12f}) cannot be reached by B")
     cost = np.vstack([Q, S.T])
-    cscale = max(np.linalg.norm(cost), 1e-300)
+    cscale = max(float(np.linalg.norm(cost)), 1e-300)
     for k in np.argsort(np.abs(np.abs(lam) - 1)):
         if abs(abs(lam[k]) - 1) > tol:
             break
@@ -322,11 +322,12 @@ def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
     """
     A, B, Q, R, S, n, m = as_dare_data(A, B, Q, R, S)
     for mat, label in ((Q, "Q"), (R, "R")):
-        if not np.allclose(mat, mat.T, rtol=1e-10, atol=1e-14 * max(1.0, np.linalg.norm(mat))):
+        atol = 1e-14 * max(1.0, float(np.linalg.norm(mat)))
+        if not np.allclose(mat, mat.T, rtol=1e-10, atol=atol):
             raise InputError(f"{name}: matrix {label} should be symmetric.")
     Q, R = (Q + Q.T) / 2, (R + R.T) / 2
     r_min = float(np.min(np.linalg.eigvalsh(R))) if m else 1.0
-    if r_min < -1e-14 * max(1.0, np.linalg.norm(R)):
+    if r_min < -1e-14 * max(1.0, float(np.linalg.norm(R))):
         raise InputError(f"{name}: R should be positive semidefinite (positive definite for a "
                          f"regular problem); its smallest eigenvalue is {r_min:.3g}.")
     best = None
@@ -434,10 +435,10 @@ def dare_reference(A, B, Q, R, S=None, X0=None, *, digits: int = 40, steps: int 
         res_m = Am.T * Xm * Am - Xm - H * ctx.inverse(G) * H.T + Qm
         res = np.array(res_m.tolist(), dtype=float)
         res = (res + res.T) / 2
-        history.append(float(np.linalg.norm(res) / max(np.linalg.norm(X), 1e-300)))
+        history.append(float(np.linalg.norm(res) / max(float(np.linalg.norm(X)), 1e-300)))
         if step == steps:
             break
         K = _gain(A, B, R, S, X)
         delta = solve_stein((A + B @ K).T, res)
         X = X + (delta + delta.T) / 2
-    return X / np.outer(d, d), history
+    return X / np.outer(d, d), history  # type: ignore[return-value]  # (X, list), as documented

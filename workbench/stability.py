@@ -171,7 +171,7 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
             failures.append(f"the LMI returned no solution ({status})")
         else:
             Xv = (X.value + X.value.T) / 2
-            margin = float(t.value)
+            margin = float(t.value)  # type: ignore[arg-type]  # set: X.value is not None
             scale = np.linalg.norm(Xv, 2)
             min_x = float(np.linalg.eigvalsh(Xv)[0] / scale)
             decreases = [Xv - M.T @ Xv @ M for M in Ah]
@@ -432,7 +432,7 @@ def design_closed_loop(design) -> control.StateSpace:
     return control.ss(A, B, C, np.zeros((C.shape[0], B.shape[1])), pr.ts)
 
 
-def plant_polytope(spread: float = 0.1, *, plant=None, vary=None, **nominal):
+def plant_polytope(spread: float = 0.1, *, plant=None, vary=None, **nominal) -> list:
     """The vertex plants of ±`spread` on chosen physical parameters of a plant.
 
     Parameters

@@ -118,7 +118,7 @@ class LQGDesign(Result):
                 f"rho(A-LC)={e.spectral_radius:.12f}, stabilizing={self.stabilizing})")
 
 
-def model_matrices(inertance, compliance=None):
+def model_matrices(inertance, compliance=None) -> tuple:
     """``(A, B, C_acc, D_acc, C_pos, ts)`` from a plant or identified models.
 
     Parameters
@@ -138,9 +138,9 @@ def model_matrices(inertance, compliance=None):
         A, B, C_acc, D_acc, ts = (inertance.A, inertance.B, inertance.C_acc, inertance.D_acc,
                                   inertance.ts)
     elif isinstance(inertance, control.StateSpace) and inertance.isdtime(strict=True):
-        A, B, C_acc, D_acc, ts = (np.asarray(M, dtype=float) for M in
-                                  (inertance.A, inertance.B, inertance.C, inertance.D,
-                                   inertance.dt))
+        A, B, C_acc, D_acc = (np.asarray(M, dtype=float) for M in
+                              (inertance.A, inertance.B, inertance.C, inertance.D))
+        ts = float(inertance.dt)
     else:
         raise InputError(f"inertance should be a Plant, an InertanceModel or a discrete-time "
                          f"control.StateSpace; got {type(inertance).__name__}.")
@@ -232,7 +232,7 @@ def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u
         raise AssumptionError("G_bp(1) = 0", "G_bp has a pole at z = 1, so G_bp(1) is infinite; "
                               "bias rejection (Proposition 2.1) needs a zero there, "
                               "G_bp(1) = 0.") from None
-    if require_gbp_zero_dc and np.linalg.norm(g1) > 1e-9 * max(1.0, np.linalg.norm(gbp.D)):
+    if require_gbp_zero_dc and np.linalg.norm(g1) > 1e-9 * max(1.0, float(np.linalg.norm(gbp.D))):
         raise AssumptionError("G_bp(1) = 0", f"G_bp(1) should be 0 for bias rejection "
                               f"(Proposition 2.1); ‖G_bp(1)‖ = {np.linalg.norm(g1):.3g}.")
     _check_assumptions(prob)

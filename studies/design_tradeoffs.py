@@ -24,6 +24,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy.linalg  # noqa: E402
 
@@ -114,6 +115,11 @@ def _figures(out, sc, s):
         ax.set_xlabel(label)
         ax.set_ylabel("worse steady RMS tracking error (%)")
         ax.grid(True, which="both", alpha=0.3)
+        # ticks at 1, 2, 5 per decade in plain numbers: matplotlib's minor labels of a short
+        # log axis (2x10^0, 3x10^0, ...) collide
+        ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x:g}"))
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     axes[0].set_title("against peak force")
     axes[1].set_title("against RMS force")
     fig.suptitle("Tracking error against force; black: Pareto front; blue: scipy solves both "

@@ -84,7 +84,9 @@ class Scenario:
 
 BAND_HZ = (0.1, 1.0)
 FREQ_HZ = np.logspace(-3, np.log10(499.0), 600)
-FREQ_EXT_HZ = np.logspace(-3, np.log10(499.0), 40)  # extended-precision grid (mpmath is slow)
+# extended-precision grid (mpmath is slow): 30 points up to 10 Hz, 40 over the resonances above
+FREQ_EXT_HZ = np.concatenate([np.logspace(-3, 1, 30, endpoint=False),
+                              np.logspace(1, np.log10(499.0), 40)])
 DIGITS = 40  # significant digits of the extended-precision evaluations
 
 
@@ -392,17 +394,17 @@ def _figures(out, sc, plant, model, comps, filt, cl, trk, nogbp_trk, true_trk, p
         ax.set_xlabel("frequency (Hz)")
         ax.set_ylabel("magnitude (dB)")
         ax.set_title(title)
-        ax.legend(loc="lower right")
+        ax.legend(loc="upper right" if key == "W_r" else "lower right")
         name = f"fig{fig_no:02d}_{key}.png"
         save_figure(fig, out / name)
         figs[f"fig{fig_no}"] = name
 
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5.4), sharex=True, layout="constrained")
     for i, ax in enumerate(axes):
         ax.plot(trk.t, trk.r[:, i], "k--", lw=1.2, label="command r")
         ax.plot(trk.t, trk.y_pos[:, i], "C0", lw=1, label="position y_pos")
         ax.set_ylabel(f"m{i + 1} position (m)")
-        ax.legend(loc="upper right")
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncol=2)
     axes[0].set_title("Fig. 9: position tracking, LQG on the identified model, biases 5, 3 m/s²")
     axes[-1].set_xlabel("time (s)")
     save_figure(fig, out / "fig09_tracking.png")
@@ -525,18 +527,26 @@ def _figures(out, sc, plant, model, comps, filt, cl, trk, nogbp_trk, true_trk, p
     figs["baseline_gbp_with_feedback"] = "fig_baseline_gbp_with_feedback.png"
 
     # variants: estimator closed-loop poles nearest z = 1
-    fig, ax = plt.subplots(figsize=(7, 3.2))
+    fig, ax = plt.subplots(figsize=(7, 3.9), layout="constrained")
     for k, (v, (d, _, _)) in enumerate(designs.items()):
         prob = d.problem
         lam = np.linalg.eigvals(prob.A - d.L @ prob.C)
         lam = lam[np.argsort(-np.abs(lam))][:4]
-        ax.semilogy(np.full(lam.size, k), np.abs(np.abs(lam) - 1), "o",
-                    label=f"{v}: max |λ| − 1 = {np.abs(lam).max() - 1:.2e}")
+        ax.plot(np.full(lam.size, k), np.abs(lam) - 1, "o",
+                label=f"{v}: max |λ| − 1 = {np.abs(lam).max() - 1:.2e}")
+    ax.set_yscale("symlog", linthresh=1e-13)
+    ax.axhline(0.0, color="k", lw=0.8)
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, max(hi, 1e-10))  # always show the unstable side
+    ax.text(0.99, 0.98, "outside the unit circle (unstable) ↑", transform=ax.transAxes,
+            ha="right", va="top", fontsize=7)
+    ax.text(0.99, 0.02, "inside (stable) ↓", transform=ax.transAxes, ha="right", va="bottom",
+            fontsize=7)
     ax.set_xticks(range(len(designs)), list(designs))
     ax.set_xlim(-0.5, len(designs) - 0.5)
-    ax.set_ylabel("| |λ| − 1 |")
+    ax.set_ylabel("|λ| − 1 (symlog)")
     ax.set_title("Estimator poles (A − LC of the standard problem) nearest the unit circle")
-    ax.legend(fontsize=7)
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=3, fontsize=7)
     save_figure(fig, out / "fig_variants_estimator_poles.png")
     figs["variants_estimator_poles"] = "fig_variants_estimator_poles.png"
     return figs, checks
@@ -845,9 +855,13 @@ def _report(sc: Scenario, s: dict, figs: dict) -> str:
         "",
         f"![estimator poles]({figs['variants_estimator_poles']})",
         "",
-        "*Distance of the estimator's closed-loop poles 𝒜 − L𝒞 from the unit circle for each "
-        "variant (log scale). The printed-eps estimator has a pole outside it (|λ| − 1 > 0): "
-        "the closed loop is not internally stable, although over 40 s its growth is invisible.*",
+        "*Signed distance |λ| − 1 of the estimator's closed-loop poles 𝒜 − L𝒞 from the unit "
+        "circle for each variant (symmetric log scale, zero at the unit circle). The printed-eps "
+        "estimator has a pole on the unit circle to round-off (|λ| − 1 = "
+        f"{var['printed-eps']['estimator_rho'] - 1:+.1e}): its Riccati equation has a "
+        "unit-circle eigenvalue, so the pole stays at z = 1 in exact arithmetic and only "
+        "round-off (and the basis the solver worked in) decides on which side it lands. The "
+        "loop is not asymptotically stable, although over 40 s nothing of it shows.*",
         "",
         "## Baselines",
         "",

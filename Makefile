@@ -44,8 +44,10 @@ test: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 \
 	    $(BIN)/python -m pytest -q -n auto --dist loadfile
 
+## Style (ruff) and types (mypy, configured in pyproject.toml)
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 ## The API reference and the paper notes as HTML (Sphinx, autodoc + numpydoc); warnings are errors
 docs: $(STAMP)

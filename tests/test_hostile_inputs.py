@@ -53,7 +53,7 @@ class Golden:
     record: Path
     header: list
     rows: list
-    data: wb.ExperimentData
+    data: object  # u, y_acc, y_pos of the record
     model: Path
     design: Path
     design_10ms: Path
@@ -71,8 +71,7 @@ def make_golden(d: Path) -> Golden:
     and design, a 10 ms design, and plant files."""
     plant = wb.two_mass_plant()
     data = wb.simulate_experiment(plant, duration=2.0, seed=3)
-    rec = data.to_csv(d / "rec.csv")
-    lines = rec.read_text().splitlines()
+    data.to_csv(d / "rec.csv")
     model = wb.identify_inertance(data.u, data.y_acc, plant.ts, 4, block_rows=20)
     comp = wb.compliance_from_inertance(model)
     files.save_model(d / "model.npz", model, comp)
@@ -88,9 +87,20 @@ def make_golden(d: Path) -> Golden:
         "[plant]\nM = [[1.0,0,0],[0,1.0,0],[0,0,1.0]]\n"
         "C = [[0.3,-0.1,0],[-0.1,0.2,-0.1],[0,-0.1,0.1]]\n"
         "K = [[2.0,-1,0],[-1,2.0,-1],[0,-1,1.0]]\nF = [[1.0,0],[0,0],[0,1.0]]\nts = 0.001\n")
-    return Golden(d, rec, lines[0].split(","), [r.split(",") for r in lines[1:]], data,
-                  d / "model.npz", d / "design.npz", d / "design10.npz", d / "plant.toml",
-                  d / "chain.toml")
+    np.savez(d / "signals.npz", u=data.u, y_acc=data.y_acc, y_pos=data.y_pos)
+    return load_golden(d)
+
+
+def load_golden(d: Path) -> Golden:
+    """The golden files of :func:`make_golden` read back (a fresh process reuses them)."""
+    import types
+
+    lines = (d / "rec.csv").read_text().splitlines()
+    with np.load(d / "signals.npz") as z:
+        data = types.SimpleNamespace(**{k: z[k] for k in z.files})
+    return Golden(d, d / "rec.csv", lines[0].split(","), [r.split(",") for r in lines[1:]],
+                  data, d / "model.npz", d / "design.npz", d / "design10.npz",
+                  d / "plant.toml", d / "chain.toml")
 
 
 # --- helpers that build hostile files ------------------------------------------------------
@@ -683,8 +693,10 @@ case("design C_pos of the wrong shape", E_IN, "C_pos has shape (1, 4)")(
     lambda t, g: certify(t, forged(g, t, lambda a, m: a.__setitem__("C_pos", a["C_pos"][:1]))))
 case("design without K", E_IN, "missing member(s) ['K']")(
     lambda t, g: certify(t, forged(g, t, lambda a, m: a.pop("K"))))
+case("design with a 128 MiB deflated extra member", E_IN, "unknown member(s) ['junk']")(
+    lambda t, g: certify(t, _bomb(g.design, t / "d.npz", 2**27)))
 case("design with a 1 GiB deflated extra member", E_IN, "unknown member(s) ['junk']")(
-    lambda t, g: certify(t, _bomb(g.design, t / "d.npz")))
+    lambda t, g: certify(t, _bomb(g.design, t / "d.npz", 2**30)))
 case("model file given to certify", E_IN, "holds a model, expected a design")(
     lambda t, g: certify(t, g.model))
 case("model file given to simulate", E_IN, "holds a model, expected a design")(
@@ -881,17 +893,17 @@ def _edit_raw(src, dst, edit):
     return dst
 
 
-def _bomb(src, dst):
-    """The design file plus a 1 GiB member of zeros, deflated to about 1 MiB."""
+def _bomb(src, dst, nbytes):
+    """The design file plus a member of `nbytes` zeros, deflated to about nbytes / 1000."""
     _copy(src, dst)
     with zipfile.ZipFile(dst, "a", zipfile.ZIP_DEFLATED) as zf, \
             zf.open("junk.npy", "w", force_zip64=True) as fh:
         buf = io.BytesIO()
         np.lib.format.write_array_header_1_0(buf, {"descr": "<f8", "fortran_order": False,
-                                                   "shape": (2**27,)})
+                                                   "shape": (nbytes // 8,)})
         fh.write(buf.getvalue())
         block = b"\0" * (1 << 24)
-        for _ in range(64):
+        for _ in range(nbytes >> 24):
             fh.write(block)
     return dst
 
@@ -964,8 +976,13 @@ def run_case(c: Case, tmp_path: Path, golden: Golden, capsys):
     return argv, before, golden_before, code, out, err, elapsed
 
 
+#: Cases run only in a fresh process (test_heavy_case_...): writing their file takes seconds.
+SUBPROCESS_ONLY = {"design with a 1 GiB deflated extra member"}
+_IN_PROCESS = [c for c in CASES if c.name not in SUBPROCESS_ONLY]
+
+
 @pytest.mark.parametrize("c", [pytest.param(c, marks=needs_non_root) if c.non_root else c
-                               for c in CASES], ids=[c.name for c in CASES])
+                               for c in _IN_PROCESS], ids=[c.name for c in _IN_PROCESS])
 def test_hostile_case(c, tmp_path, golden, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     argv, before, golden_before, code, out, err, elapsed = run_case(c, tmp_path, golden, capsys)
@@ -1009,7 +1026,7 @@ sys.path.insert(0, {tests!r})
 import test_hostile_inputs as h
 from workbench import cli
 root = Path({root!r})
-g = h.make_golden(root / "golden")
+g = h.load_golden(Path({golden!r}))
 c = next(c for c in h.CASES if c.name == {name!r})
 work = root / "case"
 work.mkdir()
@@ -1023,14 +1040,16 @@ print(json.dumps({{"code": code, "seconds": time.perf_counter() - t0,
 
 
 @pytest.mark.parametrize("name", HEAVY)
-def test_heavy_case_in_a_fresh_process_stays_under_2_gib(name, tmp_path):
+def test_heavy_case_in_a_fresh_process_stays_under_2_gib(name, tmp_path, golden):
     """The resource cases, each in a process of its own, so that its peak memory (ru_maxrss,
     which includes building the case's file) is its own: under 2 GiB and 60 s."""
     import subprocess
     import sys
 
     assert any(c.name == name for c in CASES)
-    script = _CHILD.format(tests=str(Path(__file__).parent), root=str(tmp_path), name=name)
+    script = _CHILD.format(tests=str(Path(__file__).parent), root=str(tmp_path), name=name,
+                           golden=str(golden.dir))
+    golden_before = _snapshot(golden.dir)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           timeout=300, check=False)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -1039,6 +1058,9 @@ def test_heavy_case_in_a_fresh_process_stays_under_2_gib(name, tmp_path):
     assert "Traceback" not in proc.stderr
     assert result["maxrss_bytes"] < 2 * 2**30, result
     assert result["seconds"] < 60, result
+    assert _snapshot(golden.dir) == golden_before
+    print(f"{name}: peak RSS {result['maxrss_bytes'] / 2**20:.0f} MiB, "
+          f"{result['seconds']:.2f} s")
 
 
 # --- what a case list cannot express: signals, a full disk, a vanished directory, bugs -------

@@ -23,6 +23,7 @@ import hashlib
 import io
 import json
 import os
+import shutil
 import stat
 import time
 import zipfile
@@ -855,8 +856,7 @@ def _bytes(p, data):
 
 
 def _copy(src, dst):
-    dst.write_bytes(Path(src).read_bytes())
-    return dst
+    return Path(shutil.copyfile(src, dst))
 
 
 def _truncate(p, fraction):

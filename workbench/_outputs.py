@@ -68,13 +68,12 @@ def file_kind(path) -> str | None:
     columns = [n.strip().strip('"') for n in first.split(",")]
     if all(_TRAJECTORY.fullmatch(n) for n in columns) and "y_pos1" in columns:
         return "trajectory"
-    if all(_RECORD.fullmatch(n) for n in columns) and any(n.startswith("u") for n in columns):
-        return "record"
-    return None
+    from .records import is_record_header
+
+    return "record" if is_record_header(columns) else None
 
 
 _TRAJECTORY = re.compile(r"t|r\d+|y_pos\d+|y_acc\d+|u\d+")
-_RECORD = re.compile(r"t|time|t_s|time_s|t_ms|time_ms|u\d+|y\d+|acc\d+")
 
 
 def prepare_output(path, *, kind: str, suffixes, inputs=(), force: bool = False) -> Path:

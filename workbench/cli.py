@@ -29,7 +29,7 @@ from .compliance import COMPLIANCE_METHODS
 from .errors import InputError, NumericalError, WorkbenchError
 from .standard_problem import DEFAULT_E_U, DEFAULT_EPS, VARIANTS
 
-__all__ = ["main", "read_data", "read_config", "read_plant", "HELP_EPILOG"]
+__all__ = ["main", "read_config", "read_plant", "HELP_EPILOG"]
 
 EXIT_OK, EXIT_UNEXPECTED, EXIT_INPUT, EXIT_NUMERICAL, EXIT_NOT_CERTIFIED = 0, 1, 2, 3, 4
 EXIT_SOLVER, EXIT_INTERRUPTED = 5, 130
@@ -81,29 +81,6 @@ by two of the workbench's own methods (Lyapunov equation, LMI unless --no-sdp, 4
 doubling as arbiter).  python-control's values are printed as a peer comparison and never
 change the verdict.  --no-sdp checks less and can only certify less.
 """
-
-
-def read_data(path, ts: float | None = None, **columns):
-    """``(u, y_acc, ts)`` of a record; see :func:`workbench.records.read_record`.
-
-    Parameters
-    ----------
-    path : str or Path
-        CSV with named columns (``t``, ``u1``…, ``y1``…) or ``.npz`` (``u``, ``y_acc``, ``ts``).
-    ts : float, optional
-        Sampling time (s), when the file has no time column (checked against it otherwise).
-    **columns
-        ``time=``, ``inputs=``, ``outputs=``: the columns chosen explicitly.
-
-    Returns
-    -------
-    tuple
-        ``(u, y_acc, ts)``: (N, m) and (N, p) float arrays and the sampling time.
-    """
-    from .records import read_record
-
-    rec = read_record(path, ts=ts, **columns)
-    return rec.u, rec.y_acc, rec.ts
 
 
 #: Largest TOML file read (bytes); a configuration is a few hundred.
@@ -412,26 +389,6 @@ def _sinusoid(text: str):
     return amp, freq
 
 
-def _nonnegative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
-
-
-def _nonnegative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not (np.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return value
-
-
 def _column_list(text: str) -> list[str]:
     names = [n.strip() for n in text.split(",")]
     if not all(names):
@@ -439,18 +396,24 @@ def _column_list(text: str) -> list[str]:
     return names
 
 
-def _positive(kind):
+def _number(kind, *, allow_zero: bool = False):
+    """An argparse type: a finite `kind` (int or float) that is > 0, or >= 0 with
+    `allow_zero`."""
+    if allow_zero:
+        expected = "an integer >= 0" if kind is int else "a finite number >= 0"
+        not_a_number = expected
+    else:
+        expected, not_a_number = f"a positive {kind.__name__}", f"a {kind.__name__}"
+
     def parse(text: str):
         try:
             value = kind(text)
-        except ValueError as err:
-            raise argparse.ArgumentTypeError(f"expected a {kind.__name__}, got {text!r}") \
-                from err
-        if not value > 0 or (kind is float and not np.isfinite(value)):
-            raise argparse.ArgumentTypeError(f"expected a positive {kind.__name__}, got "
-                                             f"{text!r}")
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {not_a_number}, got {text!r}") from None
+        if not (np.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
         return value
-    parse.__name__ = f"positive {kind.__name__}"
+    parse.__name__ = expected.removeprefix("a ").removeprefix("an ")
     return parse
 
 
@@ -491,21 +454,21 @@ def _parser():
     sp = add("record", _cmd_record, "simulate an identification record on a plant and write it "
                                     "as CSV (white force, biased accelerometers)")
     sp.add_argument("plant", help=plant_help)
-    sp.add_argument("--duration", type=_positive(float), default=20.0, help="seconds")
-    sp.add_argument("--seed", type=_nonnegative_int, default=1,
+    sp.add_argument("--duration", type=_number(float), default=20.0, help="seconds")
+    sp.add_argument("--seed", type=_number(int, allow_zero=True), default=1,
                     help="seed of the force and noise (an integer >= 0)")
     sp.add_argument("--bias", type=_float_list, default=None,
                     help="accelerometer biases in m/s^2, comma-separated (default: 5,3 "
                          "repeated over the accelerometers)")
-    sp.add_argument("--noise", type=_nonnegative_float, default=0.0,
+    sp.add_argument("--noise", type=_number(float, allow_zero=True), default=0.0,
                     help="sensor-noise std relative to each channel's RMS (0.01 is 1 %%)")
-    sp.add_argument("--hold", type=_positive(int), default=1,
+    sp.add_argument("--hold", type=_number(int), default=1,
                     help="hold each force sample for HOLD control samples")
     sp.add_argument("--out", type=Path, default=Path("record.csv"), help="CSV to write")
 
     sp = add("identify", _cmd_identify, "identify the inertance and compliance from a record")
     sp.add_argument("data", type=Path, help="CSV with named columns, or .npz (u, y_acc, ts)")
-    sp.add_argument("--ts", type=_positive(float), default=None,
+    sp.add_argument("--ts", type=_number(float), default=None,
                     help="sampling time (s): needed if the record has no time column, checked "
                          "against it if it has one")
     sp.add_argument("--time", default=None, metavar="COLUMN",
@@ -515,12 +478,12 @@ def _parser():
                     help="the force columns in channel order, e.g. F_left,F_right")
     sp.add_argument("--outputs", type=_column_list, default=None, metavar="COL,COL",
                     help="the acceleration columns in channel order")
-    sp.add_argument("--order", type=_positive(int), default=4, help="model order n")
-    sp.add_argument("--block-rows", type=_positive(int), default=20,
+    sp.add_argument("--order", type=_number(int), default=4, help="model order n")
+    sp.add_argument("--block-rows", type=_number(int), default=20,
                     help="block rows of the Hankel matrices")
-    sp.add_argument("--hold", type=_positive(int), default=1,
+    sp.add_argument("--hold", type=_number(int), default=1,
                     help="identify at the hold rate (records whose force was held)")
-    sp.add_argument("--decimate", type=_positive(int), default=1,
+    sp.add_argument("--decimate", type=_number(int), default=1,
                     help="anti-alias filter and identify at DECIMATE x ts (noisy records "
                          "excited at the control rate; try 50 and --block-rows 40)")
     sp.add_argument("--compliance", default="zoh",
@@ -537,7 +500,7 @@ def _parser():
     sp = add("certify", _cmd_certify, "certify a design file (both Riccati equations, "
                                       "closed-loop stability, H2); exit 4 if not certified",
              writes=False)
-    sp.add_argument("--time-limit", type=_positive(float), default=None, metavar="SECONDS",
+    sp.add_argument("--time-limit", type=_number(float), default=None, metavar="SECONDS",
                     help="stop (exit 130) if certifying takes longer")
     sp.add_argument("design", type=Path, help="design file written by design")
     sp.add_argument("--plant", default=None,
@@ -551,7 +514,7 @@ def _parser():
                                         "the design closed around the true plant")
     sp.add_argument("design", type=Path, help="design file written by design")
     sp.add_argument("--plant", required=True, help=plant_help)
-    sp.add_argument("--duration", type=_positive(float), default=40.0, help="seconds")
+    sp.add_argument("--duration", type=_number(float), default=40.0, help="seconds")
     sp.add_argument("--bias", type=_float_list, default=None,
                     help="accelerometer biases in m/s^2, comma-separated (default: 5,3 "
                          "repeated over the accelerometers)")

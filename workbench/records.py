@@ -41,7 +41,7 @@ from ._validation import MAX_ABS
 from .errors import FileFormatError, InputError
 from .resources import check_memory, memory_budget
 
-__all__ = ["Record", "read_record", "MAX_LINE", "TIME_RTOL"]
+__all__ = ["Record", "read_record", "is_record_header", "MAX_LINE", "TIME_RTOL"]
 
 #: Longest line (characters) of a CSV record.
 MAX_LINE = 65536
@@ -51,6 +51,23 @@ TIME_RTOL = 0.01
 _TIME_NAMES = {"t": 1.0, "time": 1.0, "t_s": 1.0, "time_s": 1.0, "t_ms": 1e-3, "time_ms": 1e-3}
 _INPUT = re.compile(r"u(\d+)")
 _OUTPUT = re.compile(r"(y|acc)(\d+)")
+
+
+def is_record_header(names) -> bool:
+    """Whether lower-case column names are those of a record the reader accepts without
+    choosing columns: time, ``u<k>`` and ``y<k>``/``acc<k>`` names only, with forces.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Column names.
+
+    Returns
+    -------
+    bool
+    """
+    known = [n in _TIME_NAMES or _INPUT.fullmatch(n) or _OUTPUT.fullmatch(n) for n in names]
+    return all(known) and any(_INPUT.fullmatch(n) for n in names)
 
 
 @dataclass(frozen=True, eq=False)

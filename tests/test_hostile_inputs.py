@@ -1015,9 +1015,10 @@ def test_corpus_size_and_classes():
 
 
 #: The cases whose point is memory: each would allocate gigabytes if it were not refused first.
+#: Ordered by the memory their own file needs, the 160 MB record last (ru_maxrss only grows).
 HEAVY = ["record NUL bytes after a valid header", "design with a 1 GiB deflated extra member",
-         "identify 10 million samples (memory refused before allocation)",
-         "simulate needing 149 GiB", "npz record header claims 1e15 floats"]
+         "simulate needing 149 GiB", "npz record header claims 1e15 floats",
+         "identify 10 million samples (memory refused before allocation)"]
 
 _CHILD = """
 import json, os, resource, sys, time
@@ -1027,40 +1028,44 @@ import test_hostile_inputs as h
 from workbench import cli
 root = Path({root!r})
 g = h.load_golden(Path({golden!r}))
-c = next(c for c in h.CASES if c.name == {name!r})
-work = root / "case"
-work.mkdir()
-os.chdir(work)
-argv = [str(a) for a in c.build(work, g)]
-t0 = time.perf_counter()
-code = cli.main(argv)
-print(json.dumps({{"code": code, "seconds": time.perf_counter() - t0,
-                  "maxrss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}}))
+for i, name in enumerate(h.HEAVY):
+    c = next(c for c in h.CASES if c.name == name)
+    work = root / f"case{{i}}"
+    work.mkdir()
+    os.chdir(work)
+    argv = [str(a) for a in c.build(work, g)]
+    t0 = time.perf_counter()
+    code = cli.main(argv)
+    print(json.dumps({{"name": name, "code": code, "seconds": time.perf_counter() - t0,
+                      "maxrss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+                      * 1024}}), flush=True)
 """
 
 
-@pytest.mark.parametrize("name", HEAVY)
-def test_heavy_case_in_a_fresh_process_stays_under_2_gib(name, tmp_path, golden):
-    """The resource cases, each in a process of its own, so that its peak memory (ru_maxrss,
-    which includes building the case's file) is its own: under 2 GiB and 60 s."""
+def test_heavy_cases_in_a_fresh_process_stay_under_2_gib(tmp_path, golden):
+    """The resource cases in a process of their own, one after the other. ru_maxrss (which
+    includes building each case's file) only grows, so the value after a case bounds that
+    case's own peak: each must stay under 2 GiB, and each refusal under 60 s."""
     import subprocess
     import sys
 
-    assert any(c.name == name for c in CASES)
-    script = _CHILD.format(tests=str(Path(__file__).parent), root=str(tmp_path), name=name,
+    assert all(any(c.name == name for c in CASES) for name in HEAVY)
+    script = _CHILD.format(tests=str(Path(__file__).parent), root=str(tmp_path),
                            golden=str(golden.dir))
     golden_before = _snapshot(golden.dir)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                          timeout=300, check=False)
+                          timeout=600, check=False)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    result = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert result["code"] == cli.EXIT_INPUT, proc.stderr
     assert "Traceback" not in proc.stderr
-    assert result["maxrss_bytes"] < 2 * 2**30, result
-    assert result["seconds"] < 60, result
+    results = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    assert [r["name"] for r in results] == HEAVY
+    for r in results:
+        assert r["code"] == cli.EXIT_INPUT, (r, proc.stderr)
+        assert r["maxrss_bytes"] < 2 * 2**30, r
+        assert r["seconds"] < 60, r
+        print(f"{r['name']}: peak RSS so far {r['maxrss_bytes'] / 2**20:.0f} MiB, "
+              f"{r['seconds']:.2f} s")
     assert _snapshot(golden.dir) == golden_before
-    print(f"{name}: peak RSS {result['maxrss_bytes'] / 2**20:.0f} MiB, "
-          f"{result['seconds']:.2f} s")
 
 
 # --- what a case list cannot express: signals, a full disk, a vanished directory, bugs -------

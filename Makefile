@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: reproduce studies bench test lint docs venv clean
+.PHONY: reproduce studies bench mutation test lint docs venv clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,12 @@ bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[bench]'
 	$(BIN)/python -m studies.identification_benchmark
 
+## Mutation testing of the modules users trust (mutmut, configured in pyproject.toml); not part
+## of `make test`: about two hours on 2 cores. Writes reports/mutation/
+mutation: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[mutation]'
+	$(BIN)/python -m studies.mutation_testing
+
 ## Run the test suite: one pytest-xdist worker per core, whole files per worker (module
 ## fixtures computed once), one BLAS thread per worker (two workers with two BLAS threads each
 ## oversubscribe a 2-core machine)
@@ -54,4 +60,4 @@ docs: $(STAMP)
 	$(BIN)/python -m sphinx -W --keep-going -q -b html docs docs/_build/html
 
 clean:
-	rm -rf $(VENV) .pytest_cache build *.egg-info
+	rm -rf $(VENV) .pytest_cache build *.egg-info mutants

@@ -1,5 +1,10 @@
 """Shared fixtures: the default plant and one noise-free identification, computed once."""
 
+import functools
+import json
+import os
+from pathlib import Path
+
 import matplotlib
 import pytest
 
@@ -52,5 +57,19 @@ SLOW_FIRST = ("test_study_paper.py", "test_study_monte_carlo.py", "test_study_bi
 
 
 def pytest_collection_modifyitems(config, items):
+    if os.environ.get("MUTANT_UNDER_TEST"):
+        # `make mutation` (mutmut) runs each mutant with -x: the fastest tests first kill it
+        # soonest. mutmut's own stats file has every test's duration.
+        items.sort(key=lambda item: _mutmut_durations().get(item.nodeid, 0.0))
+        return
     rank = {name: i for i, name in enumerate(SLOW_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: order kept
+
+
+@functools.cache
+def _mutmut_durations():
+    try:
+        stats = Path(__file__).resolve().parent.parent / "mutmut-stats.json"  # in mutants/
+        return json.loads(stats.read_text())["duration_by_test"]
+    except (OSError, ValueError, KeyError):
+        return {}

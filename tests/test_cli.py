@@ -17,6 +17,31 @@ def csv_record(tmp_path_factory, plant):
     return path, d
 
 
+MODEL_MATRICES = ("A", "B", "C_acc", "D_acc", "v", "x0")
+DESIGN_MATRICES = ("K", "L", "P", "Y", "A_c", "B_c", "C_c", "B_cy", "B_cr")
+
+
+def assert_same_model(got, want, atol=1e-12):
+    """Every matrix of the model, scaled: a swapped or mis-read column changes B, C_acc or D_acc
+    while A and v stay put."""
+    for name in MODEL_MATRICES:
+        g, w = getattr(got, name), getattr(want, name)
+        assert g.shape == w.shape, name
+        assert_allclose(g, w, rtol=0, atol=atol * max(1.0, np.abs(w).max()), err_msg=name)
+    assert got.ts == pytest.approx(want.ts, rel=1e-12)
+
+
+def assert_same_design(got, want, rtol=1e-12):
+    for name in DESIGN_MATRICES:
+        g, w = getattr(got, name), getattr(want, name)
+        assert g.shape == w.shape, name
+        assert_allclose(g, w, rtol=0, atol=rtol * np.abs(w).max(), err_msg=name)
+    for name in ("A", "B", "C", "D"):
+        assert_allclose(getattr(got.controller, name), getattr(want.controller, name), rtol=0,
+                        atol=rtol * max(1.0, np.abs(getattr(want.controller, name)).max()),
+                        err_msg=f"controller {name}")
+
+
 def _run(capsys, *argv):
     code = cli.main([str(a) for a in argv])
     out = capsys.readouterr()
@@ -32,18 +57,18 @@ def test_identify_design_certify_match_the_api(tmp_path, csv_record, capsys):
     model, comp, meta = files.load_model(model_f)
     # The CSV holds the samples to 17 digits and the time column gives ts to ~1e-16: the CLI's
     # model equals the API's to 1e-12 (measured: identical to round-off).
-    assert_allclose(model.A, api_model.A, rtol=0, atol=1e-12)
-    assert_allclose(model.v, api_model.v, rtol=0, atol=1e-12)
+    assert_same_model(model, api_model)
+    api_comp = wb.compliance_from_inertance(api_model, method="zoh")
+    assert_allclose(comp.C_pos, api_comp.C_pos, rtol=0, atol=1e-12 * np.abs(api_comp.C_pos).max())
     assert meta["provenance"]["config_sha256"] and meta["provenance"]["packages"]["numpy"]
 
     cfg = tmp_path / "design.toml"
     cfg.write_text('[design]\nE_u = 1e-6\neps = 1e-3\nvariant = "consistent"\n')
     code, _, err = _run(capsys, "design", model_f, "--config", cfg, "--out", design_f)
     assert code == 0, err
-    api_comp = wb.compliance_from_inertance(api_model, method="zoh")
     api_design = wb.design_lqg(api_model, api_comp, E_u=1e-6, eps=1e-3)
     design, *_ = files.load_design(design_f)
-    assert_allclose(design.K, api_design.K, rtol=1e-12, atol=1e-12 * np.abs(api_design.K).max())
+    assert_same_design(design, api_design)
 
     code, out, _ = _run(capsys, "certify", design_f, "--no-sdp", "--json")
     api_cert = wb.certify_design(api_design, sdp=False)  # what certify --no-sdp runs
@@ -153,6 +178,28 @@ def test_statespace_accepted_where_a_model_is(plant, model):
         wb.as_inertance_model(__import__("control").ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]))
 
 
+def test_identify_reads_columns_by_name_not_position(tmp_path, csv_record, capsys):
+    """The same record with its columns in another order gives the same model: a reader that
+    took columns by position would swap B's columns (A and v would not show it)."""
+    path, d = csv_record
+    rows = np.loadtxt(path, delimiter=",", skiprows=1)
+    shuffled = tmp_path / "shuffled.csv"
+    np.savetxt(shuffled, rows[:, [0, 4, 2, 1, 3]], delimiter=",", fmt="%.17g",
+               header="t,y2,u2,u1,y1", comments="")
+    out_a, out_b = tmp_path / "a.npz", tmp_path / "b.npz"
+    assert _run(capsys, "identify", path, "--order", 4, "--out", out_a)[0] == 0
+    assert _run(capsys, "identify", shuffled, "--order", 4, "--out", out_b)[0] == 0
+    assert_same_model(files.load_model(out_b)[0], files.load_model(out_a)[0])
+    # and the check itself sees a swap of the input columns
+    swapped = tmp_path / "swapped.csv"
+    np.savetxt(swapped, rows[:, [0, 2, 1, 3, 4]], delimiter=",", fmt="%.17g",
+               header="t,u1,u2,y1,y2", comments="")
+    out_c = tmp_path / "c.npz"
+    assert _run(capsys, "identify", swapped, "--order", 4, "--out", out_c)[0] == 0
+    with pytest.raises(AssertionError):
+        assert_same_model(files.load_model(out_c)[0], files.load_model(out_a)[0])
+
+
 def test_identify_decimate_matches_the_api(tmp_path, csv_record, capsys):
     path, d = csv_record
     out = tmp_path / "model.npz"
@@ -162,9 +209,7 @@ def test_identify_decimate_matches_the_api(tmp_path, csv_record, capsys):
     api = wb.identify_decimated(d.u, d.y_acc, 1e-3, 4, factor=20, block_rows=40)
     model, _, meta = files.load_model(out)
     # Same samples to 17 digits, same arithmetic: equal to round-off.
-    assert_allclose(model.A, api.A, rtol=0, atol=1e-12)
-    assert_allclose(model.v, api.v, rtol=0, atol=1e-10)
-    assert model.ts == pytest.approx(1e-3)
+    assert_same_model(model, api, atol=1e-10)
 
 
 def test_identify_hold_and_decimate_exclude_each_other(tmp_path, csv_record, capsys):

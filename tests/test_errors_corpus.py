@@ -5,8 +5,11 @@ a fragment of its message; none may surface as a bare numpy, scipy, python-contr
 error.
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from golden_messages import check_message
 
 import workbench as wb
 
@@ -188,15 +191,26 @@ def test_bad_input(name, call, exc, fragment):
     with pytest.raises(exc) as info:
         call()
     assert fragment in str(info.value), str(info.value)
+    check_message(MESSAGES, name, str(info.value))
+
+
+MESSAGES = Path(__file__).with_name("golden") / "api_messages.json"
 
 
 def test_corpus_is_large_enough():
     assert len(CASES) >= 40
 
 
-@pytest.mark.parametrize("kwargs, exc, fragment", [
-    (dict(u=U), wb.InputError, "the model has"),
+@pytest.mark.parametrize("u, y, kwargs, exc, fragment", [
+    (np.hstack([U, U]), Y, {}, wb.InputError, "the model has 2 inputs and 2 outputs; the "
+                                              "record has 4 and 2"),
+    (U, Y[:, :1], {}, wb.InputError, "the record has 2 and 1"),
+    (U[:-5], Y, {}, wb.InputError, "same number of samples"),
+    (U[:20], Y[:20], {}, wb.InputError, "y_acc"),  # fewer samples than max_lag + 2
+    (U, np.where(np.arange(len(Y))[:, None] == 7, np.nan, Y), {}, wb.InputError, "y_acc"),
+    (U, Y, dict(max_lag=0), wb.InputError, "max_lag"),
+    (U, Y, dict(max_lag=2.5), wb.InputError, "max_lag"),
 ])
-def test_validation_bad_input(small_model, kwargs, exc, fragment):
+def test_validation_bad_input(small_model, u, y, kwargs, exc, fragment):
     with pytest.raises(exc, match=fragment):
-        wb.validate_model(small_model, np.hstack([U, U]), Y)
+        wb.validate_model(small_model, u, y, **kwargs)

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from golden_messages import check_message
 
 import workbench as wb
 from workbench import cli, files
@@ -960,6 +961,12 @@ def _snapshot(root: Path) -> dict:
     return out
 
 
+MESSAGES = Path(__file__).with_name("golden") / "hostile_messages.json"
+#: Messages that depend on timing (which computation a time limit interrupts) or on the
+#: bytes of a freshly written zip archive (its members' timestamps).
+VOLATILE_MESSAGES = {"certify with a time limit that is too short", "config is the model file"}
+
+
 def run_case(c: Case, tmp_path: Path, golden: Golden, capsys):
     os.chdir(tmp_path)
     argv = [str(a) for a in c.build(tmp_path, golden)]
@@ -1002,6 +1009,8 @@ def test_hostile_case(c, tmp_path, golden, capsys, monkeypatch):
     if c.check is not None:
         c.check(tmp_path, golden, out, err)
     assert elapsed < 60
+    if code and c.name not in VOLATILE_MESSAGES:
+        check_message(MESSAGES, c.name, err, tmp_path, golden.dir)
 
 
 def test_corpus_size_and_classes():

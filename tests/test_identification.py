@@ -36,8 +36,9 @@ def test_fit_diagnostic_on_noise_free_data(model):
 def test_ignoring_the_bias_spoils_the_fit(plant, id_data):
     # Without the constant input of (3.3) the 5 and 3 m/s² offsets cannot be explained.
     m = wb.identify_inertance(id_data.u, id_data.y_acc, plant.ts, 4, estimate_bias=False)
-    assert np.all(m.fit_percent < 99.0)
-    assert wb.relative_markov_error(m, plant.inertance, 10_000) > 1e-6
+    # measured: fit −175 % and −43 %, Markov error 6.1 (600 %); the model is not merely a little off
+    assert np.all(m.fit_percent < 0.0)
+    assert wb.relative_markov_error(m, plant.inertance, 10_000) > 1.0
 
 
 def test_regressor_reproduces_a_simulation(plant, id_data):

@@ -77,12 +77,17 @@ def test_pem_lowers_validation_error_to_the_noise_floor(plant, noisy, multirate_
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(hold=7), "not held constant"),
+    (dict(hold=7), "not held constant over blocks of 7"),
+    (dict(hold=0), "hold"),
+    (dict(hold=2.5), "hold"),
+    (dict(hold=10, ts=-1e-3), "ts"),
+    (dict(hold=10, order=0), "order"),
 ])
 def test_multirate_bad_input(plant, noisy, kwargs, match):
     fit, _ = noisy
+    kwargs = {"ts": plant.ts, "order": 4, **kwargs}
     with pytest.raises(wb.InputError, match=match):
-        identify_multirate(fit.u, fit.y_acc, plant.ts, 4, hold=kwargs["hold"])
+        identify_multirate(fit.u, fit.y_acc, kwargs.pop("ts"), kwargs.pop("order"), **kwargs)
 
 
 def test_pem_rejects_mismatched_record(multirate_model, noisy):

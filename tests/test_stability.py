@@ -54,8 +54,9 @@ def test_h2_lmi_matches_extended_precision(paper_design):
     sys = design_closed_loop(paper_design)
     cert = certify_h2(sys, digits=30)  # the 30-digit doubling, evaluated once, is cert.extended
     exact = cert.extended
-    assert cert.lmi == pytest.approx(exact, rel=1e-7)
-    assert cert.lyapunov == pytest.approx(exact, rel=1e-3)
+    # measured: LMI 6e-13 (one BLAS thread) to 1.6e-12 (threaded); Lyapunov 4.8e-7 to 1.1e-6
+    assert cert.lmi == pytest.approx(exact, rel=1e-10)
+    assert cert.lyapunov == pytest.approx(exact, rel=1e-5)
     assert cert.python_control == np.inf  # control.norm refuses poles within 1e-5 of |z| = 1
 
 

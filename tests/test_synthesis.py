@@ -18,11 +18,30 @@ def test_paper_design_is_stabilizing(paper_design):
 
 
 def test_controller_is_the_one_step_predictor(paper_design):
+    """The controller, run as a state-space system, is the one-step Kalman predictor written out
+    step by step: x̂⁺ = A x̂ + B u + L (y − C x̂ − D u), u = K x̂ (not the matrix expression of
+    synthesis.py: the predictor is stepped in a loop from the problem's A, B, C, D, K, L)."""
     d, prob = paper_design, paper_design.problem
-    A_c = prob.A + prob.B @ d.K - d.L @ (prob.C + prob.D @ d.K)
-    assert_allclose(d.A_c, A_c, rtol=0, atol=1e-12 * np.abs(A_c).max())
-    assert_allclose(d.B_c, d.L, rtol=0, atol=0)
-    assert_allclose(d.C_c, d.K, rtol=0, atol=0)
+    rng = np.random.default_rng(7)
+    y = rng.standard_normal((200, d.B_c.shape[1]))
+    x_hat = np.zeros(prob.A.shape[0])
+    x_c = np.zeros(d.A_c.shape[0])
+    for k in range(len(y)):
+        u = d.K @ x_hat
+        innovation = y[k] - (prob.C @ x_hat + prob.D @ u)
+        x_hat = prob.A @ x_hat + prob.B @ u + d.L @ innovation
+        u_c = d.controller.C @ x_c + d.controller.D @ y[k]
+        x_c = d.controller.A @ x_c + d.controller.B @ y[k]
+        assert_allclose(u_c, u, rtol=0, atol=1e-9 * max(1.0, np.abs(u).max()))
+    assert_allclose(x_c, x_hat, rtol=0, atol=1e-9 * max(1.0, np.abs(x_hat).max()))
+    # separation: the loop of the design model and the controller has the eigenvalues of
+    # A + B K and A − L C (a clustered spectrum near z = 1: compared as spectral radii)
+    A_cl = np.block([[prob.A, prob.B @ d.C_c],
+                     [d.B_c @ prob.C, d.A_c + d.B_c @ prob.D @ d.C_c]])
+    rho = np.abs(np.linalg.eigvals(A_cl)).max()
+    rho_sep = max(np.abs(np.linalg.eigvals(prob.A + prob.B @ d.K)).max(),
+                  np.abs(np.linalg.eigvals(prob.A - d.L @ prob.C)).max())
+    assert rho == pytest.approx(rho_sep, abs=1e-9)
     assert d.controller.input_labels[:2] == ["y_acc_tilde[0]", "y_acc_tilde[1]"]
     assert d.controller.input_labels[2:] == ["r[0]", "r[1]"]
     assert d.B_cy.shape == (12, 2) and d.B_cr.shape == (12, 2)
@@ -51,8 +70,10 @@ def test_as_printed_and_printed_eps(model, compliance):
     # The literal print keeps the ỹ_acc channel noisy at z = 1 (its bias bypasses G_bp):
     assert printed.stabilizing
     # The consistent interconnection with ε on r only: estimator pole on the unit circle
-    # (NOTES §2 item 2), returned and flagged rather than hidden.
-    assert not eps_r.stabilizing
+    # (NOTES §2 item 2), returned rather than hidden. Which side of the circle the computed
+    # eigenvalue lands on is round-off (measured 1 + 1.8e-14 with one BLAS thread, 1 − 4.4e-11
+    # with threaded BLAS), so the test asserts the distance only: 1e-9 is 20x the largest
+    # measured and 2.5x below the consistent design's 2.5e-9.
     assert abs(eps_r.estimator_riccati.spectral_radius - 1) < 1e-9
 
 

@@ -31,7 +31,7 @@ import scipy.linalg
 import scipy.signal
 
 from ._results import Result
-from ._validation import as_int, as_positive_scalar, as_record, as_signal
+from ._validation import as_int, as_positive_scalar, as_record
 from .errors import InputError, NumericalError
 from .resources import check_memory
 
@@ -144,9 +144,18 @@ def hankel_singular_values(u, y_acc, *, block_rows: int = 20) -> np.ndarray:
     ndarray
         Singular values of the projected block-Hankel matrix, descending.
     """
-    u = as_signal(u, "u")
-    y = as_signal(y_acc, "y_acc", min_samples=u.shape[0])
-    return np.linalg.svd(_projected_factor(u, y, block_rows), compute_uv=False)
+    s = as_int(block_rows, "block_rows", minimum=2)
+    u, y = as_record(u, y_acc)
+    _check_record_length(u, y, s)
+    return np.linalg.svd(_projected_factor(u, y, s), compute_uv=False)
+
+
+def _check_record_length(u: np.ndarray, y: np.ndarray, s: int) -> None:
+    n_samples, m = u.shape
+    need = (2 * m + 2 * y.shape[1]) * s + 1
+    if n_samples - 2 * s + 1 < need:
+        raise InputError(f"{n_samples} samples are too few for block_rows={s}: need at least "
+                         f"{need + 2 * s - 1}.")
 
 
 def output_regressors(A: np.ndarray, C: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -321,11 +330,7 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
     if s * p <= order:
         raise InputError(f"order {order} needs block_rows * p > order; got block_rows={s}, p={p}. "
                          f"Increase block_rows to at least {order // p + 1}.")
-    cols = n_samples - 2 * s + 1
-    need = (2 * m + 2 * p) * s + 1
-    if cols < need:
-        raise InputError(f"{n_samples} samples are too few for block_rows={s}: need at least "
-                         f"{need + 2 * s - 1}.")
+    _check_record_length(u, y, s)
     if np.any(np.std(u, axis=0) == 0):
         raise InputError("u has a constant channel; the input must excite the system "
                          "(white noise, as in Sec. 5).")
@@ -503,7 +508,7 @@ def pole_error(model, truth, ts: float | None = None) -> float:
         A_model, ts_model = np.asarray(model.A, float), model.ts
     else:
         A_model, ts_model = np.asarray(model, dtype=float), None
-    if ts_model in (None, 0, True):
+    if ts_model is None or ts_model is True or ts_model == 0:  # (1.0 == True: not `in`)
         if ts is None:
             raise InputError("pole_error needs ts for a bare model matrix.")
         ts_model = ts

@@ -283,6 +283,7 @@ def validate_model(model: InertanceModel, u, y_acc, *, max_lag: int = 25) -> Val
     ValidationResult
     """
     model = as_inertance_model(model)
+    max_lag = as_int(max_lag, "max_lag")
     u = as_signal(u, "u")
     y = as_signal(y_acc, "y_acc", min_samples=max_lag + 2)
     if u.shape[0] != y.shape[0]:

@@ -12,8 +12,9 @@ when every test passes.  The score is ``killed / (killed + survived + no tests)`
 no test reaches counts against the score.  A timeout (the mutant made a test loop) or a crash
 counts as killed.
 
-Surviving mutants that cannot change any result (equivalent mutants) are listed in
-``studies/mutation_equivalent.toml`` with the reason; every other survivor is a missing test.
+A surviving mutant that cannot change any result (an equivalent mutant) is recognized by a
+narrow rule over its diff (``EQUIVALENCE_RULES``) and listed with the reason; every other survivor
+is reported as a missing test.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import string
 import subprocess
 import sys
@@ -35,10 +37,11 @@ try:
 except ImportError:  # pragma: no cover
     from paths import REPO_ROOT, report_dir, write_outputs
 
+import numpy as np
+
 from workbench.reporting import environment, markdown_table, write_text
 
 MUTANTS = REPO_ROOT / "mutants"
-EQUIVALENT_FILE = Path(__file__).with_name("mutation_equivalent.toml")
 KILLED = ("killed", "timeout", "caught by type check", "segfault")
 NOT_KILLED = ("survived", "no tests")
 #: mutmut's exit-code meanings (mutmut.stats.status_by_exit_code, version 3)
@@ -60,7 +63,10 @@ files, listed in `pyproject.toml`, `[tool.mutmut]`; the study tests are left out
 minutes and add no check of their own on these modules). A mutant is killed when a test fails.
 The score counts a mutant no test reaches as not killed.
 
-**Score: $score_pct % ($killed killed of $scored scored; target $target_pct %).** $verdict
+$scope
+
+**Score: $score_pct % ($killed killed of $scored scored; 95 % interval $ci; target
+$target_pct %).** $verdict
 
 $module_table
 
@@ -69,6 +75,13 @@ $module_table
 $survivor_summary
 
 $equivalent_summary
+
+## The six planted bugs of issue 15
+
+Each was planted alone in a copy of the package and the test files
+$planted_files run on it:
+
+$planted_table
 
 ## How it was run
 
@@ -79,13 +92,16 @@ Python $python, numpy $numpy, on $machine.
 """)
 
 
-def read_results(mutants: Path = MUTANTS) -> dict[str, dict[str, str]]:
-    """``{module: {mutant name: status}}`` from mutmut's ``*.meta`` files."""
+def read_results(mutants: Path = MUTANTS, only: set[str] | None = None
+                 ) -> dict[str, dict[str, str]]:
+    """``{module: {mutant name: status}}`` from mutmut's ``*.meta`` files (the mutants in
+    `only`, when given)."""
     results: dict[str, dict[str, str]] = {}
     for meta in sorted(mutants.glob("workbench/**/*.py.meta")):
         module = meta.relative_to(mutants).as_posix()[: -len(".meta")]
         codes = json.loads(meta.read_text())["exit_code_by_key"]
-        results[module] = {name: STATUS.get(code, "suspicious") for name, code in codes.items()}
+        results[module] = {name: STATUS.get(code, "suspicious") for name, code in codes.items()
+                           if only is None or name in only}
     return results
 
 
@@ -102,11 +118,42 @@ def mutant_diff(name: str) -> str:
     return out.stdout.strip() or out.stderr.strip()
 
 
-def load_equivalent(path: Path = EQUIVALENT_FILE) -> dict[str, str]:
-    """``{mutant name: reason}``: survivors that cannot change any result."""
-    if not path.exists():
-        return {}
-    return {name: entry["reason"] for name, entry in tomllib.loads(path.read_text()).items()}
+#: Survivors judged equivalent by the shape of their change (a rule over the diff's one removed
+#: and one added line), with the reason. Deliberately narrow: a survivor no rule covers is
+#: reported as a missing test.
+EQUIVALENCE_RULES = (
+    ("float conversion dropped",
+     lambda line: re.sub(r"\.astype\((float|None)\)", ".astype()",
+                         re.sub(r",\s*(dtype=)?(float|None)?\s*\)", ")", line)),
+     "float",
+     "drops a float64 conversion of data that is float64 already (validated arrays, products "
+     "of them, or integers numpy promotes at the next floating-point operation): the numbers "
+     "are the same"),
+)
+
+
+def changed_lines(diff: str) -> tuple[list[str], list[str]]:
+    body = [ln for ln in diff.splitlines() if not ln.startswith(("---", "+++"))]
+    return ([ln[1:] for ln in body if ln.startswith("-")],
+            [ln[1:] for ln in body if ln.startswith("+")])
+
+
+def equivalence_reason(diff: str) -> str | None:
+    """The reason a survivor is equivalent, if a rule covers its diff: the one changed line,
+    normalized by the rule, is the same before and after, and the original has the marker."""
+    removed, added = changed_lines(diff)
+    if len(removed) != 1 or len(added) != 1:
+        return None
+    for _, normalize, marker, reason in EQUIVALENCE_RULES:
+        if marker in removed[0] and normalize(removed[0]) == normalize(added[0]):
+            return reason
+    return None
+    for _, before, after, reason in EQUIVALENCE_RULES:
+        if re.search(before, removed[0]) and re.search(after, added[0]) and \
+                re.sub(before, "", removed[0]).replace(" ", "") == \
+                re.sub(after, "", added[0]).replace(" ", ""):
+            return reason
+    return None
 
 
 _ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
@@ -114,11 +161,18 @@ _ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
 
 
 def all_mutant_names() -> list[str]:
-    """Every mutant's name (mutmut generates them, and its test statistics, if needed)."""
-    out = subprocess.run([sys.executable, "-m", "mutmut", "print-time-estimates"],
-                         cwd=REPO_ROOT, env=_ENV, capture_output=True, text=True, check=True)
-    return sorted(line.split()[-1] for line in out.stdout.splitlines()
-                  if "__mutmut_" in line)
+    """Every mutant's name, from the generated mutants' ``*.meta`` files.  When there are none
+    yet, a run whose only mutant pattern matches nothing makes mutmut generate them (it then
+    stops on "nothing matches"; its test statistics are collected again by the real run)."""
+    if not list(MUTANTS.glob("workbench/**/*.py.meta")):
+        _generate()
+    return sorted(name for st in read_results().values() for name in st)
+
+
+def _generate() -> None:
+    subprocess.run([sys.executable, "-m", "mutmut", "run", "no-mutant-has-this-name"],
+                   cwd=REPO_ROOT, env=_ENV, check=False, capture_output=True)  # "nothing matches"
+    (MUTANTS / "mutmut-stats.json").unlink(missing_ok=True)  # that run leaves them empty
 
 
 def sample_names(names: list[str], size: int, seed: int) -> list[str]:
@@ -136,7 +190,17 @@ def run_mutmut(max_children: int, names: list[str] | None = None) -> float:
     return time.perf_counter() - t0
 
 
-def summarize(results, equivalent, *, wall_s, max_children) -> dict:
+def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion k / n (the score of a random sample)."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(centre - half), float(centre + half)
+
+
+def summarize(results, equivalent, *, wall_s, max_children, sample=None) -> dict:
     config = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]
     modules = {}
     for module, statuses in results.items():
@@ -159,10 +223,13 @@ def summarize(results, equivalent, *, wall_s, max_children) -> dict:
         "test_files": config["pytest_add_cli_args_test_selection"],
         "disabled_mutation_types": config.get("disable_mutation_types", []),
         "wall_s": wall_s, "max_children": max_children, "environment": environment(),
+        "sample": None if sample is None else {"seed": sample["seed"], "size": sample["size"],
+                                               "of": sample.get("of")},
+        "score_interval_95": wilson_interval(killed, scored),
     }
 
 
-def render(s: dict, equivalent: dict[str, str]) -> tuple[str, str]:
+def render(s: dict, equivalent: dict[str, str], diffs: dict[str, str]) -> tuple[str, str]:
     rows = [[f"`{m}`", d["total"], d["killed"], d["by_status"].get("survived", 0),
              d["by_status"].get("no tests", 0), f"{100 * d['score']:.1f} %"]
             for m, d in s["modules"].items()]
@@ -178,14 +245,28 @@ def render(s: dict, equivalent: dict[str, str]) -> tuple[str, str]:
                           + markdown_table(["reason", "mutants"], reasons.most_common())
                           if reasons else "No mutant is recorded as equivalent.")
     env = s["environment"]
+    if s["sample"]:
+        smp = s["sample"]
+        scope = (f"This run is a uniform random sample of {smp['size']} of the {smp['of']} "
+                 f"mutants (seed {smp['seed']}, `--sample {smp['size']} --seed {smp['seed']}`): "
+                 "the score is an estimate of the whole run's, with the 95 % Wilson interval "
+                 "below; the per-module rows are the sample's.")
+    else:
+        scope = "Every mutant was run."
+    lo, hi = s["score_interval_95"]
     report = TEMPLATE.substitute(
-        mutmut_version=s["mutmut_version"], total=s["total"], n_test_files=len(s["test_files"]),
+        scope=scope, ci=f"{100 * lo:.1f}–{100 * hi:.1f} %", mutmut_version=s["mutmut_version"],
+        total=s["total"], n_test_files=len(s["test_files"]),
         score_pct=f"{100 * s['score']:.1f}", killed=s["killed"], scored=s["scored"],
         target_pct=f"{100 * s['target']:.0f}", verdict=verdict, module_table=table,
         survivor_summary=survivor_summary, equivalent_summary=equivalent_summary,
         command="make mutation", max_children=s["max_children"],
         wall_min=f"{s['wall_s'] / 60:.0f}" if s["wall_s"] else "(not rerun: --report-only)",
         disabled=", ".join(f"`{t}`" for t in s["disabled_mutation_types"]) or "none",
+        planted_files=", ".join(f"`{f}`" for f in PLANTED_TESTS),
+        planted_table=markdown_table(["bug", "caught", "first failing test"],
+                                     [[r["bug"], {True: "yes", False: "**no**", None: "?"}[
+                                         r["caught"]], f"`{r['by']}`"] for r in s["planted"]]),
         python=env.get("python", "?"), numpy=env.get("packages", {}).get("numpy", "?"),
         machine=env.get("machine", "?"))
     parts = ["# Surviving mutants", "",
@@ -194,8 +275,56 @@ def render(s: dict, equivalent: dict[str, str]) -> tuple[str, str]:
         parts += [f"## `{name}`", "",
                   f"**Equivalent:** {equivalent[name]}" if name in equivalent
                   else "**Not explained: a missing test.**", "",
-                  "```diff", mutant_diff(name), "```", ""]
+                  "```diff", diffs[name], "```", ""]
     return report, "\n".join(parts)
+
+
+#: Issue 15's six planted bugs, each survived every test before: (name, file, line, planted).
+PLANTED = (
+    ("certify_dare ignores the SDP's P", "workbench/certificates.py",
+     '            if not sdp_diff <= tol["sdp_difference"]:', "            if False:"),
+    ("certify_dare ignores the dual certificate", "workbench/certificates.py",
+     '        if not (dual_res <= tol["dual_residual"] and dual_min > 0):', "        if False:"),
+    ("the SDP answer's eigenvalue check hard-coded to 0", "workbench/certificates.py",
+     "            sdp_min = _min_eig_rel(lmi_matrix(A, B, Q, R, S, Ps))",
+     "            sdp_min = 0.0"),
+    ("relative_markov_error scaled by 1e-3", "workbench/identification.py",
+     "    return float(np.linalg.norm(h_m - h_t) / np.linalg.norm(h_t))",
+     "    return 1e-3 * float(np.linalg.norm(h_m - h_t) / np.linalg.norm(h_t))"),
+    ("pole_error takes the best pair", "workbench/identification.py",
+     "    return float(cost[rows, cols].max())", "    return float(cost[rows, cols].min())"),
+    ("relative DARE residual divided by 1000", "workbench/riccati.py",
+     "    return res, float(np.linalg.norm(res) / scale) if scale > 0 else 0.0",
+     "    return res, float(np.linalg.norm(res) / scale) / 1000 if scale > 0 else 0.0"),
+)
+PLANTED_TESTS = ("tests/test_certificate_rejections.py", "tests/test_metric_known_answers.py",
+                 "tests/test_certificates.py", "tests/test_riccati.py",
+                 "tests/test_riccati_paths.py")
+
+
+def replant() -> list[dict]:
+    """Plant each bug of PLANTED in a copy of the package and run the tests on it."""
+    import shutil
+    import tempfile
+
+    rows = []
+    for name, path, line, planted in PLANTED:
+        with tempfile.TemporaryDirectory() as tmp:
+            copy = Path(tmp) / "repo"
+            shutil.copytree(REPO_ROOT, copy, ignore=shutil.ignore_patterns(
+                ".venv", "mutants", ".git", "reports", "docs", "__pycache__"))
+            source = (copy / path).read_text()
+            if source.count(line) != 1:
+                rows.append({"bug": name, "caught": None, "by": "line not found: update PLANTED"})
+                continue
+            (copy / path).write_text(source.replace(line, planted))
+            out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-x", "-p",
+                                  "no:cacheprovider", *PLANTED_TESTS], cwd=copy, env=_ENV,
+                                 capture_output=True, text=True)
+            first = next((ln.split()[1] for ln in out.stdout.splitlines()
+                          if ln.startswith("FAILED")), "")
+            rows.append({"bug": name, "caught": out.returncode == 1, "by": first})
+    return rows
 
 
 def main(argv=None) -> int:
@@ -203,17 +332,38 @@ def main(argv=None) -> int:
     ap.add_argument("--report-only", action="store_true",
                     help="write the report from the results in mutants/ without running mutmut")
     ap.add_argument("--max-children", type=int, default=os.cpu_count() or 2)
+    ap.add_argument("--sample", type=int, default=0,
+                    help="run a uniform random sample of this many mutants (0: all of them)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the sample")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    wall = 0.0 if args.report_only else run_mutmut(args.max_children)
-    results = read_results()
+    sample_file = MUTANTS / "sample.json"
+    if not args.report_only:
+        names = None
+        if args.sample:
+            every = all_mutant_names()
+            names = sample_names(every, args.sample, args.seed)
+            sample_file.write_text(json.dumps({"seed": args.seed, "size": args.sample,
+                                               "of": len(every), "names": names}))
+        elif sample_file.exists():
+            sample_file.unlink()
+        wall = run_mutmut(args.max_children, names)
+        (MUTANTS / "wall_s.json").write_text(json.dumps(wall))
+    wall = json.loads((MUTANTS / "wall_s.json").read_text()) \
+        if (MUTANTS / "wall_s.json").exists() else 0.0
+    sample = json.loads(sample_file.read_text()) if sample_file.exists() else None
+    results = read_results(only=set(sample["names"]) if sample else None)
     if not results:
         print("no mutmut results in mutants/: run without --report-only first", file=sys.stderr)
         return 2
-    equivalent = load_equivalent()
-    s = summarize(results, equivalent, wall_s=wall, max_children=args.max_children)
+    diffs = {name: mutant_diff(name) for st in results.values()
+             for name, status in st.items() if status in NOT_KILLED}
+    equivalent = {name: r for name, d in diffs.items() if (r := equivalence_reason(d))}
+    s = summarize(results, equivalent, wall_s=wall, max_children=args.max_children,
+                  sample=sample)
+    s["planted"] = replant()
     out = args.out or report_dir("mutation")
-    report, survivors = render(s, equivalent)
+    report, survivors = render(s, equivalent, diffs)
     write_outputs(out, s, report)
     write_text(out / "survivors.md", survivors)
     print(f"mutation score {100 * s['score']:.1f} % ({s['killed']}/{s['scored']}); "

@@ -37,10 +37,12 @@ def small_model():
 
 
 def _ident(**kw):
-    args = dict(u=U, y_acc=Y, ts=PLANT.ts, order=4, block_rows=10)
-    args.update(kw)
-    return lambda: wb.identify_inertance(args.pop("u"), args.pop("y_acc"), args.pop("ts"),
-                                         args.pop("order"), **args)
+    def call():  # a fresh dict on every call: a case may run more than once in one process
+        args = dict(u=U, y_acc=Y, ts=PLANT.ts, order=4, block_rows=10)
+        args.update(kw)
+        return wb.identify_inertance(args.pop("u"), args.pop("y_acc"), args.pop("ts"),
+                                     args.pop("order"), **args)
+    return call
 
 
 CASES = [

@@ -11,8 +11,8 @@ listed in :attr:`Record.ignored`.  Nothing is guessed silently:
 - the text is UTF-8 (a byte-order mark is accepted); UTF-16, binary data, NUL bytes and lines
   longer than :data:`MAX_LINE` characters are refused before any parsing, so a hostile file
   cannot pull gigabytes into memory;
-- the delimiter is a comma, a semicolon or a tab (whichever the header uses), and header names
-  may be quoted;
+- the delimiter is a comma, a semicolon or a tab (whichever the header uses), or else
+  whitespace, and header names may be quoted;
 - every value is a finite real number of magnitude at most ``1e100``; the first that is not is
   named by its line and column;
 - the time column must increase in equal steps within 1 % of a step (what printing with a
@@ -239,7 +239,7 @@ def _header(path, head: list[str]) -> tuple[int, str | None, list[str]]:
     counts = {d: line.count(d) for d in (",", ";", "\t")}
     delim = max(counts, key=lambda d: counts[d]) if max(counts.values()) > 0 else None
     if delim is None:
-        names = [line]
+        names = line.split()  # whitespace-delimited (or a single column)
     else:
         names = next(csv.reader([line], delimiter=delim, quotechar='"', skipinitialspace=True))
     names = [n.strip().strip('"').strip("'").strip() for n in names]

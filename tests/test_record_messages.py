@@ -1,0 +1,81 @@
+"""Where a record's bad value is, said exactly: the file line (comments, blank lines, a BOM and
+CRLF line ends counted as a text editor counts them), the column by name, the value as found."""
+
+import numpy as np
+import pytest
+
+import workbench as wb
+from workbench.records import read_record
+
+
+def _write(tmp_path, text, name="r.csv", encoding="utf-8", newline="\n"):
+    path = tmp_path / name
+    path.write_bytes(text.replace("\n", newline).encode(encoding))
+    return path
+
+
+def _rows(n=300, delim=","):
+    t = np.arange(n) * 1e-3
+    rng = np.random.default_rng(0)
+    return [delim.join(f"{v:.6g}" for v in (t[k], *rng.standard_normal(4))) for k in range(n)]
+
+
+@pytest.mark.parametrize("delim, newline, bom", [(",", "\n", False), (";", "\r\n", True),
+                                                 ("\t", "\n", False), (" ", "\n", False)])
+def test_bad_value_is_located_by_file_line_and_column_name(tmp_path, delim, newline, bom):
+    rows = _rows(delim=delim)
+    fields = rows[100].split(delim)
+    fields[3] = "  abc"  if delim != " " else "abc"
+    rows[100] = delim.join(fields)
+    header = delim.join(["t", "u1", "u2", "y1", "y2"])
+    text = ("\ufeff" if bom else "") + "\n".join([header, "# a comment", ""] + rows) + "\n"
+    path = _write(tmp_path, text, newline=newline)
+    # header line 1, comment line 2, blank line 3, rows from line 4: rows[100] is line 104
+    with pytest.raises(wb.InputError, match=rf"^{path}: line 104, column 'y1': 'abc' is not a "
+                                            rf"real number\.$"):
+        read_record(path)
+
+
+def test_long_bad_value_is_cut_at_40_characters_and_complex_values_named(tmp_path):
+    rows = _rows()
+    rows[5] = rows[5].replace(rows[5].split(",")[2], "x" * 60, 1)
+    path = _write(tmp_path, "\n".join(["t,u1,u2,y1,y2"] + rows) + "\n")
+    with pytest.raises(wb.InputError, match=rf"line 7, column 'u2': '{'x' * 40}' is not a real "
+                                            rf"number\.$"):
+        read_record(path)
+    rows = _rows()
+    rows[9] = ",".join(rows[9].split(",")[:1] + ["1+2j"] + rows[9].split(",")[2:])
+    path = _write(tmp_path, "\n".join(["t,u1,u2,y1,y2"] + rows) + "\n", name="c.csv")
+    with pytest.raises(wb.InputError, match=r"line 11, column 'u1': '1\+2j' is not a real number "
+                                            r"\(complex values are not accepted\)\.$"):
+        read_record(path)
+
+
+def test_quoted_fields_are_values_not_errors(tmp_path):
+    rows = _rows()
+    rows[3] = ",".join(f'"{f}"' for f in rows[3].split(","))
+    path = _write(tmp_path, "\n".join(['"t","u1","u2","y1","y2"'] + rows) + "\n")
+    rec = read_record(path)
+    assert rec.u.shape == (300, 2) and np.isfinite(rec.u).all()
+
+
+def test_a_row_with_too_few_fields_is_named(tmp_path):
+    rows = _rows()
+    rows[20] = ",".join(rows[20].split(",")[:4])
+    path = _write(tmp_path, "\n".join(["t,u1,u2,y1,y2", "# comment"] + rows) + "\n")
+    with pytest.raises(wb.InputError, match=r"line 23 has 4 fields; the header names 5 columns"):
+        read_record(path)
+
+
+def test_explicit_columns_as_a_comma_string_or_a_list(tmp_path):
+    rows = _rows()
+    path = _write(tmp_path, "\n".join(["t,a,b,c,d"] + rows) + "\n")
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    for inputs, outputs in (("b, a", "d,c"), (["b", "a"], ["d", "c"])):
+        rec = read_record(path, time="t", inputs=inputs, outputs=outputs)
+        np.testing.assert_array_equal(rec.u, data[:, [2, 1]])
+        np.testing.assert_array_equal(rec.y_acc, data[:, [4, 3]])
+    for bad in ("", "a,,b", [], ["a", " "]):
+        with pytest.raises(wb.InputError, match=r"^column names should be a non-empty list; "
+                                                r"got "):
+            read_record(path, time="t", inputs=bad, outputs="c,d")

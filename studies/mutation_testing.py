@@ -320,7 +320,9 @@ def render(s: dict, equivalent: dict[str, str], diffs: dict[str, str]) -> tuple[
         score_pct=f"{100 * s['score']:.1f}", killed=s["killed"], scored=s["scored"],
         target_pct=f"{100 * s['target']:.0f}", verdict=verdict, module_table=table,
         survivor_summary=survivor_summary, equivalent_summary=equivalent_summary,
-        command="make mutation", max_children=s["max_children"],
+        command=(f"python -m studies.mutation_testing --sample {s['sample']['size']} --seed "
+                 f"{s['sample']['seed']}" if s["sample"] else "make mutation"),
+        max_children=s["max_children"],
         wall_min=f"{s['wall_s'] / 60:.0f}" if s["wall_s"] else "(not rerun: --report-only)",
         disabled=", ".join(f"`{t}`" for t in s["disabled_mutation_types"]) or "none",
         planted_files=", ".join(f"`{f}`" for f in PLANTED_TESTS),

@@ -37,18 +37,14 @@ try:
 except ImportError:  # pragma: no cover
     from paths import REPO_ROOT, report_dir, write_outputs
 
-import numpy as np
+from mutmut.stats import status_by_exit_code  # exit code -> killed, survived, ...
+from scipy.stats import binomtest
 
 from workbench.reporting import environment, markdown_table, write_text
 
 MUTANTS = REPO_ROOT / "mutants"
 KILLED = ("killed", "timeout", "caught by type check", "segfault")
 NOT_KILLED = ("survived", "no tests")
-#: mutmut's exit-code meanings (mutmut.stats.status_by_exit_code, version 3)
-STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests",
-          34: "skipped", 36: "timeout", 37: "caught by type check", -24: "timeout",
-          24: "timeout", 152: "timeout", 255: "timeout", -11: "segfault", -9: "segfault",
-          None: "not checked"}
 TARGET_SCORE = 0.90
 
 TEMPLATE = string.Template("""\
@@ -105,16 +101,17 @@ def read_results(mutants: Path = MUTANTS, only: set[str] | None = None
     for meta in sorted(mutants.glob("workbench/**/*.py.meta")):
         module = meta.relative_to(mutants).as_posix()[: -len(".meta")]
         codes = json.loads(meta.read_text())["exit_code_by_key"]
-        results[module] = {name: STATUS.get(code, "suspicious") for name, code in codes.items()
+        results[module] = {name: status_by_exit_code[code] for name, code in codes.items()
                            if only is None or name in only}
     return results
 
 
-def score(statuses) -> tuple[int, int]:
-    """(killed, scored) over the statuses given."""
-    c = Counter(statuses)
+def score(statuses: dict[str, str], equivalent) -> tuple[int, int]:
+    """(killed, scored) over ``{mutant: status}``; equivalent survivors are not scored."""
+    c = Counter(statuses.values())
     killed = sum(c[s] for s in KILLED)
-    return killed, killed + sum(c[s] for s in NOT_KILLED)
+    survived = sum(1 for n, s in statuses.items() if s in NOT_KILLED and n not in equivalent)
+    return killed, killed + survived
 
 
 def mutant_diff(name: str) -> str:
@@ -220,7 +217,7 @@ def run_named(names: list[str], jobs: int) -> dict[str, str]:
                                  capture_output=True, text=True, timeout=budget)
         except subprocess.TimeoutExpired:
             return name, "timeout"
-        return name, STATUS.get(out.returncode, "suspicious")
+        return name, status_by_exit_code[out.returncode]
 
     done: dict[str, str] = {}
     partial = MUTANTS / "sample_results.partial.jsonl"  # kept up to date: a cut run still counts
@@ -233,37 +230,32 @@ def run_named(names: list[str], jobs: int) -> dict[str, str]:
     return done
 
 
-def run_mutmut(max_children: int, names: list[str] | None = None) -> float:
-    """Run mutmut on every mutant, or on `names` only (their earlier results are redone)."""
+def run_mutmut(max_children: int) -> float:
+    """Run mutmut's own runner on every mutant."""
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children),
-                    *(names or [])], cwd=REPO_ROOT, env=_ENV, check=True)
+    subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(max_children)],
+                   cwd=REPO_ROOT, env=_ENV, check=True)
     return time.perf_counter() - t0
 
 
-def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+def wilson_interval(k: int, n: int) -> tuple[float, float]:
     """95 % Wilson score interval of a proportion k / n (the score of a random sample)."""
     if n == 0:
         return 0.0, 1.0
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return float(centre - half), float(centre + half)
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def summarize(results, equivalent, *, wall_s, max_children, sample=None) -> dict:
     config = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]
     modules = {}
     for module, statuses in results.items():
-        killed, scored = score(statuses.values())
-        scored -= sum(1 for n, st in statuses.items() if st in NOT_KILLED and n in equivalent)
+        killed, scored = score(statuses, equivalent)
         modules[module] = {"total": len(statuses), "killed": killed, "scored": scored,
                            "score": killed / scored if scored else 1.0,
                            "by_status": dict(Counter(statuses.values()))}
-    all_statuses = [s for st in results.values() for s in st.values()]
-    killed, scored = score(all_statuses)
-    scored -= sum(1 for st in results.values() for n, s in st.items()
-                  if s in NOT_KILLED and n in equivalent)  # equivalent mutants: not scored
+    all_statuses = {n: s for st in results.values() for n, s in st.items()}
+    killed, scored = score(all_statuses, equivalent)
     survivors = sorted(name for st in results.values() for name, s in st.items()
                        if s in NOT_KILLED)
     return {

@@ -18,7 +18,7 @@ def csv_record(tmp_path_factory, plant):
 
 
 MODEL_MATRICES = ("A", "B", "C_acc", "D_acc", "v", "x0")
-DESIGN_MATRICES = ("K", "L", "P", "Y", "A_c", "B_c", "C_c", "B_cy", "B_cr")
+DESIGN_MATRICES = ("K", "L", "P", "Y", "B_cy", "B_cr")  # A_c, B_c, C_c: the controller's A, B, C
 
 
 def assert_same_model(got, want, atol=1e-12):

@@ -91,3 +91,86 @@ def test_identification_rejects_an_order_the_data_cannot_support(plant):
     d = wb.simulate_experiment(one, duration=5.0, seed=0, bias=(1.0,))
     with pytest.raises(wb.NumericalError, match="support fewer than 6 states"):
         wb.identify_inertance(d.u, d.y_acc, 1e-3, 6, block_rows=10)
+
+
+# --- the fast routes of issue 12 (Gram/Cholesky factor, separated output least squares) -------
+
+def _noisy_chain_record(masses, forces, noise, seed, n_samples=3000):
+    """A record of a chain that is not the paper's, with measurement noise (full-rank Hankel)."""
+    k = [2.0 + i for i in range(len(masses))]
+    c = [0.1 * (i + 1) for i in range(len(masses))]
+    plant = wb.chain_plant(masses, k, c, forces, ts=0.02)
+    data = wb.simulate_experiment(plant, duration=n_samples * 0.02, seed=seed, noise_std=noise)
+    return plant, data
+
+
+@pytest.mark.parametrize("lagged", [False, True], ids=["hankel product", "lagged products"])
+def test_gram_factor_is_the_qr_factor(monkeypatch, lagged):
+    from workbench import identification as ident
+
+    _, data = _noisy_chain_record([1.0, 2.0, 0.5], [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]],
+                                  0.05, seed=3)
+    sizes = {}
+    if lagged:  # the route of large records, forced on this small one
+        real = ident._lagged_gram
+
+        def spy(z, rows, cols):
+            sizes["called"] = True
+            return real(z, rows, cols)
+
+        monkeypatch.setattr(ident, "_lagged_gram", spy)
+        monkeypatch.setattr(ident, "SMALL_HANKEL", 0)
+    R_gram = ident._gram_factor(data.u, data.y_acc, 12)
+    R_qr = ident._qr_factor(data.u, data.y_acc, 12)
+    assert R_gram is not None
+    if lagged:
+        assert sizes == {"called": True}
+    # Rows of a triangular factor are fixed up to sign; measured 1e-14 relative.
+    signs = np.sign(np.diag(R_gram)) * np.sign(np.diag(R_qr))
+    assert_allclose(R_gram * signs[:, None], R_qr, rtol=0, atol=1e-11 * np.abs(R_qr).max())
+
+
+def test_gram_route_is_refused_on_noise_free_records(id_data):
+    from workbench import identification as ident
+
+    # Rank-deficient Hankel matrix: the Cholesky factor fails or is too ill-conditioned, and
+    # the QR gives the round-off-level model of the tests above.
+    assert ident._gram_factor(id_data.u, id_data.y_acc, 20) is None
+
+
+@pytest.mark.parametrize("forces, n_out", [([[1.0], [0.0]], 2), ([[1.0]], 1),
+                                           ([[1.0, 0.0], [0.0, 1.0], [0.5, 0.5]], 3)],
+                         ids=["p=2 (projected)", "p=1 (direct)", "p=3, m=2"])
+def test_separated_output_fit_equals_the_whole_least_squares(forces, n_out):
+    from workbench import identification as ident
+
+    masses = [1.0, 0.7, 1.3][:n_out]
+    plant, data = _noisy_chain_record(masses, forces, 0.002, seed=5, n_samples=1500)
+    model = wb.identify_inertance(data.u, data.y_acc, plant.ts, plant.n_states, block_rows=15)
+    assert np.abs(np.linalg.eigvals(model.A)).max() < 1.0  # a sound model, well conditioned Φ
+    # The whole problem vec(y) = Φ θ, solved as it stands (no separation, no scaling tricks).
+    Phi = ident.output_regressors(model.A, model.C_acc, data.u)
+    theta = np.linalg.lstsq(Phi, data.y_acc.ravel(), rcond=None)[0]
+    n, m, p = plant.n_states, plant.n_inputs, plant.n_outputs
+    ref = np.concatenate([model.x0, model.B.ravel(order="F"), model.D_acc.ravel(order="F"),
+                          model.v])
+    assert ref.shape == theta.shape == (n + n * m + p * m + p,)
+    assert_allclose(ref, theta, rtol=1e-8, atol=1e-10 * np.abs(theta).max())
+
+
+def test_more_outputs_than_states_uses_the_factor_of_C():
+    from workbench import identification as ident
+
+    # p = 4 accelerometers, n = 2 states identified: Q_c R_c route; the answer is the whole
+    # least squares' answer.
+    plant, data = _noisy_chain_record([1.0, 2.0], [[1.0], [0.0]], 0.01, seed=8, n_samples=1500)
+    y = np.hstack([data.y_acc, data.y_acc @ np.array([[1.0, 0.5], [-0.3, 2.0]])])
+    model = wb.identify_inertance(data.u, y, plant.ts, 2, block_rows=10)
+    Phi = ident.output_regressors(model.A, model.C_acc, data.u)
+    theta = np.linalg.lstsq(Phi, y.ravel(), rcond=None)[0]
+    ref = np.concatenate([model.x0, model.B.ravel(order="F"), model.D_acc.ravel(order="F"),
+                          model.v])
+    assert_allclose(ref, theta, rtol=1e-8, atol=1e-10 * np.abs(theta).max())
+    fit = ident.fit_statistics(y, ident.simulate_output(model.A, model.B, model.C_acc,
+                                                        model.D_acc, model.v, model.x0, data.u))
+    assert_allclose(fit["fit_percent"], model.fit_percent, rtol=0, atol=1e-9)

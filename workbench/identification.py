@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 
 import control
 import numpy as np
+import scipy.fft
 import scipy.linalg
-import scipy.signal
 
 from ._results import Result
 from ._validation import as_int, as_positive_scalar, as_record
@@ -112,19 +112,113 @@ def _block_hankel(x: np.ndarray, start: int, rows: int, cols: int) -> np.ndarray
 
 
 def _projected_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray:
-    """PO-MOESP: the L32 block of the LQ factor of centered [U_f; U_p; Y_p; Y_f]."""
-    n, m = u.shape
+    """PO-MOESP: the L32 block of the LQ factor of centered [U_f; U_p; Y_p; Y_f].
+
+    The triangular factor comes from the Cholesky factor of the Gram matrix ``H Hᵀ`` built
+    from lagged products of the record (the block-Hankel structure, as SLICOT's IB01MD with
+    ALG = 'C'), which needs O(N (m + p)² s) operations instead of the QR's O(N (m + p)² s²).
+    Squaring the matrix squares its condition number, so the factor is kept only when it is
+    well conditioned (reciprocal condition number ≥ :data:`GRAM_RCOND`, which bounds the
+    relative error the squaring adds by about 1e-8); otherwise, as on noise-free records, the
+    QR of the Hankel matrix is used, as SLICOT also falls back to it.
+    """
+    m = u.shape[1]
     p = y.shape[1]
-    cols = n - 2 * s + 1
+    R = _gram_factor(u, y, s)
+    if R is None:
+        R = _qr_factor(u, y, s)
+    L = R.T
+    i1, i2 = m * s, m * s + (m + p) * s
+    return L[i2:, i1:i2]
+
+
+#: Hankel matrices up to this many entries are built for the Gram matrix (one product);
+#: larger ones are not, the Gram matrix comes from lagged products (:func:`_lagged_gram`).
+SMALL_HANKEL = 1 << 21
+
+#: Smallest reciprocal condition number (LAPACK dtrcon, 1-norm) of the Gram matrix's Cholesky
+#: factor that :func:`_projected_factor` accepts; below it the QR of the Hankel matrix is used.
+GRAM_RCOND = 1e-10
+
+
+def _hankel_order(m: int, p: int, s: int) -> np.ndarray:
+    """Rows of [U_f; U_p; Y_p; Y_f] in the 2s-block Hankel matrix of z = [u, y]."""
+    c = m + p
+    past, future = np.arange(s)[:, None] * c, np.arange(s, 2 * s)[:, None] * c
+    u_ch, y_ch = np.arange(m), m + np.arange(p)
+    return np.concatenate([(future + u_ch).ravel(), (past + u_ch).ravel(),
+                           (past + y_ch).ravel(), (future + y_ch).ravel()])
+
+
+def _gram_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray | None:
+    """Upper Cholesky factor R of the centered, scaled Gram matrix (Rᵀ R = H Hᵀ), or None."""
+    z = np.hstack([u, y])
+    z = z - z.mean(axis=0)  # the Hankel rows are centered anyway; this keeps the sums small
+    rows, cols = 2 * s, z.shape[0] - 2 * s + 1
+    if rows * z.shape[1] * cols <= SMALL_HANKEL:  # a small Hankel matrix: one product
+        hankel = np.lib.stride_tricks.sliding_window_view(z, cols, axis=0).reshape(-1, cols)
+        mu = hankel.mean(axis=1)
+        gram = hankel @ hankel.T - cols * np.outer(mu, mu)
+    else:
+        gram = _lagged_gram(z, rows, cols)
+    order = _hankel_order(u.shape[1], y.shape[1], s)
+    gram = gram[np.ix_(order, order)] / cols
+    R, info = scipy.linalg.lapack.dpotrf(gram, lower=0, clean=1)
+    if info != 0:  # not numerically positive definite
+        return None
+    rcond, info = scipy.linalg.lapack.dtrcon(R, norm="1", uplo="U", diag="N")
+    if info != 0 or not rcond >= GRAM_RCOND:
+        return None
+    return R
+
+
+def _lagged_gram(z: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """``H Hᵀ`` of the centered `rows`-block Hankel matrix of z, from its lagged products.
+
+    O(N c² rows) operations and no Hankel matrix; block (i, j) is in rows i·c … of the result.
+    """
+    c = z.shape[1]
+    G = np.empty((rows, rows, c, c))
+    # First block row: G[0, d] = Σ_t z(t) z(t + d)ᵀ over the window t < cols.
+    head = z[:cols].T
+    for d in range(rows):
+        G[0, d] = head @ z[d:d + cols]
+    # Along each diagonal the window slides by one sample:
+    # G[i + 1, i + 1 + d] = G[i, i + d] + z(i + cols) z(i + d + cols)ᵀ − z(i) z(i + d)ᵀ,
+    # so G[i, i + d] = G[0, d] + Σ_{l<i} (those updates): one cumulative sum for all d.
+    pad = np.vstack([z, np.zeros((rows, c))])  # entries past the end meet only unused (l, d)
+    lag = np.arange(rows - 1)[:, None] + np.arange(rows)[None, :]  # l + d
+    steps = (pad[cols:cols + rows - 1, None, :, None] * pad[cols + lag][:, :, None, :]
+             - z[:rows - 1, None, :, None] * pad[lag][:, :, None, :])
+    sums = np.cumsum(steps, axis=0)  # [i - 1, d]
+    i, d = np.nonzero(np.add.outer(np.arange(1, rows), np.arange(rows)) < rows)
+    G[i + 1, i + 1 + d] = G[0, d] + sums[i, d]
+    upper = (np.arange(rows)[:, None] <= np.arange(rows))[:, :, None, None]
+    G = np.where(upper, G, G.transpose(1, 0, 3, 2))
+    # Center every Hankel row: subtract the product of the window means.
+    csum = np.vstack([np.zeros(c), np.cumsum(z, axis=0)])
+    mu = ((csum[cols:cols + rows] - csum[:rows]) / cols).reshape(-1)  # window means
+    return G.transpose(0, 2, 1, 3).reshape(rows * c, rows * c) - cols * np.outer(mu, mu)
+
+
+def _qr_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray:
+    """Upper triangular factor of the QR of the centered, scaled Hankel matrix's transpose."""
+    n_samples, m = u.shape
+    p = y.shape[1]
+    check_memory(2 * 8.0 * (2 * m + 2 * p) * s * n_samples,
+                 f"the QR of the Hankel matrices of {n_samples} samples of {m} force(s) and {p} "
+                 f"acceleration(s) with block_rows={s} (the record's Gram matrix is too "
+                 f"ill-conditioned for the faster Cholesky route)",
+                 "Use fewer samples (a shorter record), decimate it (identify_decimated, "
+                 "--decimate), or fewer block rows.")
+    cols = n_samples - 2 * s + 1
     H = np.vstack([_block_hankel(u, s, s, cols), _block_hankel(u, 0, s, cols),
                    _block_hankel(y, 0, s, cols), _block_hankel(y, s, s, cols)])
     # Projecting out the single ones row of the constant input = centering every Hankel row.
     H -= H.mean(axis=1, keepdims=True)
     H /= np.sqrt(cols)
     R = scipy.linalg.qr(H.T, mode="r", check_finite=False)[0]
-    L = R[: H.shape[0], :].T
-    i1, i2 = m * s, m * s + (m + p) * s
-    return L[i2:, i1:i2]
+    return R[: H.shape[0], :]
 
 
 def hankel_singular_values(u, y_acc, *, block_rows: int = 20) -> np.ndarray:
@@ -158,6 +252,43 @@ def _check_record_length(u: np.ndarray, y: np.ndarray, s: int) -> None:
                          f"{need + 2 * s - 1}.")
 
 
+def _powers(A: np.ndarray, first: np.ndarray, n_samples: int) -> np.ndarray:
+    """``first A^k`` for k < N by doubling: log₂ N vectorized products."""
+    q, n = first.shape
+    out = np.empty((n_samples * q, n))  # rows (k, r): one 2-D product per doubling
+    out[:q] = first
+    length, A_pow = 1, np.asarray(A, dtype=float)
+    while length < n_samples:
+        k = min(length, n_samples - length)
+        out[length * q:(length + k) * q] = out[:k * q] @ A_pow
+        A_pow = A_pow @ A_pow
+        length *= 2
+    return out.reshape(n_samples, q, n)
+
+
+def _shared_regressors(A: np.ndarray, C: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Regressors of x0 and vec(B), shape (N, p, n + n·m): the columns every output shares.
+
+    ``[k, r, :n]`` is ``C_r A^k`` and column i of the B[:, j] block is
+    ``Σ_{t<k} C_r A^(k-1-t) e_i u_j(t)``, the FFT convolution of the impulse responses with
+    u_j.  `C` may be any (q, n) matrix: the fit uses the triangular factor of C when there are
+    more outputs than states.
+    """
+    n_samples, m = u.shape
+    p, n = C.shape
+    out = np.empty((n_samples, p, n + m * n))
+    out[:, :, :n] = H = _powers(A, np.asarray(C, dtype=float), n_samples)
+    # [k, r, j, i]: response of y_r to B[i, j]; vec(B) column-major is index i + n*j.
+    forced = out[:, :, n:].reshape(n_samples, p, m, n)
+    forced[0] = 0.0
+    # One FFT convolution of every impulse response with every input (linear: length 2N - 1).
+    length = scipy.fft.next_fast_len(2 * n_samples - 1, real=True)
+    spec = (scipy.fft.rfft(H, n=length, axis=0)[:, :, None, :]
+            * scipy.fft.rfft(u, n=length, axis=0)[:, None, :, None])
+    forced[1:] = scipy.fft.irfft(spec, n=length, axis=0)[:n_samples - 1]
+    return out
+
+
 def output_regressors(A: np.ndarray, C: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Regressor Φ of shape (N·p, n + n·m + p·m + p) with ``vec(y) = Φ θ``.
 
@@ -171,31 +302,24 @@ def output_regressors(A: np.ndarray, C: np.ndarray, u: np.ndarray) -> np.ndarray
     replaced was 4.6× (two-mass, 60 000 samples) to 24× (20 states, 10 inputs) slower.
     """
     n_samples, m = u.shape
-    p, n = C.shape
-    H = np.empty((n_samples, p, n))  # H[k] = C A^k
-    H[0] = C
-    length, A_pow = 1, np.asarray(A, dtype=float)
-    while length < n_samples:
-        k = min(length, n_samples - length)
-        H[length:length + k] = H[:k] @ A_pow
-        A_pow = A_pow @ A_pow
-        length *= 2
-    forced = np.zeros((n_samples, p, m, n))  # [k, r, j, i]: response of y_r to B[i, j]
-    for j in range(m):
-        conv = scipy.signal.fftconvolve(H, u[:, j, None, None], mode="full", axes=0)
-        forced[1:, :, j, :] = conv[:n_samples - 1]
+    p = C.shape[0]
     D_cols = np.zeros((n_samples, p, p * m))
     for j in range(m):
         for r in range(p):
             D_cols[:, r, r + p * j] = u[:, j]
-    # vec(B) column-major: index i + n*j, which is the (j, i) order of `forced`.
-    cols = [H, forced.reshape(n_samples, p, m * n), D_cols,
-            np.broadcast_to(np.eye(p), (n_samples, p, p))]
+    cols = [_shared_regressors(A, C, u), D_cols, np.broadcast_to(np.eye(p), (n_samples, p, p))]
     return np.concatenate(cols, axis=2).reshape(n_samples * p, -1)
 
 
 def fit_output_parameters(A, C, u, y, *, estimate_bias: bool = True) -> dict:
     """Step 2 of the module docstring: x0, B, D_acc and v by linear least squares, A and C fixed.
+
+    The least squares ``vec(y) = Φ θ`` of :func:`output_regressors` is solved by separating
+    the per-output parameters (row r of D_acc and v_r multiply the same regressor
+    ``W = [u, 1]`` in every output): they are projected out (Frisch–Waugh–Lovell), x0 and B
+    come from the projected problem of n + n·m unknowns, and then D_acc and v from W.  The
+    solution is the one of the whole problem; the work is O(N p (n + n m)²) instead of
+    O(N p (n + n m + p m + p)²), which on 28 outputs was 90 % of the identification time.
 
     Parameters
     ----------
@@ -222,24 +346,50 @@ def fit_output_parameters(A, C, u, y, *, estimate_bias: bool = True) -> dict:
     """
     n_samples, m = u.shape
     p, n = C.shape
-    Phi = output_regressors(A, C, u)
-    if not estimate_bias:
-        Phi = Phi[:, :-p]
-    # Column scaling makes the least squares well conditioned (x0, B, D, v differ in scale).
-    scale = np.linalg.norm(Phi, axis=0)
-    scale[scale == 0] = 1.0
-    theta, _, rank, _ = np.linalg.lstsq(Phi / scale, y.ravel(), rcond=None)
-    if rank < Phi.shape[1]:
+    W = np.hstack([u, np.ones((n_samples, 1))]) if estimate_bias else u
+    n_total = n + n * m + p * m + (p if estimate_bias else 0)
+    # More outputs than states: C = Q_c R_c, and the rows of output combination Q_cᵀ y carry
+    # everything x0 and B explain (an orthogonal change of the rows of every sample).
+    if p > n:
+        Q_c, F = np.linalg.qr(C)
+        target = y @ Q_c
+    else:
+        Q_c, F, target = None, C, y
+    Psi = _shared_regressors(A, F, u)  # (N, q, n_s), q = min(p, n)
+    q, n_s = Psi.shape[1:]
+    if p == 1:  # nothing to separate: one least squares on [Ψ, W]
+        sol, rank = _scaled_lstsq(np.hstack([Psi[:, 0, :], W]), y[:, 0])
+        theta, coef = sol[:n_s], sol[n_s:, None]
+    else:
+        Q_w, R_w = np.linalg.qr(W)
+        sv_w = np.linalg.svd(R_w, compute_uv=False)  # the singular values of W
+        rank_w = int(np.sum(sv_w > sv_w[0] * max(W.shape) * np.finfo(float).eps))
+        flat = Psi.reshape(n_samples, q * n_s)
+        proj = (flat - Q_w @ (Q_w.T @ flat)).reshape(n_samples * q, n_s)
+        theta, rank_s = _scaled_lstsq(proj, (target - Q_w @ (Q_w.T @ target)).ravel())
+        rank = rank_s + p * rank_w
+    if rank < n_total:
         raise NumericalError(f"the final least-squares step for B, D, x0, v is rank-deficient "
-                             f"(rank {rank} of {Phi.shape[1]}): the input does not excite the "
+                             f"(rank {rank} of {n_total}): the input does not excite the "
                              f"system enough.")
-    theta = theta / scale
+    shared = Psi.reshape(n_samples * q, n_s) @ theta
+    shared = shared.reshape(n_samples, q) if Q_c is None else shared.reshape(n_samples, q) @ Q_c.T
+    if p > 1:
+        coef = scipy.linalg.solve_triangular(R_w, Q_w.T @ (y - shared))  # (n_w, p)
     x0 = theta[:n]
-    B = theta[n:n + n * m].reshape((n, m), order="F")
-    D = theta[n + n * m:n + n * m + p * m].reshape((p, m), order="F")
-    v = theta[n + n * m + p * m:] if estimate_bias else np.zeros(p)
+    B = theta[n:].reshape((n, m), order="F")
+    D = coef[:m].T
+    v = coef[m] if estimate_bias else np.zeros(p)
     return dict(x0=x0, B=B, D_acc=D, v=v,
-                **fit_statistics(y, (Phi @ theta).reshape(n_samples, p)))
+                **fit_statistics(y, shared + W @ coef))
+
+
+def _scaled_lstsq(M: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
+    """Least squares with unit-norm columns (x0, B, D, v differ in scale); solution and rank."""
+    scale = np.linalg.norm(M, axis=0)
+    scale[scale == 0] = 1.0
+    x, _, rank, _ = np.linalg.lstsq(M / scale, b, rcond=None)
+    return x / scale, int(rank)
 
 
 def fit_statistics(y, y_hat) -> dict:
@@ -282,9 +432,9 @@ def simulate_output(A, B, C, D, v, x0, u) -> np.ndarray:
     (N, p) ndarray
     """
     B, C, D = (np.asarray(M, dtype=float) for M in (B, C, D))
-    theta = np.concatenate([np.asarray(x0, float), B.ravel(order="F"), D.ravel(order="F"),
-                            np.asarray(v, float)])
-    return (output_regressors(A, C, u) @ theta).reshape(u.shape[0], C.shape[0])
+    theta = np.concatenate([np.asarray(x0, float), B.ravel(order="F")])
+    shared = _shared_regressors(A, C, u) @ theta
+    return shared + u @ D.T + np.asarray(v, float)
 
 
 def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
@@ -362,10 +512,15 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
 
 
 def _check_identification_memory(n_samples, m, p, s, order):
-    """The Hankel matrices (and the QR's copy) and the output least squares' regressors."""
-    hankel = 2.0 * (2 * m + 2 * p) * s * n_samples
-    regress = float(n_samples) * p * (2 * order + 2 * order * m + p * m + p + 4 * order)
-    check_memory(8.0 * max(hankel, regress),
+    """The Gram route's lagged products and the output least squares' regressors and spectra.
+
+    (The QR route, taken on ill-conditioned records, checks its Hankel matrices itself.)
+    """
+    c, q, n_s = m + p, min(p, order), order * (1 + m)
+    gram = 4.0 * (2 * s * c) ** 2 + 2.0 * (2 * s) ** 2 * c * c
+    # Ψ, its projection and scaled copy; the FFT spectra (padded to up to 4N) and product
+    regress = float(n_samples) * (3 * q * n_s + 8 * q * m * order + 4 * q * order + 4 * p)
+    check_memory(8.0 * max(gram, regress),
                  f"identifying order {order} from {n_samples} samples of {m} force(s) and {p} "
                  f"acceleration(s) with block_rows={s}",
                  "Use fewer samples (a shorter record), decimate it (identify_decimated, "

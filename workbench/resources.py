@@ -17,6 +17,10 @@ from .errors import ResourceError
 
 __all__ = ["memory_budget", "check_memory", "format_bytes"]
 
+#: Estimates up to this many bytes pass without asking the kernel (unless
+#: ``WORKBENCH_MEMORY_LIMIT`` is set, which is always honoured).
+SMALL_BYTES = 16 * 2**20
+
 _SUFFIX = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
 
 
@@ -97,6 +101,8 @@ def check_memory(nbytes: float, what: str, advice: str) -> None:
     ResourceError
         If the estimate exceeds the budget.
     """
+    if nbytes <= SMALL_BYTES and not os.environ.get("WORKBENCH_MEMORY_LIMIT", "").strip():
+        return  # any machine has this; not worth reading /proc/meminfo for
     budget = memory_budget()
     if nbytes > budget:
         raise ResourceError(f"{what} would need about {format_bytes(nbytes)} of memory; "

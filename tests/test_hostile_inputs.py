@@ -1220,7 +1220,7 @@ def test_sdps_of_a_large_loop_are_refused_before_they_start(monkeypatch):
                               C_acc=rng.standard_normal((m, n)), D_acc=np.zeros((m, m)),
                               v=np.zeros(m), x0=np.zeros(n), ts=1e-3,
                               singular_values=np.zeros(0))
-    design = wb.design_lqg(model, rng.standard_normal((m, n)))
+    design = wb.design_lqg(model, rng.standard_normal((m, n)), compliance_tol=None)
     monkeypatch.setenv("WORKBENCH_MEMORY_LIMIT", "64M")
     with pytest.raises(wb.ResourceError, match="--no-sdp"):
         wb.certify_design(design, sdp=True)

@@ -140,10 +140,11 @@ def test_gram_route_is_refused_on_noise_free_records(id_data):
 
 @pytest.mark.parametrize("forces, n_out", [([[1.0], [0.0]], 2), ([[1.0]], 1),
                                            ([[1.0, 0.0], [0.0, 1.0], [0.5, 0.5]], 3)],
-                         ids=["p=2 (projected)", "p=1 (direct)", "p=3, m=2"])
-def test_separated_output_fit_equals_the_whole_least_squares(forces, n_out):
+                         ids=["p=2", "p=1 (direct)", "p=3, m=2"])
+def test_separated_output_fit_equals_the_whole_least_squares(monkeypatch, forces, n_out):
     from workbench import identification as ident
 
+    monkeypatch.setattr(ident, "WHOLE_LS_ENTRIES", 0)  # the route of large records
     masses = [1.0, 0.7, 1.3][:n_out]
     plant, data = _noisy_chain_record(masses, forces, 0.002, seed=5, n_samples=1500)
     model = wb.identify_inertance(data.u, data.y_acc, plant.ts, plant.n_states, block_rows=15)
@@ -158,9 +159,10 @@ def test_separated_output_fit_equals_the_whole_least_squares(forces, n_out):
     assert_allclose(ref, theta, rtol=1e-8, atol=1e-10 * np.abs(theta).max())
 
 
-def test_more_outputs_than_states_uses_the_factor_of_C():
+def test_more_outputs_than_states_uses_the_factor_of_C(monkeypatch):
     from workbench import identification as ident
 
+    monkeypatch.setattr(ident, "WHOLE_LS_ENTRIES", 0)
     # p = 4 accelerometers, n = 2 states identified: Q_c R_c route; the answer is the whole
     # least squares' answer.
     plant, data = _noisy_chain_record([1.0, 2.0], [[1.0], [0.0]], 0.01, seed=8, n_samples=1500)

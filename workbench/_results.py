@@ -19,11 +19,12 @@ of an array is ambiguous").
 from __future__ import annotations
 
 import dataclasses
+import sys
 
-import control
 import numpy as np
 
 __all__ = ["Result", "values_equal"]
+
 
 def values_equal(a, b) -> bool:
     """Equality by value for the kinds of values results hold.
@@ -45,7 +46,9 @@ def values_equal(a, b) -> bool:
             return bool(np.array_equal(a, b, equal_nan=True))
         except TypeError:  # non-numeric dtypes have no NaN
             return bool(np.array_equal(a, b))
-    if isinstance(a, control.StateSpace) or isinstance(b, control.StateSpace):
+    control = sys.modules.get("control")  # not imported: nothing here is a StateSpace
+    if control is not None and (isinstance(a, control.StateSpace)
+                                or isinstance(b, control.StateSpace)):
         return (isinstance(a, control.StateSpace) and isinstance(b, control.StateSpace)
                 and a.dt == b.dt
                 and all(values_equal(np.asarray(getattr(a, k)), np.asarray(getattr(b, k)))

@@ -7,11 +7,14 @@ with a message naming the argument, what was found and what was expected.
 from __future__ import annotations
 
 import numbers
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 
 from .errors import InputError
+
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["as_vector", "as_matrix", "as_signal", "as_positive_scalar", "as_int",
            "as_discrete_system", "as_real_array"]
@@ -158,6 +161,8 @@ def as_discrete_system(value, name: str, *, ts: float | None = None,
     Accepts a `control.StateSpace` or `control.TransferFunction`.  A system with ``dt=True``
     (unspecified sampling time) takes `ts`; a system with another sampling time is rejected.
     """
+    import control
+
     if isinstance(value, control.TransferFunction):
         value = control.ss(value)
     if not isinstance(value, control.StateSpace):

@@ -17,6 +17,7 @@ and the TOML keys; it is the one place they are written.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 import time
@@ -25,9 +26,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .compliance import COMPLIANCE_METHODS
+from ._choices import (
+    COMPLIANCE_METHODS,
+    DEFAULT_COMPLIANCE_TOL,
+    DEFAULT_E_U,
+    DEFAULT_EPS,
+    DEFAULT_ORDER,
+    VARIANTS,
+)
 from .errors import InputError, NumericalError, WorkbenchError
-from .standard_problem import DEFAULT_E_U, DEFAULT_EPS, VARIANTS
 
 __all__ = ["main", "read_config", "read_plant", "HELP_EPILOG"]
 
@@ -222,9 +229,14 @@ def _out(args, kind, suffixes, *inputs):
                           inputs=[i for i in inputs if i is not None and str(i) != "paper"])
 
 
+def _order(text: str):
+    """``--order``: a positive integer or ``auto``."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    return _number(int)(text)
+
+
 def _cmd_identify(args):
-    import workbench as wb
-    from workbench import files
     from workbench.records import read_record
 
     out = _out(args, "model", (".npz",), args.data)
@@ -235,28 +247,106 @@ def _cmd_identify(args):
     _progress(args, f"reading {args.data}")
     rec = read_record(args.data, ts=args.ts, time=args.time, inputs=args.inputs,
                       outputs=args.outputs)
+    if not args.json:  # the columns used, before anything slow is imported
+        print(f"read {args.data}: {rec.describe()}", flush=True)
+    import workbench as wb
+    from workbench import files
+    from workbench.quality import identification_summary, summary_text
+
     u, y, ts = rec.u, rec.y_acc, rec.ts
-    _progress(args, f"identifying order {args.order} from {u.shape[0]} samples")
+    order_given = args.order is not None
+    order = DEFAULT_ORDER if args.order is None else args.order
+    if order == "auto":
+        sv = wb.hankel_singular_values(u[::args.hold] if args.hold > 1 else u,
+                                       y[::args.hold] if args.hold > 1 else y,
+                                       block_rows=args.block_rows)
+        order = wb.suggest_order(sv, max_order=min(sv.size - 1, 30))
+    _progress(args, f"identifying order {order} from {u.shape[0]} samples")
     if args.hold > 1:
-        model = wb.identify_multirate(u, y, ts, args.order, hold=args.hold,
+        model = wb.identify_multirate(u, y, ts, order, hold=args.hold,
                                       block_rows=args.block_rows)
     elif args.decimate > 1:
-        model = wb.identify_decimated(u, y, ts, args.order, factor=args.decimate,
-                                      block_rows=args.block_rows)
+        with _warnings_as_notes():
+            model = wb.identify_decimated(u, y, ts, order, factor=args.decimate,
+                                          block_rows=args.block_rows)
     else:
-        model = wb.identify_inertance(u, y, ts, args.order, block_rows=args.block_rows)
+        model = wb.identify_inertance(u, y, ts, order, block_rows=args.block_rows,
+                                      noise_model=True)
     _progress(args, f"fitting the compliance ({args.compliance})")
     comp = wb.compliance_from_inertance(model, method=args.compliance)
-    config = {"order": args.order, "block_rows": args.block_rows, "hold": args.hold,
-              "decimate": args.decimate, "compliance": args.compliance, "data": str(args.data),
-              "columns": rec.columns}
+    summary = identification_summary(model, comp, u, y, order_given=order_given)
+    config = {"order": order, "order_given": order_given, "block_rows": args.block_rows,
+              "hold": args.hold, "decimate": args.decimate, "compliance": args.compliance,
+              "data": str(args.data), "columns": rec.columns,
+              "ignored_columns": rec.ignored, "ts_source": rec.ts_source,
+              "compliance_check": summary["compliance"], "warnings": summary["warnings"]}
     files.save_model(out, model, comp, config=config)
     result = {"out": str(args.out), "order": model.order, "ts": model.ts, "v": model.v,
               "fit_percent": model.fit_percent, "A": model.A, "C_pos": comp.C_pos,
-              "columns": rec.columns, "ignored_columns": rec.ignored, "ts_source": rec.ts_source}
-    _emit(args, result, f"read {args.data}: {rec.describe()}\n"
-                        f"identified order {model.order} at ts={model.ts:g} s, bias "
-                        f"{np.round(model.v, 6).tolist()}, wrote {args.out}")
+              "columns": rec.columns, "ignored_columns": rec.ignored, "ts_source": rec.ts_source,
+              "quality": summary}
+    _emit(args, result, f"identified order {model.order} at ts={model.ts:g} s, bias "
+                        f"{np.round(model.v, 6).tolist()}\n{summary_text(summary)}\n"
+                        f"wrote {args.out}")
+    return EXIT_OK
+
+
+@contextlib.contextmanager
+def _warnings_as_notes():
+    """Silence :class:`WorkbenchWarning` s: the summary prints them as ``warning:`` lines."""
+    import warnings
+
+    from .errors import WorkbenchWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", WorkbenchWarning)
+        yield
+
+
+def _cmd_validate(args):
+    from workbench.records import read_record
+
+    rec = read_record(args.data, ts=args.ts, time=args.time, inputs=args.inputs,
+                      outputs=args.outputs)
+    if not args.json:
+        print(f"read {args.data}: {rec.describe()}", flush=True)
+    import workbench as wb
+    from workbench import files
+
+    model, comp, meta = files.load_model(args.model)
+    if abs(rec.ts - model.ts) > 1e-9 * model.ts:
+        raise InputError(f"{args.data}: sampled at {rec.ts:g} s; the model {args.model} is at "
+                         f"{model.ts:g} s (validate on a record at the model's rate).")
+    val = wb.validate_model(model, rec.u, rec.y_acc)
+    lines = ["simulation fit per output: " + ", ".join(f"{f:.2f} %" for f in val.fit_percent)]
+    if val.prediction_fit_percent is not None:
+        lines.append("one-step prediction fit per output: "
+                     + ", ".join(f"{f:.2f} %" for f in val.prediction_fit_percent))
+    else:
+        why = (model.settings.get("noise_model") or {}).get(
+            "none", "the model file has no noise model")
+        lines.append(f"one-step prediction: not available ({why})")
+    lines.append("residual whiteness per output: " + ", ".join(f"{w:.2f}" for w in val.whiteness)
+                 + " (0.99 expected); input correlation: "
+                 + ", ".join(f"{c:.2f}" for c in val.input_correlation))
+    check = None
+    if comp is not None:
+        check = wb.check_compliance(model, comp)
+        lines.append(check.describe())
+    if args.figure is not None:
+        fig_out = _out(argparse.Namespace(out=args.figure, force=args.force), "figure",
+                       (".png",), args.model, args.data)
+        from workbench.reporting import validation_figure
+
+        validation_figure(fig_out, rec, val, title=f"{args.model} on {args.data}")
+        lines.append(f"wrote {args.figure}")
+    result = {"fit_percent": val.fit_percent, "prediction_fit_percent":
+              val.prediction_fit_percent, "whiteness": val.whiteness,
+              "input_correlation": val.input_correlation, "v": val.v,
+              "compliance_trusted": None if check is None else check.trusted,
+              "columns": rec.columns, "figure": None if args.figure is None
+              else str(args.figure)}
+    _emit(args, result, "\n".join(lines))
     return EXIT_OK
 
 
@@ -291,16 +381,24 @@ def _cmd_design(args):
     if comp is None or cfg["compliance"] != stored:
         comp = wb.compliance_from_inertance(model, method=cfg["compliance"])
     _progress(args, "solving the control and estimator Riccati equations")
+    tol = None if args.allow_untrusted_compliance else args.compliance_tol
     design = wb.design_lqg(model, comp, E_u=cfg["E_u"], eps=cfg["eps"], variant=cfg["variant"],
-                           force_noise=cfg["force_noise"])
+                           force_noise=cfg["force_noise"], compliance_tol=tol)
+    check = design.settings.get("compliance_check")
     files.save_design(out, design, model, comp, config=cfg)
     c, e = design.control_riccati, design.estimator_riccati
     result = {"out": str(args.out), "config": cfg, "K": design.K, "L": design.L,
               "control_residual": c.relative_residual, "estimator_residual": e.relative_residual,
               "control_rho": c.spectral_radius, "estimator_rho": e.spectral_radius}
+    note = ""
+    if check is not None:
+        result["compliance_check"] = check
+        note = (f"; compliance error {100 * check['band_error']:.3g} % in the command band"
+                + ("" if check["trusted"] else " (NOT trusted; designed on it because of "
+                   "--allow-untrusted-compliance)"))
     _emit(args, result, f"designed on the {cfg['compliance']} compliance: control residual "
                         f"{c.relative_residual:.1e}, estimator residual "
-                        f"{e.relative_residual:.1e}; wrote {args.out}")
+                        f"{e.relative_residual:.1e}{note}; wrote {args.out}")
     return EXIT_OK
 
 
@@ -478,7 +576,10 @@ def _parser():
                     help="the force columns in channel order, e.g. F_left,F_right")
     sp.add_argument("--outputs", type=_column_list, default=None, metavar="COL,COL",
                     help="the acceleration columns in channel order")
-    sp.add_argument("--order", type=_number(int), default=4, help="model order n")
+    sp.add_argument("--order", type=_order, default=None,
+                    help=f"model order n, or 'auto' for suggest_order's choice from the Hankel "
+                         f"singular values (default: {DEFAULT_ORDER}, with a warning when the "
+                         f"singular values disagree)")
     sp.add_argument("--block-rows", type=_number(int), default=20,
                     help="block rows of the Hankel matrices")
     sp.add_argument("--hold", type=_number(int), default=1,
@@ -496,6 +597,27 @@ def _parser():
     sp.add_argument("--config", type=Path, default=None,
                     help="design TOML with a [design] table (keys below)")
     sp.add_argument("--out", type=Path, default=Path("design.npz"), help="design file to write")
+    sp.add_argument("--compliance-tol", type=_number(float), default=DEFAULT_COMPLIANCE_TOL,
+                    help="largest relative compliance error in the command band the design "
+                         "accepts (against the double integral of the inertance)")
+    sp.add_argument("--allow-untrusted-compliance", action="store_true",
+                    help="design even on a compliance that fails that check (the design file "
+                         "records it)")
+
+    sp = add("validate", _cmd_validate, "score a model file on a held-out record: simulation "
+                                        "and one-step prediction fit, residual whiteness, "
+                                        "input correlation, compliance check", writes=True)
+    sp.add_argument("model", type=Path, help="model file written by identify")
+    sp.add_argument("data", type=Path, help="held-out record (CSV or .npz, as for identify)")
+    sp.add_argument("--ts", type=_number(float), default=None, help="as for identify")
+    sp.add_argument("--time", default=None, metavar="COLUMN", help="as for identify")
+    sp.add_argument("--inputs", type=_column_list, default=None, metavar="COL,COL",
+                    help="as for identify")
+    sp.add_argument("--outputs", type=_column_list, default=None, metavar="COL,COL",
+                    help="as for identify")
+    sp.add_argument("--figure", type=Path, default=None,
+                    help="write a PNG figure: measured, simulated and predicted output, "
+                         "residual autocorrelation")
 
     sp = add("certify", _cmd_certify, "certify a design file (both Riccati equations, "
                                       "closed-loop stability, H2); exit 4 if not certified",

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from ._choices import COMPLIANCE_METHODS
 from ._results import Result
 from ._validation import as_int
 from .errors import AssumptionError, InputError
@@ -37,7 +38,6 @@ from .identification import InertanceModel, as_inertance_model
 __all__ = ["ComplianceModel", "compliance_from_inertance", "double_integrator",
            "COMPLIANCE_METHODS"]
 
-COMPLIANCE_METHODS = ("zoh", "printed", "continuous", "casadi")
 DOUBLE_INTEGRATORS = ("zoh", "printed")
 
 

@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["WorkbenchError", "InputError", "AssumptionError", "NumericalError", "SolverError",
-           "ResourceError", "FileFormatError", "TimeLimitError"]
+__all__ = ["WorkbenchError", "WorkbenchWarning", "InputError", "AssumptionError",
+           "NumericalError", "SolverError", "ResourceError", "FileFormatError", "TimeLimitError"]
 
 
 class WorkbenchError(Exception):
@@ -82,3 +82,8 @@ class FileFormatError(InputError):
 
 class TimeLimitError(WorkbenchError):
     """A computation ran past the time limit it was given."""
+
+
+class WorkbenchWarning(UserWarning):
+    """A result that is computed but should not be trusted without a look (the message says
+    why): dynamics lost to decimation, a poor fit, an input with a nonzero mean."""

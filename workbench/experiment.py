@@ -15,7 +15,7 @@ import scipy.signal
 from ._results import Result
 from ._validation import as_int, as_positive_scalar
 from .errors import AssumptionError, InputError
-from .plant import Plant
+from .plant import Plant, check_asymptotically_stable
 from .resources import check_memory
 
 __all__ = ["ExperimentData", "simulate_experiment", "bias_signal", "PAPER_BIAS",
@@ -196,8 +196,9 @@ def simulate_experiment(plant: Plant, *, duration: float = 60.0, seed: int = 0,
     force_std = as_positive_scalar(force_std, "force_std")
     hold = as_int(hold, "hold")
     noise_std = as_positive_scalar(noise_std, "noise_std", allow_zero=True)
+    check_asymptotically_stable(plant.A_ct)  # the test and margin of mechanical_plant
     rho = float(max(abs(np.linalg.eigvals(plant.A))))
-    if not rho < 1:
+    if not rho < 1:  # a Plant whose A was replaced without its A_ct
         raise AssumptionError("stable plant", f"the plant is not stable (spectral radius "
                               f"{rho:.9f}): the method identifies a stable system from an "
                               "open-loop experiment (Sec. 3).")

@@ -148,7 +148,8 @@ _MODEL_SCHEMA = {"__meta__": _META, "A": _MATRIX, "B": _MATRIX, "C_acc": _MATRIX
                  "D_acc": _MATRIX, "v": _VECTOR, "x0": _VECTOR,
                  "singular_values": Member("f", (1,), required=False),
                  "fit_percent": Member("f", (1,), required=False),
-                 "C_pos": Member("f", (2,), required=False)}
+                 "C_pos": Member("f", (2,), required=False),
+                 "K": Member("f", (2,), required=False)}
 
 _SS = {f"{prefix}_{k}": _MATRIX for prefix in ("controller", "G_bp", "W_r", "W_b")
        for k in "ABCD"}
@@ -281,6 +282,8 @@ def save_model(path, model: InertanceModel, compliance: ComplianceModel | None =
     meta = {"kind": "model", "ts": model.ts,
             "settings": {k: v for k, v in model.settings.items() if k != "slow_model"},
             "provenance": provenance(seed=seed, config=config)}
+    if model.K is not None:
+        arrays["K"] = model.K
     if compliance is not None:
         arrays["C_pos"] = compliance.C_pos
         meta["compliance"] = {"method": compliance.method, "horizon": compliance.horizon,
@@ -309,13 +312,17 @@ def load_model(path) -> tuple[InertanceModel, ComplianceModel | None, dict]:
         if arrays[name].shape != (size,):
             raise FileFormatError(f"{path}: {name} has shape {arrays[name].shape}; expected "
                                   f"({size},).")
-    _finite(arrays, path, ["A", "B", "C_acc", "D_acc", "v", "x0", "C_pos"])
+    _finite(arrays, path, ["A", "B", "C_acc", "D_acc", "v", "x0", "C_pos", "K"])
+    if "K" in arrays and arrays["K"].shape != (n, p):
+        raise FileFormatError(f"{path}: K has shape {arrays['K'].shape}; expected ({n}, {p}) "
+                              f"(states x accelerometers).")
     model = InertanceModel(A=arrays["A"], B=arrays["B"], C_acc=arrays["C_acc"],
                            D_acc=arrays["D_acc"], v=arrays["v"], x0=arrays["x0"],
                            ts=float(meta["ts"]),
                            singular_values=arrays.get("singular_values", np.zeros(0)),
                            settings=meta["settings"],
-                           fit_percent=arrays.get("fit_percent", np.zeros(0)))
+                           fit_percent=arrays.get("fit_percent", np.zeros(0)),
+                           K=arrays.get("K"))
     comp = None
     if "C_pos" in arrays:
         if arrays["C_pos"].shape[1] != n or "compliance" not in meta:
@@ -381,7 +388,25 @@ _DESIGN_SETTINGS = {
     "n_c": (lambda x: isinstance(x, int) and not isinstance(x, bool) and x > 0, True,
             "a positive integer"),
     "G_bp_dc_gain": (lambda x: _is_num(x), True, "a number"),
+    "compliance_check": (lambda x: x is None or _is_compliance_check(x), False,
+                         "null or the compliance check's table (trusted, band, band_error, "
+                         "below_band_error, valid_from, horizon_error, dc_acceleration, tol, "
+                         "enforced)"),
 }
+
+_CHECK_KEYS = {"trusted", "band", "band_error", "below_band_error", "valid_from",
+               "horizon_error", "dc_acceleration", "tol", "enforced"}
+
+
+def _is_compliance_check(x) -> bool:
+    return (isinstance(x, dict) and set(x) == _CHECK_KEYS
+            and isinstance(x["trusted"], bool) and isinstance(x["enforced"], bool)
+            and isinstance(x["band"], list) and len(x["band"]) == 2
+            and all(_is_num(v) for v in x["band"])
+            and all(_is_num(x[k]) for k in _CHECK_KEYS - {"trusted", "enforced", "band",
+                                                           "valid_from"})
+            and (_is_num(x["valid_from"]) or x["valid_from"] == "inf")
+            and x["tol"] > 0)
 
 
 def load_design(path, *, rtol: float = 1e-9, riccati_rtol: float = 1e-7):
@@ -446,8 +471,14 @@ def load_design(path, *, rtol: float = 1e-9, riccati_rtol: float = 1e-7):
             raise FileFormatError(f"{path}: the stored {prefix} is not a state-space system "
                                   f"({' '.join(str(err).split())[:100]}).") from None
     s = meta["settings"]
+    check = s.get("compliance_check")
+    # Rebuilt as it was designed: with the stored tolerance, or without one if it was waived.
+    tol = check["tol"] if check is not None and check["enforced"] else None
+    if check is None:
+        from .compliance_check import DEFAULT_COMPLIANCE_TOL as tol
     design = design_lqg(model, comp, **filters, E_u=s["E_u"], eps=s["eps"],
-                        variant=meta["variant"], force_noise=s["force_noise"])
+                        variant=meta["variant"], force_noise=s["force_noise"],
+                        compliance_tol=tol)
     rebuilt = {f"controller_{k}": np.asarray(getattr(design.controller, k)) for k in "ABCD"}
     rebuilt.update(K=design.K, L=design.L, P=design.P, Y=design.Y)
     for key, new in rebuilt.items():

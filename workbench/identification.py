@@ -65,6 +65,8 @@ class InertanceModel(Result):
         RMS of that simulation error.
     elapsed_s : float
         Wall time of the identification.
+    K : (n, p) ndarray or None
+        Kalman gain of the innovations form (the noise model), if estimated.
     """
 
     A: np.ndarray
@@ -79,6 +81,7 @@ class InertanceModel(Result):
     fit_percent: np.ndarray = field(default_factory=lambda: np.zeros(0))
     residual_rms: np.ndarray = field(default_factory=lambda: np.zeros(0))
     elapsed_s: float = 0.0
+    K: np.ndarray | None = None
 
     @property
     def order(self) -> int:
@@ -135,6 +138,11 @@ def _projected_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray:
 #: Hankel matrices up to this many entries are built for the Gram matrix (one product);
 #: larger ones are not, the Gram matrix comes from lagged products (:func:`_lagged_gram`).
 SMALL_HANKEL = 1 << 21
+
+#: Output least squares with up to this many regressor entries are solved whole (as they
+#: stand, Φ of :func:`output_regressors`); larger ones are separated (see
+#: :func:`fit_output_parameters`).  Both give the same solution up to round-off.
+WHOLE_LS_ENTRIES = 1 << 21
 
 #: Smallest reciprocal condition number (LAPACK dtrcon, 1-norm) of the Gram matrix's Cholesky
 #: factor that :func:`_projected_factor` accepts; below it the QR of the Hankel matrix is used.
@@ -314,12 +322,14 @@ def output_regressors(A: np.ndarray, C: np.ndarray, u: np.ndarray) -> np.ndarray
 def fit_output_parameters(A, C, u, y, *, estimate_bias: bool = True) -> dict:
     """Step 2 of the module docstring: x0, B, D_acc and v by linear least squares, A and C fixed.
 
-    The least squares ``vec(y) = Φ θ`` of :func:`output_regressors` is solved by separating
-    the per-output parameters (row r of D_acc and v_r multiply the same regressor
-    ``W = [u, 1]`` in every output): they are projected out (Frisch–Waugh–Lovell), x0 and B
-    come from the projected problem of n + n·m unknowns, and then D_acc and v from W.  The
-    solution is the one of the whole problem; the work is O(N p (n + n m)²) instead of
-    O(N p (n + n m + p m + p)²), which on 28 outputs was 90 % of the identification time.
+    A small problem ``vec(y) = Φ θ`` (:func:`output_regressors`, at most
+    :data:`WHOLE_LS_ENTRIES` entries) is solved as it stands.  A large one is separated: row r
+    of D_acc and v_r multiply the same regressor ``W = [u, 1]`` in every output, so they are
+    projected out (Frisch–Waugh–Lovell), x0 and B come from the projected problem of n + n·m
+    unknowns (with p > n on the rows ``Q_cᵀ y`` of the QR ``C = Q_c R_c``, which carry all
+    that x0 and B explain), and then D_acc and v from W.  The solution is the whole problem's;
+    the work is O(N min(p, n) (n + n m)²) instead of O(N p (n + n m + p m + p)²), which on
+    28 outputs was 90 % of the identification time.
 
     Parameters
     ----------
@@ -337,7 +347,8 @@ def fit_output_parameters(A, C, u, y, *, estimate_bias: bool = True) -> dict:
     Returns
     -------
     dict
-        ``x0, B, D_acc, v, fit_percent, residual_rms`` (keywords of :class:`InertanceModel`).
+        ``x0, B, D_acc, v, fit_percent, residual_rms`` (keywords of :class:`InertanceModel`)
+        and ``residual``, the simulation error (N, p).
 
     Raises
     ------
@@ -347,41 +358,61 @@ def fit_output_parameters(A, C, u, y, *, estimate_bias: bool = True) -> dict:
     n_samples, m = u.shape
     p, n = C.shape
     W = np.hstack([u, np.ones((n_samples, 1))]) if estimate_bias else u
-    n_total = n + n * m + p * m + (p if estimate_bias else 0)
-    # More outputs than states: C = Q_c R_c, and the rows of output combination Q_cᵀ y carry
-    # everything x0 and B explain (an orthogonal change of the rows of every sample).
-    if p > n:
+    n_total = n + n * m + p * W.shape[1]
+    if n_samples * p * n_total <= WHOLE_LS_ENTRIES or p == 1:
+        theta, coef, shared, rank = _whole_fit(A, C, u, y, W, estimate_bias)
+    else:
+        theta, coef, shared, rank = _separated_fit(A, C, u, y, W)
+    if rank < n_total:
+        raise NumericalError(f"the final least-squares step for B, D, x0, v is rank-deficient "
+                             f"(rank {rank} of {n_total}): the input does not excite the "
+                             f"system enough.")
+    D = coef[:m].T
+    v = coef[m] if estimate_bias else np.zeros(p)
+    y_hat = shared + W @ coef
+    return dict(x0=theta[:n], B=theta[n:].reshape((n, m), order="F"), D_acc=D, v=v,
+                residual=y - y_hat, **fit_statistics(y, y_hat))
+
+
+def _whole_fit(A, C, u, y, W, estimate_bias):
+    """``vec(y) = Φ θ`` as it stands: (θ_shared, coef of W (n_w, p), shared part, rank)."""
+    n_samples, m = u.shape
+    p, n = C.shape
+    Psi = _shared_regressors(A, C, u)  # (N, p, n_s)
+    n_s = Psi.shape[2]
+    if p == 1:  # Φ is [Ψ, W] itself
+        sol, rank = _scaled_lstsq(np.hstack([Psi[:, 0, :], W]), y[:, 0])
+        return sol[:n_s], sol[n_s:, None], Psi[:, 0, :] @ sol[:n_s, None], rank
+    Phi = output_regressors(A, C, u)
+    sol, rank = _scaled_lstsq(Phi if estimate_bias else Phi[:, :-p], y.ravel())
+    theta = sol[:n_s]
+    D = sol[n_s:n_s + p * m].reshape((p, m), order="F")
+    coef = np.vstack([D.T, sol[n_s + p * m:][None, :]]) if estimate_bias else D.T
+    return theta, coef, (Psi.reshape(n_samples * p, n_s) @ theta).reshape(n_samples, p), rank
+
+
+def _separated_fit(A, C, u, y, W):
+    """The separated route of :func:`fit_output_parameters`; same returns as :func:`_whole_fit`."""
+    n_samples = u.shape[0]
+    p, n = C.shape
+    if p > n:  # C = Q_c R_c: the rows Q_cᵀ y(k) carry everything x0 and B explain
         Q_c, F = np.linalg.qr(C)
         target = y @ Q_c
     else:
         Q_c, F, target = None, C, y
     Psi = _shared_regressors(A, F, u)  # (N, q, n_s), q = min(p, n)
     q, n_s = Psi.shape[1:]
-    if p == 1:  # nothing to separate: one least squares on [Ψ, W]
-        sol, rank = _scaled_lstsq(np.hstack([Psi[:, 0, :], W]), y[:, 0])
-        theta, coef = sol[:n_s], sol[n_s:, None]
-    else:
-        Q_w, R_w = np.linalg.qr(W)
-        sv_w = np.linalg.svd(R_w, compute_uv=False)  # the singular values of W
-        rank_w = int(np.sum(sv_w > sv_w[0] * max(W.shape) * np.finfo(float).eps))
-        flat = Psi.reshape(n_samples, q * n_s)
-        proj = (flat - Q_w @ (Q_w.T @ flat)).reshape(n_samples * q, n_s)
-        theta, rank_s = _scaled_lstsq(proj, (target - Q_w @ (Q_w.T @ target)).ravel())
-        rank = rank_s + p * rank_w
-    if rank < n_total:
-        raise NumericalError(f"the final least-squares step for B, D, x0, v is rank-deficient "
-                             f"(rank {rank} of {n_total}): the input does not excite the "
-                             f"system enough.")
-    shared = Psi.reshape(n_samples * q, n_s) @ theta
-    shared = shared.reshape(n_samples, q) if Q_c is None else shared.reshape(n_samples, q) @ Q_c.T
-    if p > 1:
-        coef = scipy.linalg.solve_triangular(R_w, Q_w.T @ (y - shared))  # (n_w, p)
-    x0 = theta[:n]
-    B = theta[n:].reshape((n, m), order="F")
-    D = coef[:m].T
-    v = coef[m] if estimate_bias else np.zeros(p)
-    return dict(x0=x0, B=B, D_acc=D, v=v,
-                **fit_statistics(y, shared + W @ coef))
+    Q_w, R_w = np.linalg.qr(W)
+    sv_w = np.linalg.svd(R_w, compute_uv=False)  # the singular values of W
+    rank_w = int(np.sum(sv_w > sv_w[0] * max(W.shape) * np.finfo(float).eps))
+    flat = Psi.reshape(n_samples, q * n_s)
+    proj = (flat - Q_w @ (Q_w.T @ flat)).reshape(n_samples * q, n_s)
+    theta, rank_s = _scaled_lstsq(proj, (target - Q_w @ (Q_w.T @ target)).ravel())
+    shared = (flat.reshape(n_samples * q, n_s) @ theta).reshape(n_samples, q)
+    if Q_c is not None:
+        shared = shared @ Q_c.T
+    coef = scipy.linalg.solve_triangular(R_w, Q_w.T @ (y - shared))  # (n_w, p)
+    return theta, coef, shared, rank_s + p * rank_w
 
 
 def _scaled_lstsq(M: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
@@ -438,7 +469,7 @@ def simulate_output(A, B, C, D, v, x0, u) -> np.ndarray:
 
 
 def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
-                       estimate_bias: bool = True) -> InertanceModel:
+                       estimate_bias: bool = True, noise_model: bool = False) -> InertanceModel:
     """Identify the inertance and the constant bias from force and biased acceleration data.
 
     Implements (3.1)–(3.6) by PO-MOESP with the constant input handled as described in the
@@ -458,6 +489,10 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
         Number s of block rows of the Hankel matrices; needs ``s * p > order``.
     estimate_bias : bool, keyword-only
         Fit the constant v (the paper's ũ = [u; 1]).  Without it the data are taken as unbiased.
+    noise_model : bool, keyword-only
+        Also estimate the Kalman gain K of the innovations form from the residual
+        (:func:`workbench.noise_model.kalman_gain`), for one-step prediction; stored as
+        ``model.K`` (None, with the reason in ``settings["noise_model"]``, if there is none).
 
     Returns
     -------
@@ -505,10 +540,20 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
         raise NumericalError(f"the identified model has non-finite entries in {bad}: the data "
                              "overflow double precision or do not determine the model; rescale "
                              "the units or check the record.")
+    residual = fit_out.pop("residual")
     settings = dict(order=order, block_rows=s, n_samples=n_samples, estimate_bias=estimate_bias,
                     algorithm="PO-MOESP, constant input projected out, bias in final LS")
+    K = None
+    if noise_model:
+        from .noise_model import kalman_gain
+
+        try:
+            K, R_e = kalman_gain(A, C, residual)
+            settings["noise_model"] = {"innovation_cov": R_e.tolist()}
+        except NumericalError as err:
+            settings["noise_model"] = {"none": str(err)}
     return InertanceModel(A=A, C_acc=C, ts=ts, singular_values=sv, settings=settings,
-                          elapsed_s=time.perf_counter() - start, **fit_out)
+                          elapsed_s=time.perf_counter() - start, K=K, **fit_out)
 
 
 def _check_identification_memory(n_samples, m, p, s, order):

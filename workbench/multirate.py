@@ -25,6 +25,7 @@ the bias are re-estimated by least squares on the validation record, the fit is
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field, replace
 
 import control
@@ -33,7 +34,7 @@ import scipy.signal
 
 from ._results import Result
 from ._validation import as_int, as_positive_scalar, as_record, as_signal
-from .errors import InputError
+from .errors import InputError, WorkbenchWarning
 from .identification import (
     InertanceModel,
     as_inertance_model,
@@ -173,6 +174,43 @@ def decimate(x, factor: int) -> np.ndarray:
     return x
 
 
+#: Ratio of the residual's mean power density above the decimated passband to that below it
+#: beyond which :func:`identify_decimated` says that dynamics were lost (a white residual has
+#: about 1).
+DECIMATION_PSD_RATIO = 10.0
+
+
+def decimation_check(residual, ts: float, factor: int) -> dict:
+    """Did decimation by `factor` lose dynamics?  The bandwidth condition of
+    :func:`identify_decimated`, checked on the control-rate residual of the model.
+
+    Dynamics above the decimated passband (80 % of the slow Nyquist frequency) are invisible
+    to the slow identification and stay in the residual, whose power density is then much
+    higher above the passband than below; for a white residual the two are about equal.
+
+    Returns
+    -------
+    dict
+        ``cutoff_hz``, ``psd_ratio`` per output, ``beyond_bandwidth`` (any ratio above
+        :data:`DECIMATION_PSD_RATIO`) and a ``message`` for a person.
+    """
+    e = np.asarray(residual, float)
+    cutoff = 0.8 * 0.5 / (factor * ts)
+    f, pxx = scipy.signal.welch(e, fs=1.0 / ts, axis=0, nperseg=min(e.shape[0], 4096))
+    above, below = f > cutoff, (f > 0) & (f <= cutoff)
+    if not above.any() or not below.any():
+        ratio = np.zeros(e.shape[1])
+    else:
+        ratio = pxx[above].max(axis=0) / np.maximum(pxx[below].mean(axis=0), 1e-300)
+    bad = bool(np.max(ratio) > DECIMATION_PSD_RATIO)
+    message = (f"decimation by {factor} keeps {cutoff:.4g} Hz and below; the residual's power "
+               f"density peaks above it at {np.max(ratio):.3g} times its mean below"
+               + (": modes above the decimated Nyquist frequency were lost (use a smaller "
+                  "factor)." if bad else "."))
+    return {"cutoff_hz": float(cutoff), "psd_ratio": ratio.tolist(), "beyond_bandwidth": bad,
+            "message": message}
+
+
 def identify_decimated(u, y_acc, ts: float, order: int, *, factor: int, block_rows: int = 40,
                        estimate_bias: bool = True) -> InertanceModel:
     """Identify a control-rate record at ``factor · ts`` after anti-alias filtering.
@@ -217,7 +255,11 @@ def identify_decimated(u, y_acc, ts: float, order: int, *, factor: int, block_ro
                               block_rows=block_rows, estimate_bias=estimate_bias)
     fast = resample_model(slow, ts)
     refit = fit_output_parameters(fast.A, fast.C_acc, u, y, estimate_bias=estimate_bias)
+    check = decimation_check(refit.pop("residual"), ts, factor)
+    if check["beyond_bandwidth"]:
+        warnings.warn(check["message"], WorkbenchWarning, stacklevel=2)
     settings = {**slow.settings, "decimation": factor, "slow_ts": factor * ts,
+                "decimation_check": check,
                 "slow_model": slow, "n_samples": u.shape[0],
                 "algorithm": slow.settings["algorithm"] + f"; A, C_acc from the record decimated "
                              f"by {factor}, converted through continuous time; B, D_acc, x0, v "
@@ -241,6 +283,9 @@ class ValidationResult(Result):
         The same share for the cross-correlation of residual and every input, lags 0…max_lag.
     x0, v : ndarray
         Initial state and bias re-estimated on the validation record.
+    prediction_fit_percent : (p,) ndarray or None
+        The fit of the one-step-ahead prediction (the model's noise model K, with the
+        re-estimated v), or None for a model without a noise model.
     """
 
     fit_percent: np.ndarray
@@ -250,6 +295,9 @@ class ValidationResult(Result):
     x0: np.ndarray
     v: np.ndarray
     residual: np.ndarray | None = field(repr=False, default=None)
+    prediction_fit_percent: np.ndarray | None = None
+    y_hat: np.ndarray | None = field(repr=False, default=None)
+    y_pred: np.ndarray | None = field(repr=False, default=None)
 
     def __repr__(self) -> str:
         f = ", ".join(f"{x:.2f}" for x in self.fit_percent)
@@ -313,6 +361,13 @@ def validate_model(model: InertanceModel, u, y_acc, *, max_lag: int = 25) -> Val
                       for i in range(p)])
     cross = np.array([np.mean([_corr_share(e[:, i], u[:, j], range(0, max_lag + 1), bound)
                                for j in range(u.shape[1])]) for i in range(p)])
+    pred_fit = y_pred = None
+    if getattr(model, "K", None) is not None:
+        from .noise_model import one_step_prediction
+
+        y_pred = one_step_prediction(replace(model, v=theta[n:]), model.K, u, y)
+        pred_fit = 100.0 * (1.0 - np.linalg.norm(y - y_pred, axis=0) / denom)
     return ValidationResult(fit_percent=fit, residual_rms=np.sqrt(np.mean(e**2, axis=0)),
                             whiteness=white, input_correlation=cross, x0=theta[:n],
-                            v=theta[n:], residual=e)
+                            v=theta[n:], residual=e, prediction_fit_percent=pred_fit,
+                            y_hat=y_hat, y_pred=y_pred)

@@ -118,6 +118,29 @@ class Plant(Result):
 STABILITY_RTOL = 1e-9
 
 
+def check_asymptotically_stable(A_ct) -> None:
+    """Refuse a continuous-time state matrix with an eigenvalue within the margin of the axis.
+
+    The one test of :func:`mechanical_plant` and :func:`workbench.simulate_experiment`: every
+    eigenvalue needs a real part below ``-STABILITY_RTOL * max(1, ||A_ct||_2)``.
+
+    Raises
+    ------
+    AssumptionError
+        With the largest real part and the likely cause (rigid-body or undamped mode).
+    """
+    eig = np.linalg.eigvals(A_ct)
+    margin = STABILITY_RTOL * max(1.0, float(np.linalg.norm(A_ct, 2)))
+    if not np.max(eig.real) < -margin:
+        raise AssumptionError(
+            "asymptotically stable",
+            f"The plant should be asymptotically stable: every eigenvalue of A_ct needs real part "
+            f"< -{margin:.2g} (-{STABILITY_RTOL:g} x max(1, ||A_ct||), below which round-off "
+            f"decides the sign); the largest is {np.max(eig.real):.3g}. A rigid-body mode (free "
+            f"masses, K singular) or an undamped mode (C = 0) is not stable; add damping or "
+            f"check K and C.")
+
+
 def mechanical_plant(M, C, K, F, ts: float, *, parameters: dict | None = None) -> Plant:
     """Sample :math:`M\\ddot q + C\\dot q + K q = F u` by zero-order hold.
 
@@ -165,16 +188,7 @@ def mechanical_plant(M, C, K, F, ts: float, *, parameters: dict | None = None) -
     C_acc = A_ct[q:, :].copy()
     D_acc = B_ct[q:, :].copy()
     C_pos = np.hstack([I, Z])
-    eig = np.linalg.eigvals(A_ct)
-    margin = STABILITY_RTOL * max(1.0, float(np.linalg.norm(A_ct, 2)))
-    if not np.max(eig.real) < -margin:
-        raise AssumptionError(
-            "asymptotically stable",
-            f"The plant should be asymptotically stable: every eigenvalue of A_ct needs real part "
-            f"< -{margin:.2g} (-{STABILITY_RTOL:g} x max(1, ||A_ct||), below which round-off "
-            f"decides the sign); the largest is {np.max(eig.real):.3g}. A rigid-body mode (free "
-            f"masses, K singular) or an undamped mode (C = 0) is not stable; add damping or "
-            f"check K and C.")
+    check_asymptotically_stable(A_ct)
     A, B, *_ = scipy.signal.cont2discrete((A_ct, B_ct, C_pos, np.zeros((q, m))), ts, method="zoh")
     return Plant(A=A, B=B, C_acc=C_acc, D_acc=D_acc, C_pos=C_pos, ts=ts, A_ct=A_ct, B_ct=B_ct,
                  parameters={"builder": "mechanical_plant", **(parameters or {})},

@@ -77,6 +77,59 @@ def save_figure(fig, path: str | os.PathLike, *, dpi: int = 110) -> Path:
     return path
 
 
+def validation_figure(path, record, val, *, title: str = "", max_outputs: int = 3) -> Path:
+    """PNG of a validation: measured, simulated (and one-step predicted) output for up to
+    `max_outputs` channels, and the residual autocorrelation with its 99 % band.
+
+    Parameters
+    ----------
+    path : str or Path
+        The PNG to write.
+    record : Record
+        The held-out record (``y_acc``, ``ts``).
+    val : ValidationResult
+        :func:`workbench.validate_model`'s result on it.
+    title : str
+        Figure title.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    y = record.y_acc
+    p = min(y.shape[1], max_outputs)
+    t = np.arange(y.shape[0]) * record.ts
+    fig, axes = plt.subplots(p + 1, 1, figsize=(8, 2.2 * (p + 1)), squeeze=False)
+    for j in range(p):
+        ax = axes[j, 0]
+        ax.plot(t, y[:, j], color="0.3", lw=1.0, label="measured")
+        ax.plot(t, val.y_hat[:, j], lw=1.0, label=f"simulated ({val.fit_percent[j]:.1f} %)")
+        if val.y_pred is not None:
+            ax.plot(t, val.y_pred[:, j], lw=0.8, ls="--",
+                    label=f"one-step predicted ({val.prediction_fit_percent[j]:.1f} %)")
+        ax.set_ylabel(f"y{j + 1} (m/s²)")
+        ax.legend(loc="upper right", fontsize=7)
+    axes[p - 1, 0].set_xlabel("t (s)")
+    ax = axes[p, 0]
+    e = val.residual - val.residual.mean(axis=0)
+    lags = np.arange(1, min(50, e.shape[0] // 4))
+    for j in range(p):
+        r = np.array([e[k:, j] @ e[:-k, j] for k in lags]) / max(float(e[:, j] @ e[:, j]),
+                                                                1e-300)
+        ax.plot(lags, r, marker=".", lw=0.8, label=f"y{j + 1} (whiteness "
+                                                   f"{val.whiteness[j]:.2f})")
+    bound = 2.58 / np.sqrt(e.shape[0])
+    ax.axhspan(-bound, bound, color="0.85", label="99 % band of white noise")
+    ax.set_xlabel("lag (samples)")
+    ax.set_ylabel("residual autocorrelation")
+    ax.legend(loc="upper right", fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
 def write_text(path: str | os.PathLike, text: str) -> Path:
     """Write UTF-8 text atomically."""
     path = Path(path)

@@ -32,19 +32,13 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from ._choices import DEFAULT_E_U, DEFAULT_EPS, VARIANTS
 from ._results import Result
 from ._validation import as_discrete_system, as_matrix, as_positive_scalar
 from .errors import InputError
 
 __all__ = ["StandardProblem", "standard_problem", "VARIANTS", "DEFAULT_E_U", "DEFAULT_EPS"]
 
-#: Default control weighting E_u of (2.11): the paper report's value, used by ``design_lqg`` and
-#: the command line alike.
-DEFAULT_E_U = 1e-6
-#: Default ε of (2.18).
-DEFAULT_EPS = 1e-3
-
-VARIANTS = ("consistent", "as-printed", "printed-eps")
 
 
 def _labels(prefix: str, n: int) -> list[str]:

@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import control
 import numpy as np
 
 from ._results import Result
 from .compliance import ComplianceModel
+from .compliance_check import DEFAULT_COMPLIANCE_TOL, check_compliance
 from .errors import AssumptionError, InputError
 from .filters import (
     dc_gain,
@@ -178,7 +180,8 @@ def _uncontrollable_unstable(A, B, tol=1e-9):
 
 def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u=DEFAULT_E_U,
                eps: float = DEFAULT_EPS, variant: str = "consistent", force_noise: float = 0.0,
-               require_gbp_zero_dc: bool = True) -> LQGDesign:
+               require_gbp_zero_dc: bool = True,
+               compliance_tol: float | None = DEFAULT_COMPLIANCE_TOL) -> LQGDesign:
     """Design the LQG position-tracking controller of Sec. 2 and 4.
 
     Parameters
@@ -203,6 +206,12 @@ def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u
     require_gbp_zero_dc : bool, keyword-only
         Check G_bp(1) = 0 (Proposition 2.1).  Pass False only to build a baseline without bias
         rejection (e.g. ``G_bp = I``).
+    compliance_tol : float or None, keyword-only
+        Largest relative error of the compliance in the command band of `W_r` (against the
+        double integral of the inertance, :func:`~workbench.compliance_check.check_compliance`)
+        the design accepts; default 0.1.  ``None`` designs on any compliance (the check is
+        still stored in ``settings["compliance_check"]``).  Not checked when the inertance is a
+        :class:`Plant` and the compliance its own.
 
     Returns
     -------
@@ -236,6 +245,18 @@ def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u
         raise AssumptionError("G_bp(1) = 0", f"G_bp(1) should be 0 for bias rejection "
                               f"(Proposition 2.1); ‖G_bp(1)‖ = {np.linalg.norm(g1):.3g}.")
     _check_assumptions(prob)
+    check = None
+    if not (isinstance(inertance, Plant) and compliance is None):
+        check = check_compliance(SimpleNamespace(A=A, B=B, C_acc=C_acc, D_acc=D_acc, ts=ts),
+                                 C_pos, W_r=W_r,
+                                 tol=DEFAULT_COMPLIANCE_TOL if compliance_tol is None
+                                 else compliance_tol)
+        if compliance_tol is not None and not check.trusted:
+            raise AssumptionError(
+                "compliance valid in the command band",
+                f"the compliance cannot be trusted: {check.describe()} Re-identify (another "
+                f"order, a record with low-frequency excitation), or pass compliance_tol=None "
+                f"(workbench design --allow-untrusted-compliance) to design on it anyway.")
     ctrl = solve_dare(prob.A, prob.B, prob.Q, prob.R, prob.S, name="control")
     est = solve_dare(prob.A.T, prob.C.T, prob.V, prob.W, prob.N, name="estimator",
                      require_stabilizing=(variant == "consistent"))
@@ -248,7 +269,13 @@ def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u
                             outputs=[f"u[{i}]" for i in range(K.shape[0])], name="G_c")
     settings = dict(E_u=E_u if np.ndim(E_u) == 0 else np.asarray(E_u).tolist(), eps=eps,
                     variant=variant, force_noise=force_noise, n_c=int(A_c.shape[0]),
-                    G_bp_dc_gain=float(np.linalg.norm(g1)))
+                    G_bp_dc_gain=float(np.linalg.norm(g1)),
+                    compliance_check=None if check is None else {
+                        "trusted": check.trusted, "band": check.band.tolist(),
+                        "band_error": check.band_error, "below_band_error": check.below_band_error,
+                        "valid_from": check.valid_from, "horizon_error": check.horizon_error,
+                        "dc_acceleration": check.dc_acceleration, "tol": check.tol,
+                        "enforced": compliance_tol is not None})
     return LQGDesign(K=K, L=L, P=ctrl.X, Y=est.X, controller=controller, control_riccati=ctrl,
                      estimator_riccati=est, problem=prob, G_bp=gbp, settings=settings,
                      elapsed_s=time.perf_counter() - start, W_r=W_r, W_b=W_b)

@@ -1,0 +1,81 @@
+"""The public names of :mod:`workbench`, imported on first use (lazy_loader reads this file;
+type checkers read it as the package's interface)."""
+
+from .certificates import DareCertificate, certify_dare
+from .closed_loop import ClosedLoop, SlowMode, close_loop
+from .compliance import (
+    ComplianceModel,
+    compliance_from_inertance,
+    continuous_model,
+    double_integrator,
+)
+from .compliance_check import ComplianceCheck, check_compliance
+from .errors import (
+    AssumptionError,
+    FileFormatError,
+    InputError,
+    NumericalError,
+    ResourceError,
+    SolverError,
+    TimeLimitError,
+    WorkbenchError,
+    WorkbenchWarning,
+)
+from .experiment import (
+    PAPER_BIAS,
+    ExperimentData,
+    bias_signal,
+    default_bias,
+    simulate_experiment,
+)
+from .filters import (
+    dc_gain,
+    default_bias_filter,
+    identity_filter,
+    paper_backward_path_filter,
+    paper_reference_filter,
+)
+from .frequency import frequency_response, magnitude_db
+from .identification import (
+    InertanceModel,
+    as_inertance_model,
+    continuous_poles,
+    hankel_singular_values,
+    identify_inertance,
+    markov_parameters,
+    pole_error,
+    relative_markov_error,
+)
+from .lyapunov import solve_stein
+from .multirate import (
+    ValidationResult,
+    identify_decimated,
+    identify_multirate,
+    resample_model,
+    suggest_order,
+    validate_model,
+)
+from .pem import refine_pem
+from .plant import Plant, chain_plant, mechanical_plant, perturbed_plant, two_mass_plant
+from .riccati import RiccatiSolution, solve_dare
+from .simulation import (
+    PAPER_COMMANDS,
+    Sinusoid,
+    TrackingRun,
+    default_commands,
+    double_integration_estimate,
+    simulate_tracking,
+)
+from .stability import (
+    DesignCertificate,
+    H2Certificate,
+    LyapunovCertificate,
+    certify_design,
+    certify_h2,
+    certify_stability,
+    plant_polytope,
+)
+from .standard_problem import VARIANTS, StandardProblem, standard_problem
+from .synthesis import DEFAULT_E_U, DEFAULT_EPS, LQGDesign, design_lqg, model_matrices
+
+__version__: str

@@ -493,7 +493,10 @@ case("model settings a list", E_IN, "'settings' should be a table")(
                                  lambda a, m: m.__setitem__("settings", [1]))))
 case("model without B", E_IN, "missing member(s) ['B']")(
     lambda t, g: design(t, _edit(g.model, t / "m.npz", lambda a, m: a.pop("B"))))
-case("model extra array", E_IN, "unknown member(s) ['K']")(
+case("model extra array", E_IN, "unknown member(s) ['L']")(
+    lambda t, g: design(t, _edit(g.model, t / "m.npz",
+                                 lambda a, m: a.__setitem__("L", np.eye(2)))))
+case("model Kalman gain of the wrong shape", E_IN, "K has shape (2, 2); expected (4, 2)")(
     lambda t, g: design(t, _edit(g.model, t / "m.npz",
                                  lambda a, m: a.__setitem__("K", np.eye(2)))))
 case("model complex A", E_IN, "has dtype complex128")(
@@ -529,9 +532,16 @@ case("model header claims 1e15 floats", E_IN, "claims shape (100000000, 10000000
     lambda t, g: design(t, _lying_member(g.model, t / "m.npz", "A", (10**8, 10**7))))
 case("model header of the right size but another shape", E_IN, "member 'B' has shape")(
     lambda t, g: design(t, _lying_member(g.model, t / "m.npz", "B", (8,))))
-case("accepted: design on an unstable model", 0, "wrote", ("d.npz",))(
+# A scaled A no longer matches the stored C_pos: the compliance check refuses it (issue 12) ...
+case("design on an unstable model: its compliance no longer fits", E_IN,
+     "compliance cannot be trusted")(
     lambda t, g: design(t, _edit(g.model, t / "m.npz",
                                  lambda a, m: a.__setitem__("A", 1.5 * a["A"]))))
+# ... and the override designs on it (the design can stabilize an unstable model).
+case("accepted: design on an unstable model", 0, "wrote", ("d.npz",))(
+    lambda t, g: design(t, _edit(g.model, t / "m.npz",
+                                 lambda a, m: a.__setitem__("A", 1.5 * a["A"])),
+                        "--allow-untrusted-compliance"))
 case("model order 5000", E_IN, "order 1 to 4000")(
     lambda t, g: design(t, _edit(g.model, t / "m.npz", lambda a, m: a.update(
         A=np.zeros((5000, 5000)), B=np.zeros((5000, 2)), C_acc=np.zeros((2, 5000)),

@@ -578,8 +578,8 @@ def _parser():
                     help="the acceleration columns in channel order")
     sp.add_argument("--order", type=_order, default=None,
                     help=f"model order n, or 'auto' for suggest_order's choice from the Hankel "
-                         f"singular values (default: {DEFAULT_ORDER}, with a warning when the "
-                         f"singular values disagree)")
+                         f"singular values; a warning says when they suggest another order "
+                         f"(default: {DEFAULT_ORDER})")
     sp.add_argument("--block-rows", type=_number(int), default=20,
                     help="block rows of the Hankel matrices")
     sp.add_argument("--hold", type=_number(int), default=1,

@@ -95,10 +95,12 @@ class ComplianceCheck(Result):
     def describe(self) -> str:
         """A few lines for a person: the errors, the band and what they mean."""
         lo, hi = self.band
+        horizon = (f"{_pct(self.horizon_error)} over {self.horizon} samples (the fitted "
+                   f"residual covers only n + 1 Markov parameters)" if self.horizon > 0 else
+                   "no long-horizon comparison (the model is unstable)")
         lines = [f"compliance error {_pct(self.band_error)} in the command band {lo:.3g}-"
                  f"{hi:.3g} rad/s, {_pct(self.below_band_error)} in the two decades below, "
-                 f"{_pct(self.horizon_error)} over {self.horizon} samples (the fitted residual "
-                 f"covers only n + 1 Markov parameters)"]
+                 + horizon]
         if self.near_dc_mode:
             lines.append(f"the acceleration has a static gain {self.dc_acceleration:.2g} of its "
                          f"peak (a mode close to DC): position cannot be recovered from "

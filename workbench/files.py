@@ -282,6 +282,8 @@ def save_model(path, model: InertanceModel, compliance: ComplianceModel | None =
     meta = {"kind": "model", "ts": model.ts,
             "settings": {k: v for k, v in model.settings.items() if k != "slow_model"},
             "provenance": provenance(seed=seed, config=config)}
+    if config is not None:  # what was read and decided: columns, order, checks, warnings
+        meta["provenance"]["config"] = to_jsonable(config)
     if model.K is not None:
         arrays["K"] = model.K
     if compliance is not None:

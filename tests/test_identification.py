@@ -159,10 +159,13 @@ def test_separated_output_fit_equals_the_whole_least_squares(monkeypatch, forces
     assert_allclose(ref, theta, rtol=1e-8, atol=1e-10 * np.abs(theta).max())
 
 
-def test_more_outputs_than_states_uses_the_factor_of_C(monkeypatch):
+@pytest.mark.parametrize("normal", [False, True], ids=["lstsq", "normal equations"])
+def test_more_outputs_than_states_uses_the_factor_of_C(monkeypatch, normal):
     from workbench import identification as ident
 
     monkeypatch.setattr(ident, "WHOLE_LS_ENTRIES", 0)
+    if normal:  # the route of large, well-conditioned problems, forced on this small one
+        monkeypatch.setattr(ident, "NORMAL_ENTRIES", 0)
     # p = 4 accelerometers, n = 2 states identified: Q_c R_c route; the answer is the whole
     # least squares' answer.
     plant, data = _noisy_chain_record([1.0, 2.0], [[1.0], [0.0]], 0.01, seed=8, n_samples=1500)

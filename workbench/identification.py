@@ -415,11 +415,33 @@ def _separated_fit(A, C, u, y, W):
     return theta, coef, shared, rank_s + p * rank_w
 
 
+#: Tall least squares with more entries than this and a scaled condition number below
+#: :data:`NORMAL_COND` are solved by the normal equations and one refinement step (one pass
+#: over the matrix, BLAS-3) instead of the SVD-based ``lstsq``.
+NORMAL_ENTRIES = 1 << 20
+NORMAL_COND = 1e4
+
+
 def _scaled_lstsq(M: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
-    """Least squares with unit-norm columns (x0, B, D, v differ in scale); solution and rank."""
+    """Least squares with unit-norm columns (x0, B, D, v differ in scale); solution and rank.
+
+    A large, well-conditioned problem goes through the normal equations with one step of
+    iterative refinement: the error is then about ``eps · cond²`` of one more solve, below
+    1e-12 relative for the accepted ``cond ≤ 1e4`` (and the same matrix, scaled, is what the
+    SVD would see).  Everything else, and whatever is rank-deficient, goes to ``lstsq``.
+    """
     scale = np.linalg.norm(M, axis=0)
     scale[scale == 0] = 1.0
-    x, _, rank, _ = np.linalg.lstsq(M / scale, b, rcond=None)
+    Ms = M / scale
+    if Ms.size > NORMAL_ENTRIES and Ms.shape[0] > 20 * Ms.shape[1]:
+        gram = Ms.T @ Ms
+        eig = np.linalg.eigvalsh(gram)
+        if eig[0] > 0 and eig[-1] / eig[0] < NORMAL_COND**2:
+            cho = scipy.linalg.cho_factor(gram)
+            x = scipy.linalg.cho_solve(cho, Ms.T @ b)
+            x = x + scipy.linalg.cho_solve(cho, Ms.T @ (b - Ms @ x))
+            return x / scale, Ms.shape[1]
+    x, _, rank, _ = np.linalg.lstsq(Ms, b, rcond=None)
     return x / scale, int(rank)
 
 

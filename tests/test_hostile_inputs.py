@@ -275,7 +275,7 @@ case("record time NaN", E_IN, "column 't' is nan")(
     lambda t, g: identify(_csv(t / "r.csv", g.header, _set(g.rows, 100, 0, "nan"))))
 case("record missing sample", E_IN, "a missing or repeated sample")(
     lambda t, g: identify(_csv(t / "r.csv", g.header, g.rows[:500] + g.rows[501:])))
-case("record time jitter of 5 % of a step", E_IN, "tolerance 0.01 of a step")(
+case("record time jitter of 5 % of a step", E_IN, "twice 0.01 of a step")(
     lambda t, g: identify(_csv(t / "r.csv", g.header, _set(g.rows, 700, 0, "0.70005"))))
 case("record --ts contradicts the time column", E_IN, "--ts 0.002 s contradicts")(
     lambda t, g: identify(g.record, "--ts", "0.002"))

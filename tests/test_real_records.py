@@ -247,3 +247,25 @@ def test_help_does_not_import_the_numerical_stack():
             " if m in sys.modules]\nprint(heavy)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.stdout.strip() == "[]", r.stdout + r.stderr
+
+
+# --- time columns printed to their precision -------------------------------------------------
+
+@pytest.mark.parametrize("header, scale, fmt", [("t", 1.0, "{:.6f}"), ("t_ms", 1e3, "{:.3f}")],
+                         ids=["s with 6 decimals", "ms with 3 decimals"])
+def test_a_time_column_rounded_when_printed_is_read(tmp_path, header, scale, fmt):
+    # 48 kHz printed to 1 µs: the rounding (5e-7 s) is 2.4 % of a step, beyond the 1 % rule;
+    # it is the printed precision that decides.
+    ts = 1 / 48000
+    rng = np.random.default_rng(0)
+    rows = [f"{header},u1,y1"] + [f"{fmt.format(k * ts * scale)},{a:.6f},{b:.6f}"
+                                  for k, (a, b) in enumerate(rng.standard_normal((3000, 2)))]
+    path = tmp_path / "r.csv"
+    path.write_text("\n".join(rows) + "\n")
+    record = wb.records.read_record(path)
+    assert record.ts == pytest.approx(ts, rel=1e-5)
+    # a missing sample is still one
+    del rows[1500]  # data row 1499, line 1501: the gap is between lines 1500 and 1501
+    path.write_text("\n".join(rows) + "\n")
+    with pytest.raises(wb.InputError, match="from line 1500 to 1501 it steps .*: a missing"):
+        wb.records.read_record(path)

@@ -1,6 +1,33 @@
 """The public names of :mod:`workbench`, imported on first use (lazy_loader reads this file;
 type checkers read it as the package's interface)."""
 
+from . import (
+    certificates,
+    cli,
+    closed_loop,
+    compliance,
+    compliance_check,
+    compliance_fit,
+    errors,
+    experiment,
+    files,
+    filters,
+    frequency,
+    identification,
+    lyapunov,
+    multirate,
+    noise_model,
+    pem,
+    plant,
+    quality,
+    records,
+    reporting,
+    resources,
+    riccati,
+    simulation,
+    stability,
+    synthesis,
+)
 from .certificates import DareCertificate, certify_dare
 from .closed_loop import ClosedLoop, SlowMode, close_loop
 from .compliance import (

@@ -357,7 +357,8 @@ def _read_csv_record(path, ts, time, inputs, outputs) -> Record:
     k = 0
     file_ts, ts_source = None, "ts argument"
     if tcol is not None:
-        file_ts = _time_step(path, data[:, 0] * tscale, names[tcol], index)
+        printed = _printed_resolution(head[index + 1:], delim, tcol) * tscale
+        file_ts = _time_step(path, data[:, 0] * tscale, names[tcol], index, printed)
         k = 1
     u = data[:, k:k + len(ucols)]
     y = data[:, k + len(ucols):]
@@ -423,7 +424,27 @@ def _check_values(path, data, used_names, index=None) -> None:
                          f"{MAX_ABS:g} are refused (their squares overflow); rescale the units.")
 
 
-def _time_step(path, t, name, index) -> float:
+def _printed_resolution(lines, delim, col) -> float:
+    """Half a unit of the last digit the time column is printed with (0 if unknown).
+
+    From the first data lines: ``0.000021`` has 6 decimals, so its rounding is up to 5e-7.
+    """
+    decimals = -1
+    for line in lines:
+        fields = line.split(delim) if delim else line.split()
+        if col >= len(fields):
+            continue
+        text = fields[col].strip().strip('"').lower()
+        if "e" in text or not text:
+            return 0.0  # exponent notation: keeps its own significant digits
+        if "." in text:
+            decimals = max(decimals, len(text) - text.index(".") - 1)
+        else:
+            decimals = max(decimals, 0)
+    return 0.0 if decimals < 0 else 0.5 * 10.0 ** (-decimals)
+
+
+def _time_step(path, t, name, index, printed: float = 0.0) -> float:
     if t.size < 2:
         raise InputError(f"{path}: one sample; a record needs at least two.")
     dt = np.diff(t)
@@ -432,13 +453,26 @@ def _time_step(path, t, name, index) -> float:
         raise InputError(f"{path}: the time column {name!r} does not increase at line "
                          f"{index + 3 + row} ({t[row]:.12g} then {t[row + 1]:.12g}).")
     step = (t[-1] - t[0]) / (t.size - 1)
+    # Equal steps to 1 % of a step, or to the precision the column is printed with (two
+    # roundings: this sample's and the first's), whichever is larger.
+    tol = max(TIME_RTOL * step, 2.0 * printed * (1 + 1e-9))
+    median = float(np.median(dt))
+    jumps = np.nonzero(np.abs(dt - median) > 2 * tol)[0]  # one step: two roundings each end
+    if jumps.size:
+        row = int(jumps[0])
+        raise InputError(f"{path}: the time column {name!r} should increase in equal steps; "
+                         f"from line {index + 2 + row} to {index + 3 + row} it steps "
+                         f"{dt[row]:.6g} s against {median:.6g} s elsewhere (tolerance "
+                         f"{2 * tol:.3g} s: twice {TIME_RTOL:g} of a step or the printed "
+                         f"precision): a missing or repeated sample, or jitter.")
     dev = np.abs((t - t[0]) - step * np.arange(t.size))
     worst = int(np.argmax(dev))
-    if dev[worst] > TIME_RTOL * step:
+    if dev[worst] > tol:
         raise InputError(f"{path}: the time column {name!r} should increase in equal steps; "
                          f"at line {index + 2 + worst} it is {dev[worst]:.3g} s off the mean "
-                         f"step {step:.6g} s (tolerance {TIME_RTOL:g} of a step, "
-                         f"{TIME_RTOL * step:.3g} s): a missing or repeated sample, or jitter.")
+                         f"step {step:.6g} s (tolerance {tol:.3g} s: {TIME_RTOL:g} of a step "
+                         f"or the printed precision, whichever is larger): a missing or "
+                         f"repeated sample, or jitter.")
     return float(step)
 
 

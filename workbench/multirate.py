@@ -41,6 +41,7 @@ from .identification import (
     fit_output_parameters,
     identify_inertance,
     markov_parameters,
+    simulate_output,
 )
 
 __all__ = ["identify_multirate", "identify_decimated", "decimate", "suggest_order",
@@ -342,7 +343,8 @@ def validate_model(model: InertanceModel, u, y_acc, *, max_lag: int = 25) -> Val
     if u.shape[1] != B.shape[1] or y.shape[1] != p:
         raise InputError(f"the model has {B.shape[1]} inputs and {p} outputs; the record has "
                          f"{u.shape[1]} and {y.shape[1]}.")
-    _, y_forced, _ = scipy.signal.dlsim((A, B, C, D, model.ts), u)
+    # forced response by FFT convolution (dlsim's Python loop took 0.3 s per 20 000 samples)
+    y_forced = simulate_output(A, B, C, D, np.zeros(p), np.zeros(n), u)
     # Free response C A^k (by doubling) and the constant bias: the regressors of x0 and v.
     free = markov_parameters(control.ss(A, np.eye(n), C, np.zeros((p, n)), model.ts),
                              y.shape[0] + 1)[1:]  # (N, p, n): C A^k

@@ -150,7 +150,7 @@ def one_step_prediction(model, K, u, y) -> np.ndarray:
     -------
     (N, p) ndarray
     """
-    import scipy.signal
+    from .identification import simulate_output
 
     A, B, C, D = (np.asarray(M, float) for M in (model.A, model.B, model.C_acc, model.D_acc))
     K = np.asarray(K, float)
@@ -160,5 +160,5 @@ def one_step_prediction(model, K, u, y) -> np.ndarray:
     B_p = np.hstack([B - K @ D, K, -(K @ v)[:, None]])
     D_p = np.hstack([D, np.zeros((p, p)), v[:, None]])
     w = np.hstack([u, y, np.ones((u.shape[0], 1))])
-    _, y_hat, _ = scipy.signal.dlsim((A - K @ C, B_p, C, D_p, 1.0), w)
-    return y_hat
+    n = A.shape[0]
+    return simulate_output(A - K @ C, B_p, C, D_p, np.zeros(p), np.zeros(n), w)

@@ -424,6 +424,10 @@ def _check_values(path, data, used_names, index=None) -> None:
                          f"{MAX_ABS:g} are refused (their squares overflow); rescale the units.")
 
 
+#: The printed precision widens the time tolerance up to this share of a step, no further.
+TIME_PRINTED_MAX = 0.1
+
+
 def _printed_resolution(lines, delim, col) -> float:
     """Half a unit of the last digit the time column is printed with (0 if unknown).
 
@@ -454,8 +458,9 @@ def _time_step(path, t, name, index, printed: float = 0.0) -> float:
                          f"{index + 3 + row} ({t[row]:.12g} then {t[row + 1]:.12g}).")
     step = (t[-1] - t[0]) / (t.size - 1)
     # Equal steps to 1 % of a step, or to the precision the column is printed with (two
-    # roundings: this sample's and the first's), whichever is larger.
-    tol = max(TIME_RTOL * step, 2.0 * printed * (1 + 1e-9))
+    # roundings: this sample's and the first's), whichever is larger, but never more than
+    # 10 % of a step: a column printed too coarsely to show its steps cannot vouch for them.
+    tol = max(TIME_RTOL * step, min(2.0 * printed * (1 + 1e-9), TIME_PRINTED_MAX * step))
     median = float(np.median(dt))
     jumps = np.nonzero(np.abs(dt - median) > 2 * tol)[0]  # one step: two roundings each end
     if jumps.size:

@@ -32,10 +32,12 @@ studies: reproduce
 	$(BIN)/python -m studies.integral_action
 	$(BIN)/python -m studies.monte_carlo
 
-## The identification benchmark against public tools (installs the optional peers)
+## The identification benchmark against public tools and the real-data study (installs the
+## optional peers)
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[bench]'
 	$(BIN)/python -m studies.identification_benchmark
+	$(BIN)/python -m studies.real_data
 
 ## Mutation testing of the modules users trust (mutmut, configured in pyproject.toml); not part
 ## of `make test`: about two hours on 2 cores. Writes reports/mutation/

@@ -3,9 +3,11 @@
 ::
 
     workbench record PLANT.toml --duration 20 --seed 1 --out record.csv
-    workbench identify record.csv --order 4 [--ts 0.001] [--hold 100 | --decimate 50]
+    workbench identify record.csv --order 4|auto [--ts 0.001] [--hold 100 | --decimate 50]
                        --out model.npz
-    workbench design model.npz [--config design.toml] --out design.npz
+    workbench validate model.npz held_out.csv [--figure validation.png]
+    workbench design model.npz [--config design.toml] [--allow-untrusted-compliance]
+                     --out design.npz
     workbench certify design.npz [--plant PLANT.toml] [--no-sdp]
     workbench simulate design.npz --plant PLANT.toml [--bias 5,3] [--command 0.5:0.25 ...]
     workbench reproduce

@@ -149,12 +149,28 @@ def _identify(tool, u, y, ts, n, block_rows, era_lags, factor):
     return A, B, C, D, v, ts
 
 
+#: The modules each tool imports on its first call (the workbench imports its own lazily).
+_MODULES = {"workbench": ("workbench.identification",),
+            "workbench_dec": ("workbench.identification", "workbench.multirate"),
+            "ctrlsys": ("ctrlsys",), "ctrlsys_dec": ("ctrlsys", "workbench.multirate"),
+            "nfoursid": ("pandas", "nfoursid.nfoursid"), "sippy": ("sippy_unipi",),
+            "era": ("control",)}
+
+
+def _preload(tool):
+    import importlib
+
+    for name in _MODULES.get(tool, ()):
+        importlib.import_module(name)
+
+
 def _worker(path, tool, ts, hold, n, block_rows, era_lags, factor, queue):
     try:
         data = np.load(path)
         u, y = data["u"], data["y"]
         if hold > 1:
             u, y = u[::hold], y[::hold]
+        _preload(tool)  # imports are not the identification's time
         before = _peak_rss_mb()
         t0 = time.perf_counter()
         A, B, C, D, v, ts_model = _identify(tool, u, y, ts * hold, n, block_rows, era_lags,

@@ -106,3 +106,26 @@ from .standard_problem import VARIANTS, StandardProblem, standard_problem
 from .synthesis import DEFAULT_E_U, DEFAULT_EPS, LQGDesign, design_lqg, model_matrices
 
 __version__: str
+
+__all__ = [
+    "AssumptionError", "ClosedLoop", "ComplianceCheck", "ComplianceModel", "DEFAULT_EPS",
+    "DEFAULT_E_U", "DareCertificate", "DesignCertificate", "ExperimentData", "FileFormatError",
+    "H2Certificate", "InertanceModel", "InputError", "LQGDesign", "LyapunovCertificate",
+    "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant", "ResourceError", "RiccatiSolution",
+    "Sinusoid", "SlowMode", "SolverError", "StandardProblem", "TimeLimitError", "TrackingRun",
+    "VARIANTS", "ValidationResult", "WorkbenchError", "WorkbenchWarning", "as_inertance_model",
+    "bias_signal", "certificates", "certify_dare", "certify_design", "certify_h2",
+    "certify_stability", "chain_plant", "check_compliance", "cli", "close_loop", "closed_loop",
+    "compliance", "compliance_check", "compliance_fit", "compliance_from_inertance",
+    "continuous_model", "continuous_poles", "dc_gain", "default_bias", "default_bias_filter",
+    "default_commands", "design_lqg", "double_integration_estimate", "double_integrator", "errors",
+    "experiment", "files", "filters", "frequency", "frequency_response", "hankel_singular_values",
+    "identification", "identify_decimated", "identify_inertance", "identify_multirate",
+    "identity_filter", "lyapunov", "magnitude_db", "markov_parameters", "mechanical_plant",
+    "model_matrices", "multirate", "noise_model", "paper_backward_path_filter",
+    "paper_reference_filter", "pem", "perturbed_plant", "plant", "plant_polytope", "pole_error",
+    "quality", "records", "refine_pem", "relative_markov_error", "reporting", "resample_model",
+    "resources", "riccati", "simulate_experiment", "simulate_tracking", "simulation", "solve_dare",
+    "solve_stein", "stability", "standard_problem", "suggest_order", "synthesis", "two_mass_plant",
+    "validate_model", "__version__",
+]

@@ -208,7 +208,8 @@ def check_compliance(inertance, compliance, *, W_r=None, tol: float = DEFAULT_CO
         g_ref = _freq(A_c, B_c, C_c, D_c, w, ts)
         return _sigma_max(g_comp - g_ref) / np.maximum(_sigma_max(g_ref), 1e-300)
 
-    band_error = float(np.max(rel_error(np.logspace(*np.log10(band), 60))))
+    band_error = float(np.max(rel_error(np.logspace(np.log10(band[0]), np.log10(band[1]),
+                                                    60))))
     # Below the band, down to 1e-7 of the Nyquist frequency (20 points a decade): the two
     # decades under the band, and the lowest frequency from which the error stays <= tol.
     lowest = LOWEST_FREQUENCY * np.pi / ts

@@ -279,11 +279,12 @@ def save_model(path, model: InertanceModel, compliance: ComplianceModel | None =
     arrays = {"A": model.A, "B": model.B, "C_acc": model.C_acc, "D_acc": model.D_acc,
               "v": model.v, "x0": model.x0, "singular_values": model.singular_values,
               "fit_percent": model.fit_percent}
+    prov = provenance(seed=seed, config=config)
+    if config is not None:  # what was read and decided: columns, order, checks, warnings
+        prov["config"] = to_jsonable(config)
     meta = {"kind": "model", "ts": model.ts,
             "settings": {k: v for k, v in model.settings.items() if k != "slow_model"},
-            "provenance": provenance(seed=seed, config=config)}
-    if config is not None:  # what was read and decided: columns, order, checks, warnings
-        meta["provenance"]["config"] = to_jsonable(config)
+            "provenance": prov}
     if model.K is not None:
         arrays["K"] = model.K
     if compliance is not None:

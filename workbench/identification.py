@@ -199,8 +199,8 @@ def _lagged_gram(z: np.ndarray, rows: int, cols: int) -> np.ndarray:
     steps = (pad[cols:cols + rows - 1, None, :, None] * pad[cols + lag][:, :, None, :]
              - z[:rows - 1, None, :, None] * pad[lag][:, :, None, :])
     sums = np.cumsum(steps, axis=0)  # [i - 1, d]
-    i, d = np.nonzero(np.add.outer(np.arange(1, rows), np.arange(rows)) < rows)
-    G[i + 1, i + 1 + d] = G[0, d] + sums[i, d]
+    ii, dd = np.nonzero(np.add.outer(np.arange(1, rows), np.arange(rows)) < rows)
+    G[ii + 1, ii + 1 + dd] = G[0, dd] + sums[ii, dd]
     upper = (np.arange(rows)[:, None] <= np.arange(rows))[:, :, None, None]
     G = np.where(upper, G, G.transpose(1, 0, 3, 2))
     # Center every Hankel row: subtract the product of the window means.

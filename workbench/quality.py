@@ -17,7 +17,7 @@ __all__ = ["identification_summary", "summary_text", "POOR_FIT_PERCENT", "MEAN_F
 
 #: A simulation fit below this (percent) is called poor.
 POOR_FIT_PERCENT = 50.0
-#: A force whose |mean| exceeds this share of its standard deviation is flagged.
+#: A force whose absolute mean exceeds this share of its standard deviation is flagged.
 MEAN_FORCE_RATIO = 0.1
 #: Residual whiteness (share of autocorrelations inside the 99 % band) below this is flagged.
 WHITENESS_MIN = 0.9

@@ -105,6 +105,12 @@ def _downstream(sc, plant, model, comp):
                 "steady_rms_relative": run.steady_rms_relative.tolist(),
                 "G_sens_r_at_commands_db": [float(20 * np.log10(Hs[k, k, k]))
                                             for k in range(len(f))]}
+    except wb.AssumptionError as err:
+        if err.assumption == "compliance valid in the command band":
+            check = wb.check_compliance(model, comp)
+            return {"error": f"refused: compliance not trusted ({100 * check.band_error:.3g} % "
+                             f"in band)"}
+        return {"error": f"{type(err).__name__}: {err}"}
     except wb.WorkbenchError as err:
         return {"error": f"{type(err).__name__}: {err}"}
 
@@ -157,7 +163,7 @@ def _figures(out, s):
     axes[1].axhline(5.0, color="k", ls=":", lw=1)
     axes[1].set_ylabel("worse steady RMS error (%)")
     axes[1].set_title("Tracking with the LQG designed on each model (dotted: 5 %; missing bar: "
-                      "no stable design)")
+                      "design refused or unstable)")
     axes[1].set_xticks(x, labels, rotation=15, ha="right", fontsize=7)
     save_figure(fig, out / "fig_compliance_methods.png")
 

@@ -542,6 +542,20 @@ case("accepted: design on an unstable model", 0, "wrote", ("d.npz",))(
     lambda t, g: design(t, _edit(g.model, t / "m.npz",
                                  lambda a, m: a.__setitem__("A", 1.5 * a["A"])),
                         "--allow-untrusted-compliance"))
+# ... and the file it writes (no long-horizon error: NaN in its compliance check) is read
+# back: certify gets as far as the loop, which this design does not stabilize.
+case("certify the design on an unstable model: read back, loop not stable", E_IN,
+     "the nominal system is not stable")(
+    lambda t, g: ["certify", "--no-sdp", _design_of(t, _edit(
+        g.model, t / "m.npz", lambda a, m: a.__setitem__("A", 1.5 * a["A"])))])
+
+
+def _design_of(t, model):
+    from workbench import cli
+
+    assert cli.main(["design", str(model), "--out", str(t / "d.npz"),
+                     "--allow-untrusted-compliance"]) == 0
+    return t / "d.npz"
 case("model order 5000", E_IN, "order 1 to 4000")(
     lambda t, g: design(t, _edit(g.model, t / "m.npz", lambda a, m: a.update(
         A=np.zeros((5000, 5000)), B=np.zeros((5000, 2)), C_acc=np.zeros((2, 5000)),

@@ -406,10 +406,9 @@ def _is_compliance_check(x) -> bool:
             and isinstance(x["trusted"], bool) and isinstance(x["enforced"], bool)
             and isinstance(x["band"], list) and len(x["band"]) == 2
             and all(_is_num(v) for v in x["band"])
-            and all(_is_num(x[k]) for k in _CHECK_KEYS - {"trusted", "enforced", "band",
-                                                           "valid_from"})
-            and (_is_num(x["valid_from"]) or x["valid_from"] == "inf")
-            and x["tol"] > 0)
+            and all(_is_num(x[k]) or x[k] in ("nan", "inf")  # (non-finite as JSON writes it)
+                    for k in _CHECK_KEYS - {"trusted", "enforced", "band"})
+            and _is_num(x["tol"]) and x["tol"] > 0)
 
 
 def load_design(path, *, rtol: float = 1e-9, riccati_rtol: float = 1e-7):

@@ -115,16 +115,31 @@ def double_integrator(p: int, ts: float, method: str = "zoh") -> control.StateSp
     return control.ss(np.kron(eye, a), np.kron(eye, b), np.kron(eye, c), np.zeros((p, p)), ts)
 
 
-def _markov_data(model, method: str, h: int):
-    """F (cascade Markov parameters) and G (those of (A_id, B_id)), (3.21)–(3.23)."""
+def cascade(model, method: str = "zoh") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A_c, B_c, C_c)`` of (3.14)–(3.15): the inertance, then the double integrator.
+
+    Parameters
+    ----------
+    model : InertanceModel or Plant
+        Anything with ``A, B, C_acc, D_acc, ts``.
+    method : {"zoh", "printed"}
+        The double integrator, (3.13) or (3.11).
+    """
     A, B, C, D, ts = model.A, model.B, model.C_acc, model.D_acc, model.ts
-    n, m = B.shape
-    p = C.shape[0]
+    n, p = A.shape[0], C.shape[0]
     dint = double_integrator(p, ts, method)
-    # Cascade (3.14)-(3.15): inertance, then double integrator.
     A_c = np.block([[A, np.zeros((n, 2 * p))], [dint.B @ C, dint.A]])
     B_c = np.vstack([B, dint.B @ D])
     C_c = np.hstack([np.zeros((p, n)), dint.C])
+    return A_c, B_c, C_c
+
+
+def _markov_data(model, method: str, h: int):
+    """F (cascade Markov parameters) and G (those of (A_id, B_id)), (3.21)–(3.23)."""
+    A, B, C = model.A, model.B, model.C_acc
+    n, m = B.shape
+    p = C.shape[0]
+    A_c, B_c, C_c = cascade(model, method)
     F = np.empty((p, h * m))
     G = np.empty((n, h * m))
     xc, xg = B_c.copy(), B.copy()

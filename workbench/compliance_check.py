@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import control
 import numpy as np
 
 from ._choices import DEFAULT_COMPLIANCE_TOL
@@ -86,6 +87,14 @@ class ComplianceCheck(Result):
     def trusted(self) -> bool:
         """The in-band error is within the tolerance."""
         return bool(self.band_error <= self.tol)
+
+    def as_dict(self) -> dict:
+        """The numbers and the verdict, as design files and ``workbench identify`` store them."""
+        return {"trusted": self.trusted, "band": self.band.tolist(),
+                "band_error": self.band_error, "below_band_error": self.below_band_error,
+                "valid_from": self.valid_from, "horizon": self.horizon,
+                "horizon_error": self.horizon_error, "dc_acceleration": self.dc_acceleration,
+                "tol": self.tol}
 
     @property
     def near_dc_mode(self) -> bool:
@@ -190,13 +199,11 @@ def check_compliance(inertance, compliance, *, W_r=None, tol: float = DEFAULT_CO
         settle = np.log(100.0) / max(-np.log(rho), 1e-12) if rho < 1 else np.inf
         horizon = int(np.clip(np.ceil(settle), 1000, 20000))
     A_c, B_c, C_c, D_c, reference = _reference(inertance, A, B, C_acc, D_acc, ts)
-    if rho < 1:  # Markov parameters by doubling: the compliance's and the reference's
-        from .identification import _powers
+    if rho < 1:  # impulse responses C A^k B, k < horizon: the compliance's and the reference's
+        from .identification import markov_parameters
 
-        h_comp = np.einsum("pn,knm->kpm", C_pos,
-                           np.transpose(_powers(A.T, B.T, horizon), (0, 2, 1)))
-        h_ref = np.einsum("pn,knm->kpm", C_c,
-                          np.transpose(_powers(A_c.T, B_c.T, horizon), (0, 2, 1)))
+        h_comp = markov_parameters(control.ss(A, B, C_pos, 0 * D_acc, ts), horizon + 1)[1:]
+        h_ref = markov_parameters(control.ss(A_c, B_c, C_c, D_c, ts), horizon + 1)[1:]
         ref_norm = max(float(np.linalg.norm(h_ref)), 1e-300)
         horizon_error = float(np.linalg.norm(h_comp - h_ref)) / ref_norm
     else:  # an unstable model: its impulse response has no long-horizon comparison
@@ -247,20 +254,16 @@ def _reference(model, A, B, C_acc, D_acc, ts):
     """
     import scipy.signal
 
-    from .compliance import continuous_model
+    from .compliance import cascade, continuous_model
     from .errors import AssumptionError
 
     n, p, m = A.shape[0], C_acc.shape[0], B.shape[1]
     try:
         A_ct, B_ct = continuous_model(model)
     except AssumptionError:
-        a = np.array([[1.0, ts], [0.0, 1.0]])
-        b = np.array([[ts**2 / 2], [ts]])
-        eye = np.eye(p)
-        dA, dB, dC = np.kron(eye, a), np.kron(eye, b), np.kron(eye, np.array([[1.0, 0.0]]))
-        A_c = np.block([[A, np.zeros((n, 2 * p))], [dB @ C_acc, dA]])
-        return (A_c, np.vstack([B, dB @ D_acc]), np.hstack([np.zeros((p, n)), dC]),
-                np.zeros((p, m)), "ZOH double integrator (3.13) after the sampled inertance")
+        A_c, B_c, C_c = cascade(model, "zoh")
+        return (A_c, B_c, C_c, np.zeros((p, m)),
+                "ZOH double integrator (3.13) after the sampled inertance")
     Z = np.zeros
     A_aug = np.block([[A_ct, Z((n, 2 * p))],
                       [C_acc, Z((p, 2 * p))],

@@ -393,11 +393,11 @@ _DESIGN_SETTINGS = {
     "G_bp_dc_gain": (lambda x: _is_num(x), True, "a number"),
     "compliance_check": (lambda x: x is None or _is_compliance_check(x), False,
                          "null or the compliance check's table (trusted, band, band_error, "
-                         "below_band_error, valid_from, horizon_error, dc_acceleration, tol, "
-                         "enforced)"),
+                         "below_band_error, valid_from, horizon, horizon_error, "
+                         "dc_acceleration, tol, enforced)"),
 }
 
-_CHECK_KEYS = {"trusted", "band", "band_error", "below_band_error", "valid_from",
+_CHECK_KEYS = {"trusted", "band", "band_error", "below_band_error", "valid_from", "horizon",
                "horizon_error", "dc_acceleration", "tol", "enforced"}
 
 

@@ -81,11 +81,9 @@ def _covariance_gain(A, C, e, L):
     """Steps 1-3 of the module docstring (the stochastic realization)."""
     n, p, N = A.shape[0], C.shape[0], e.shape[0]
     lam = np.array([e[j:].T @ e[:N - j] / N for j in range(L + 1)])  # (L+1, p, p)
-    obs = np.empty((L * p, n))
-    row = C.copy()
-    for j in range(L):
-        obs[j * p:(j + 1) * p] = row
-        row = row @ A
+    from .identification import _powers
+
+    obs = _powers(A, C, L).reshape(L * p, n)  # [C; C A; …; C A^(L−1)]
     G = np.linalg.lstsq(obs, lam[1:].reshape(L * p, p), rcond=None)[0]  # (n, p)
     lam0 = (lam[0] + lam[0].T) / 2
     try:

@@ -166,7 +166,8 @@ def refine_pem(model: InertanceModel, u, y_acc, *, max_iter: int = 100, gauge: f
         fit = float(np.mean(validate_model(trial, u_val, y_val).fit_percent))
         return fit if np.isfinite(fit) else -np.inf
 
-    tracker = _BestIterate(theta0.size, score, patience if validation is not None else None)
+    tracker = _best_iterate_class()(theta0.size, score,
+                                    patience if validation is not None else None)
     tracker.consider(theta0, iteration=0)
     opts: dict = {"ipopt": {"max_iter": int(max_iter), "tol": tol, "print_level": 0, "sb": "yes",
                             "hessian_approximation": hessian},
@@ -247,7 +248,8 @@ def _best_iterate_class():
 
         def eval(self, arg):
             self.iteration += 1
-            self.consider(np.asarray(arg[0], dtype=float).ravel(), self.iteration)
+            if self.iteration > 0:  # iteration 0 is the start, scored before IPOPT runs
+                self.consider(np.asarray(arg[0], dtype=float).ravel(), self.iteration)
             if (self.patience is not None
                     and self.iteration - self.best_iteration >= self.patience):
                 self.stopped = True
@@ -255,7 +257,3 @@ def _best_iterate_class():
             return [0]
 
     return BestIterate
-
-
-def _BestIterate(nx, score, patience):  # noqa: N802 - builds the casadi.Callback subclass
-    return _best_iterate_class()(nx, score, patience)

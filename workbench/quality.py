@@ -83,11 +83,8 @@ def identification_summary(model, compliance, u, y_acc, *, order_given: bool = T
     comp = None
     if compliance is not None:
         check = check_compliance(model, compliance, W_r=W_r)
-        comp = {"trusted": check.trusted, "band": check.band.tolist(),
-                "band_error": check.band_error, "below_band_error": check.below_band_error,
-                "valid_from": check.valid_from, "horizon": check.horizon,
-                "horizon_error": check.horizon_error, "dc_acceleration": check.dc_acceleration,
-                "near_dc_mode": check.near_dc_mode, "text": check.describe()}
+        comp = {**check.as_dict(), "near_dc_mode": check.near_dc_mode,
+                "text": check.describe()}
         if not check.trusted:
             warnings.append(f"the compliance is not trusted for design (in-band error "
                             f"{100 * check.band_error:.3g} % > {100 * check.tol:g} %); design "

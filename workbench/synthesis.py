@@ -271,11 +271,7 @@ def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u
                     variant=variant, force_noise=force_noise, n_c=int(A_c.shape[0]),
                     G_bp_dc_gain=float(np.linalg.norm(g1)),
                     compliance_check=None if check is None else {
-                        "trusted": check.trusted, "band": check.band.tolist(),
-                        "band_error": check.band_error, "below_band_error": check.below_band_error,
-                        "valid_from": check.valid_from, "horizon_error": check.horizon_error,
-                        "dc_acceleration": check.dc_acceleration, "tol": check.tol,
-                        "enforced": compliance_tol is not None})
+                        **check.as_dict(), "enforced": compliance_tol is not None})
     return LQGDesign(K=K, L=L, P=ctrl.X, Y=est.X, controller=controller, control_riccati=ctrl,
                      estimator_riccati=est, problem=prob, G_bp=gbp, settings=settings,
                      elapsed_s=time.perf_counter() - start, W_r=W_r, W_b=W_b)

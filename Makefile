@@ -30,6 +30,7 @@ studies: reproduce
 	$(BIN)/python -m studies.design_tradeoffs
 	$(BIN)/python -m studies.mass_chain
 	$(BIN)/python -m studies.integral_action
+	$(BIN)/python -m studies.feedback_design
 	$(BIN)/python -m studies.monte_carlo
 
 ## The identification benchmark against public tools and the real-data study (installs the

@@ -90,7 +90,8 @@ def run(sc: Scenario) -> dict:
     import control
 
     resp = control.forced_response(cl.system, T=t, U=np.hstack([r, np.tile([5.0, 3.0],
-                                                                           (t.size, 1))]).T)
+                                                                           (t.size, 1)),
+                                                         np.zeros((t.size, plant.n_inputs))]).T)
     y = np.asarray(resp.outputs)[2:4].T  # y_pos
     err = y - r
     # 8 s windows hold whole periods of both sinusoids (4 s and 8 s), so the mean is the DC part.

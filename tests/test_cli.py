@@ -281,6 +281,9 @@ def test_simulate_needs_the_true_plant(tmp_path, capsys, paper_design, model, co
     ('E_u = 1e-6\n', "unknown table"),
     ('[design]\nE_u = "small"\n', "should be a number"),
     ('[design]\ncompliance = "exact"\n', "compliance should be one of"),
+    ('[design]\nmethod = "hinf"\n', "method should be one of"),
+    ('[design]\nmethod = "lmi"\ntau_max = -3\n', "tau_max should be a finite number > 0"),
+    ('[design]\nbias_pole = 1.0\n', "bias_pole should be a finite number in"),
 ])
 def test_design_config_is_read_strictly(tmp_path, text, match):
     path = tmp_path / "design.toml"
@@ -326,3 +329,41 @@ def test_option_ranges_are_checked(capsys, argv):
     with pytest.raises(SystemExit) as info:
         cli.main(argv)
     assert info.value.code == 2 and "error: argument" in capsys.readouterr().err
+
+
+ONE_MASS_TOML = """[plant]
+M = [[2.0]]
+C = [[0.2]]
+K = [[3.0]]
+F = [[1.0]]
+ts = 0.001
+"""
+
+
+def test_lmi_design_from_the_command_line(tmp_path, capsys):
+    # record → identify → design (method = "lmi") → certify → simulate, on a one-mass plant.
+    (tmp_path / "one.toml").write_text(ONE_MASS_TOML)
+    (tmp_path / "lmi.toml").write_text('[design]\nmethod = "lmi"\ntau_max = 5.0\n'
+                                       'E_u = 1e-2\neps = 1e-2\nforce_noise = 1.0\n')
+    spec = str(tmp_path / "one.toml")
+    rec, model_f, design_f = tmp_path / "rec.csv", tmp_path / "m.npz", tmp_path / "d.npz"
+    assert _run(capsys, "record", spec, "--duration", 20, "--out", rec)[0] == 0
+    code, _, err = _run(capsys, "identify", rec, "--order", 2, "--out", model_f)
+    assert code == 0, err
+    code, out, err = _run(capsys, "design", model_f, "--config", tmp_path / "lmi.toml",
+                          "--out", design_f)
+    assert code == 0, err
+    assert "LMI design" in out and "region" in out
+    design, *_ = files.load_design(design_f)
+    assert isinstance(design, wb.LMIDesign) and design.in_region
+    code, out, err = _run(capsys, "certify", design_f, "--plant", spec)
+    assert code == 0, out + err
+    assert "region: certified" in out and "h2_bound: certified" in out
+    code, _, err = _run(capsys, "simulate", design_f, "--plant", spec, "--out",
+                        tmp_path / "traj.csv")
+    assert code == 0, err
+    # tau_max belongs to the LMI method
+    (tmp_path / "bad.toml").write_text('[design]\ntau_max = 5.0\n')
+    code, _, err = _run(capsys, "design", model_f, "--config", tmp_path / "bad.toml", "--out",
+                        tmp_path / "d2.npz")
+    assert code == cli.EXIT_INPUT and 'needs method = "lmi"' in err

@@ -717,7 +717,7 @@ case("design controller_A of another shape", E_IN, "does not match")(
     lambda t, g: certify(t, forged(g, t, lambda a, m: a.__setitem__("controller_A", np.eye(3)))))
 case("design C_pos of the wrong shape", E_IN, "C_pos has shape (1, 4)")(
     lambda t, g: certify(t, forged(g, t, lambda a, m: a.__setitem__("C_pos", a["C_pos"][:1]))))
-case("design without K", E_IN, "missing member(s) ['K']")(
+case("design without K", E_IN, "needs the members ['K']")(
     lambda t, g: certify(t, forged(g, t, lambda a, m: a.pop("K"))))
 case("design with a 128 MiB deflated extra member", E_IN, "unknown member(s) ['junk']")(
     lambda t, g: certify(t, _bomb(g.design, t / "d.npz", 2**27)))

@@ -14,6 +14,7 @@ from . import (
     filters,
     frequency,
     identification,
+    lmi_synthesis,
     lyapunov,
     multirate,
     noise_model,
@@ -24,6 +25,7 @@ from . import (
     reporting,
     resources,
     riccati,
+    robust,
     simulation,
     stability,
     synthesis,
@@ -61,6 +63,7 @@ from .filters import (
     identity_filter,
     paper_backward_path_filter,
     paper_reference_filter,
+    smoothed_reference_filter,
 )
 from .frequency import frequency_response, magnitude_db
 from .identification import (
@@ -73,6 +76,7 @@ from .identification import (
     pole_error,
     relative_markov_error,
 )
+from .lmi_synthesis import LMIDesign, design_lmi
 from .lyapunov import solve_stein
 from .multirate import (
     ValidationResult,
@@ -85,6 +89,7 @@ from .multirate import (
 from .pem import refine_pem
 from .plant import Plant, chain_plant, mechanical_plant, perturbed_plant, two_mass_plant
 from .riccati import RiccatiSolution, solve_dare
+from .robust import GridCheck, RobustStabilityCertificate, certify_robust_stability, grid_stability
 from .simulation import (
     PAPER_COMMANDS,
     Sinusoid,
@@ -110,22 +115,25 @@ __version__: str
 __all__ = [
     "AssumptionError", "ClosedLoop", "ComplianceCheck", "ComplianceModel", "DEFAULT_EPS",
     "DEFAULT_E_U", "DareCertificate", "DesignCertificate", "ExperimentData", "FileFormatError",
-    "H2Certificate", "InertanceModel", "InputError", "LQGDesign", "LyapunovCertificate",
-    "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant", "ResourceError", "RiccatiSolution",
-    "Sinusoid", "SlowMode", "SolverError", "StandardProblem", "TimeLimitError", "TrackingRun",
-    "VARIANTS", "ValidationResult", "WorkbenchError", "WorkbenchWarning", "as_inertance_model",
+    "GridCheck", "H2Certificate", "InertanceModel", "InputError", "LMIDesign", "LQGDesign",
+    "LyapunovCertificate", "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant",
+    "ResourceError", "RiccatiSolution", "RobustStabilityCertificate", "Sinusoid", "SlowMode",
+    "SolverError", "StandardProblem", "TimeLimitError", "TrackingRun", "VARIANTS",
+    "ValidationResult", "WorkbenchError", "WorkbenchWarning", "as_inertance_model",
     "bias_signal", "certificates", "certify_dare", "certify_design", "certify_h2",
-    "certify_stability", "chain_plant", "check_compliance", "cli", "close_loop", "closed_loop",
-    "compliance", "compliance_check", "compliance_fit", "compliance_from_inertance",
-    "continuous_model", "continuous_poles", "dc_gain", "default_bias", "default_bias_filter",
-    "default_commands", "design_lqg", "double_integration_estimate", "double_integrator", "errors",
-    "experiment", "files", "filters", "frequency", "frequency_response", "hankel_singular_values",
+    "certify_robust_stability", "certify_stability", "chain_plant", "check_compliance", "cli",
+    "close_loop", "closed_loop", "compliance", "compliance_check", "compliance_fit",
+    "compliance_from_inertance", "continuous_model", "continuous_poles", "dc_gain",
+    "default_bias", "default_bias_filter", "default_commands", "design_lmi", "design_lqg",
+    "double_integration_estimate", "double_integrator", "errors", "experiment", "files",
+    "filters", "frequency", "frequency_response", "grid_stability", "hankel_singular_values",
     "identification", "identify_decimated", "identify_inertance", "identify_multirate",
-    "identity_filter", "lyapunov", "magnitude_db", "markov_parameters", "mechanical_plant",
-    "model_matrices", "multirate", "noise_model", "paper_backward_path_filter",
-    "paper_reference_filter", "pem", "perturbed_plant", "plant", "plant_polytope", "pole_error",
-    "quality", "records", "refine_pem", "relative_markov_error", "reporting", "resample_model",
-    "resources", "riccati", "simulate_experiment", "simulate_tracking", "simulation", "solve_dare",
-    "solve_stein", "stability", "standard_problem", "suggest_order", "synthesis", "two_mass_plant",
+    "identity_filter", "lmi_synthesis", "lyapunov", "magnitude_db", "markov_parameters",
+    "mechanical_plant", "model_matrices", "multirate", "noise_model",
+    "paper_backward_path_filter", "paper_reference_filter", "pem", "perturbed_plant", "plant",
+    "plant_polytope", "pole_error", "quality", "records", "refine_pem", "relative_markov_error",
+    "reporting", "resample_model", "resources", "riccati", "robust", "simulate_experiment",
+    "simulate_tracking", "simulation", "smoothed_reference_filter", "solve_dare", "solve_stein",
+    "stability", "standard_problem", "suggest_order", "synthesis", "two_mass_plant",
     "validate_model", "__version__",
 ]

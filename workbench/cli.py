@@ -46,7 +46,11 @@ EXIT_SOLVER, EXIT_INTERRUPTED = 5, 130
 #: The [design] keys and their defaults; ``compliance = None`` keeps the model file's own
 #: compliance (the method chosen at ``identify``), or ``"zoh"`` if it has none.
 DESIGN_DEFAULTS = {"E_u": DEFAULT_E_U, "eps": DEFAULT_EPS, "variant": "consistent",
-                   "force_noise": 0.0, "compliance": None}
+                   "force_noise": 0.0, "compliance": None, "method": "lqg", "tau_max": None,
+                   "reference_cutoff_hz": None, "bias_gain": 0.1, "bias_pole": 0.999}
+
+#: Synthesis methods of ``workbench design``: Riccati equations or LMIs.
+DESIGN_METHODS = ("lqg", "lmi")
 
 PLANT_KEYS = ("M", "C", "K", "F", "ts")
 
@@ -160,7 +164,19 @@ def read_config(path) -> dict:
         if not (np.isfinite(value) and (value > 0 if low == "> 0" else value >= 0)):
             raise InputError(f"{path}: [design] {key} should be a finite number {low}; got "
                              f"{value!r}.")
-    for key, choices in (("variant", VARIANTS), ("compliance", COMPLIANCE_METHODS)):
+    for key, low in (("tau_max", "> 0"), ("reference_cutoff_hz", "> 0"), ("bias_gain", ">= 0"),
+                     ("bias_pole", "in [0, 1)")):
+        if key not in table:
+            continue
+        value = table[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f"{path}: [design] {key} should be a number; got {value!r}.")
+        ok = {"> 0": value > 0, ">= 0": value >= 0, "in [0, 1)": 0 <= value < 1}[low]
+        if not (np.isfinite(value) and ok):
+            raise InputError(f"{path}: [design] {key} should be a finite number {low}; got "
+                             f"{value!r}.")
+    for key, choices in (("variant", VARIANTS), ("compliance", COMPLIANCE_METHODS),
+                         ("method", DESIGN_METHODS)):
         if key in table and table[key] not in choices:
             raise InputError(f"{path}: [design] {key} should be one of {list(choices)}; got "
                              f"{table[key]!r}.")
@@ -382,10 +398,37 @@ def _cmd_design(args):
         cfg["compliance"] = stored or "zoh"
     if comp is None or cfg["compliance"] != stored:
         comp = wb.compliance_from_inertance(model, method=cfg["compliance"])
-    _progress(args, "solving the control and estimator Riccati equations")
     tol = None if args.allow_untrusted_compliance else args.compliance_tol
+    p, ts = model.C_acc.shape[0], model.ts
+    filters = dict(W_b=wb.default_bias_filter(p, ts, gain=cfg["bias_gain"],
+                                              pole=cfg["bias_pole"]))
+    if cfg["reference_cutoff_hz"] is not None:
+        filters["W_r"] = wb.smoothed_reference_filter(p, ts, cutoff_hz=cfg["reference_cutoff_hz"])
+    if cfg["method"] == "lmi":
+        _progress(args, "solving the LMIs (H2" + ("" if cfg["tau_max"] is None else
+                                                 f", poles within tau_max = {cfg['tau_max']:g} s")
+                  + ")")
+        lmi = wb.design_lmi(model, comp, E_u=cfg["E_u"], eps=cfg["eps"], variant=cfg["variant"],
+                            force_noise=cfg["force_noise"], tau_max=cfg["tau_max"],
+                            compliance_tol=tol, **filters)
+        files.save_design(out, lmi, model, comp, config=cfg)
+        result = {"out": str(args.out), "config": cfg, "h2": lmi.h2, "h2_bound": lmi.h2_bound,
+                  "spectral_radius": lmi.spectral_radius, "region_radius": lmi.region_radius,
+                  "status": lmi.status, "solve_s": lmi.solve_s}
+        if lmi.settings.get("compliance_check") is not None:
+            result["compliance_check"] = lmi.settings["compliance_check"]
+        _emit(args, result, f"LMI design: H2 {lmi.h2:.6g} (bound {lmi.h2_bound:.6g}), "
+                            f"design-loop spectral radius {lmi.spectral_radius:.9f}"
+                            + ("" if lmi.region_radius is None else
+                               f" (region {lmi.region_radius:.9f})")
+                            + f", solver {lmi.status!r} in {lmi.solve_s:.1f} s; wrote {args.out}")
+        return EXIT_OK
+    if cfg["tau_max"] is not None:
+        raise InputError(f"{args.config}: [design] tau_max needs method = \"lmi\" (the LQG has "
+                         "no pole region).")
+    _progress(args, "solving the control and estimator Riccati equations")
     design = wb.design_lqg(model, comp, E_u=cfg["E_u"], eps=cfg["eps"], variant=cfg["variant"],
-                           force_noise=cfg["force_noise"], compliance_tol=tol)
+                           force_noise=cfg["force_noise"], compliance_tol=tol, **filters)
     check = design.settings.get("compliance_check")
     files.save_design(out, design, model, comp, config=cfg)
     c, e = design.control_riccati, design.estimator_riccati

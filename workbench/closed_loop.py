@@ -22,7 +22,7 @@ from .filters import dc_gain
 from .plant import Plant
 from .synthesis import LQGDesign
 
-__all__ = ["ClosedLoop", "SlowMode", "close_loop", "slowest_modes"]
+__all__ = ["ClosedLoop", "SlowMode", "bias_dc_gain", "close_loop", "slowest_modes"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,14 +121,14 @@ def slowest_modes(A: np.ndarray, blocks: dict, ts: float, count: int = 5) -> lis
     return modes
 
 
-def close_loop(plant: Plant, design: LQGDesign, *, n_slow_modes: int = 5) -> ClosedLoop:
+def close_loop(plant: Plant, design, *, n_slow_modes: int = 5) -> ClosedLoop:
     """Close the loop of Fig. 2 around the *true* plant and form (4.3)–(4.8).
 
     Parameters
     ----------
     plant : Plant
         The true system (not the identified model).
-    design : LQGDesign
+    design : LQGDesign or LMIDesign
         The controller and its G_bp.
     n_slow_modes : int, keyword-only
         How many of the slowest closed-loop modes to report.
@@ -140,8 +140,11 @@ def close_loop(plant: Plant, design: LQGDesign, *, n_slow_modes: int = 5) -> Clo
     if not isinstance(plant, Plant):
         raise InputError(f"plant should be a Plant (the true system); got "
                          f"{type(plant).__name__}.")
-    if not isinstance(design, LQGDesign):
-        raise InputError(f"design should be an LQGDesign; got {type(design).__name__}.")
+    from .lmi_synthesis import LMIDesign
+
+    if not isinstance(design, (LQGDesign, LMIDesign)):
+        raise InputError(f"design should be an LQGDesign or an LMIDesign; got "
+                         f"{type(design).__name__}.")
     ts = plant.ts
     p, m = plant.n_outputs, plant.n_inputs
     pd, md = design.G_bp.ninputs, design.controller.noutputs
@@ -155,27 +158,32 @@ def close_loop(plant: Plant, design: LQGDesign, *, n_slow_modes: int = 5) -> Clo
                          "(sample the plant at the design's rate).")
     u, v, r = _labels("u", m), _labels("v", p), _labels("r", p)
     y_acc, y_pos, y_t = _labels("y_acc", p), _labels("y_pos", p), _labels("y_acc_tilde", p)
-    true = control.ss(plant.A, np.hstack([plant.B, np.zeros((plant.n_states, p))]),
+    d = _labels("d", m)
+    true = control.ss(plant.A, np.hstack([plant.B, np.zeros((plant.n_states, p)), plant.B]),
                       np.vstack([plant.C_acc, plant.C_pos]),
-                      np.block([[plant.D_acc, np.eye(p)], [np.zeros((p, m + p))]]), ts,
-                      inputs=u + v, outputs=y_acc + y_pos, name="plant")
+                      np.block([[plant.D_acc, np.eye(p), plant.D_acc],
+                                [np.zeros((p, m + p + m))]]), ts,
+                      inputs=u + v + d, outputs=y_acc + y_pos, name="plant")
     gc = design.controller
     ctrl = control.ss(gc.A, gc.B, gc.C, gc.D, ts, inputs=y_t + r, outputs=u, name="G_c")
     gbp = design.G_bp
     bp = control.ss(gbp.A, gbp.B, gbp.C, gbp.D, ts, inputs=y_acc, outputs=y_t, name="G_bp")
     err = control.summing_junction(inputs=["y_pos", "-r"], output="z_pos", dimension=p,
                                    name="z_pos", dt=ts)
-    sys = control.interconnect([true, ctrl, bp, err], inplist=["r", "v"],
+    sys = control.interconnect([true, ctrl, bp, err], inplist=["r", "v", "d"],
                                outlist=["z_pos", "y_pos", "y_acc", "u", "y_acc_tilde"], dt=ts,
-                               inputs=r + v,
+                               inputs=r + v + d,
                                outputs=_labels("z_pos", p) + y_pos + y_acc + u + y_t,
                                name="closed_loop")
     n, nc, nbp = plant.n_states, gc.nstates, gbp.nstates
     blocks = {"plant": slice(0, n)}
-    for key, sl in design.problem.blocks.items():
-        label = {"plant": "plant estimate", "bp": "G_bp estimate", "r": "W_r estimate",
-                 "b": "W_b estimate"}[key]
-        blocks[f"controller: {label}"] = slice(n + sl.start, n + sl.stop)
+    if isinstance(design, LQGDesign):  # the LQG's state estimates x̃ of the standard problem
+        for key, sl in design.problem.blocks.items():
+            label = {"plant": "plant estimate", "bp": "G_bp estimate", "r": "W_r estimate",
+                     "b": "W_b estimate"}[key]
+            blocks[f"controller: {label}"] = slice(n + sl.start, n + sl.stop)
+    else:  # an LMI controller's state has no such meaning
+        blocks["controller"] = slice(n, n + nc)
     blocks["G_bp"] = slice(n + nc, n + nc + nbp)
     A = np.asarray(sys.A)
     rho = float(max(abs(np.linalg.eigvals(A)))) if A.size else 0.0
@@ -187,3 +195,32 @@ def close_loop(plant: Plant, design: LQGDesign, *, n_slow_modes: int = 5) -> Clo
     return ClosedLoop(system=sys, G_sens_r=G_r, G_sens_v=G_v, spectral_radius=rho,
                       slow_modes=slowest_modes(A, blocks, ts, n_slow_modes), blocks=blocks,
                       settings=dict(variant=design.problem.variant))
+
+
+def bias_dc_gain(plant: Plant, design) -> dict:
+    """|G_sens,v(1)| two ways: from the closed loop, and from the factors of Proposition 2.1.
+
+    With ``u = C_y ỹ + C_r r`` and ``ỹ = G_bp (P_acc u + v)``, the bias reaches the position
+    through ``G_sens,v = P_pos (I − C_y G_bp P_acc)⁻¹ C_y G_bp``: each factor is evaluated at
+    z = 1 on its own realization, so G_bp's exact zero gives an exact 0 however slow the loop
+    is.  The loop's own evaluation (``C(I − A)⁻¹B`` of the whole closed loop) loses digits to
+    the modes near z = 1 and is reported beside it, as round-off.
+
+    Returns
+    -------
+    dict
+        ``{"structural": …, "loop": …, "G_bp": ‖G_bp(1)‖, "controller": ‖C_y(1)‖}``, largest
+        absolute entries.
+    """
+    p, m = plant.n_outputs, plant.n_inputs
+    ts = plant.ts
+    ctrl = design.controller
+    Cy = control.ss(ctrl.A, np.asarray(ctrl.B)[:, :p], ctrl.C, np.asarray(ctrl.D)[:, :p], ts)
+    p_acc = control.ss(plant.A, plant.B, plant.C_acc, plant.D_acc, ts)
+    p_pos = control.ss(plant.A, plant.B, plant.C_pos, np.zeros((p, m)), ts)
+    g_bp, c_y = dc_gain(design.G_bp), dc_gain(Cy)
+    inner = np.eye(m) - c_y @ g_bp @ dc_gain(p_acc)
+    structural = dc_gain(p_pos) @ np.linalg.solve(inner, c_y @ g_bp)
+    loop = np.asarray(close_loop(plant, design).G_sens_v(1.0), dtype=complex)
+    return {"structural": float(np.abs(structural).max()), "loop": float(np.abs(loop).max()),
+            "G_bp": float(np.abs(g_bp).max()), "controller": float(np.abs(c_y).max())}

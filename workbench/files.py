@@ -153,9 +153,12 @@ _MODEL_SCHEMA = {"__meta__": _META, "A": _MATRIX, "B": _MATRIX, "C_acc": _MATRIX
 
 _SS = {f"{prefix}_{k}": _MATRIX for prefix in ("controller", "G_bp", "W_r", "W_b")
        for k in "ABCD"}
+_OPTIONAL_MATRIX = Member("f", (2,), required=False)
+# K, L, P, Y: the LQG's gains and Riccati solutions (an LMI design has none).
 _DESIGN_SCHEMA = {"__meta__": _META, "A": _MATRIX, "B": _MATRIX, "C_acc": _MATRIX,
-                  "D_acc": _MATRIX, "C_pos": _MATRIX, "K": _MATRIX, "L": _MATRIX, "P": _MATRIX,
-                  "Y": _MATRIX, **_SS}
+                  "D_acc": _MATRIX, "C_pos": _MATRIX, "K": _OPTIONAL_MATRIX,
+                  "L": _OPTIONAL_MATRIX, "P": _OPTIONAL_MATRIX, "Y": _OPTIONAL_MATRIX, **_SS}
+_LQG_MEMBERS = ("K", "L", "P", "Y")
 
 
 def _read_npz(path, kind: str, schema: dict):
@@ -360,7 +363,7 @@ def save_design(path, design, model: InertanceModel, compliance: ComplianceModel
     ----------
     path : str or Path
         Destination (``.npz``).
-    design : LQGDesign
+    design : LQGDesign or LMIDesign
         The design.
     model, compliance : InertanceModel, ComplianceModel
         The model it was designed on.
@@ -373,9 +376,10 @@ def save_design(path, design, model: InertanceModel, compliance: ComplianceModel
         The file written.
     """
     pr = design.problem
+    gains = ({} if design.settings.get("method") == "lmi" else
+             {"K": design.K, "L": design.L, "P": design.P, "Y": design.Y})
     arrays = {"A": model.A, "B": model.B, "C_acc": model.C_acc, "D_acc": model.D_acc,
-              "C_pos": compliance.C_pos, "K": design.K, "L": design.L, "P": design.P,
-              "Y": design.Y, **_ss_arrays("controller", design.controller),
+              "C_pos": compliance.C_pos, **gains, **_ss_arrays("controller", design.controller),
               **_ss_arrays("G_bp", design.G_bp), **_ss_arrays("W_r", design.W_r),
               **_ss_arrays("W_b", design.W_b)}
     meta = {"kind": "design", "ts": pr.ts, "settings": design.settings,
@@ -395,6 +399,24 @@ _DESIGN_SETTINGS = {
                          "null or the compliance check's table (trusted, band, band_error, "
                          "below_band_error, valid_from, horizon, horizon_error, "
                          "dc_acceleration, tol, enforced)"),
+}
+
+_LMI_SETTINGS = {
+    "method": (lambda x: x == "lmi", True, '"lmi"'),
+    "E_u": _DESIGN_SETTINGS["E_u"],
+    "eps": (_positive, True, "a number > 0"),
+    "variant": _DESIGN_SETTINGS["variant"],
+    "force_noise": _DESIGN_SETTINGS["force_noise"],
+    "tau_max": (lambda x: x is None or _positive(x), True, "null or a number > 0 (s)"),
+    "hinf": (lambda x: x is None or (isinstance(x, dict) and _positive(x.get("bound"))), True,
+             "null or a table with a positive bound"),
+    "solver": (lambda x: isinstance(x, str), True, "a solver name"),
+    "tol": (_positive, True, "a number > 0"),
+    "reconstruction_margin": (_nonneg, True, "a number >= 0"),
+    "n_c": _DESIGN_SETTINGS["n_c"],
+    "G_bp_dc_gain": _DESIGN_SETTINGS["G_bp_dc_gain"],
+    "h2_bound": (_positive, True, "a number > 0"),
+    "compliance_check": _DESIGN_SETTINGS["compliance_check"],
 }
 
 _CHECK_KEYS = {"trusted", "band", "band_error", "below_band_error", "valid_from", "horizon",
@@ -450,7 +472,16 @@ def load_design(path, *, rtol: float = 1e-9, riccati_rtol: float = 1e-7):
     arrays, meta = _read_npz(path, "design", _DESIGN_SCHEMA)
     _check(meta, path, {**_COMMON, "variant": (lambda x: x in VARIANTS, True,
                                                f"one of {list(VARIANTS)}")})
-    _check(meta["settings"], path, _DESIGN_SETTINGS, "design settings")
+    lmi = isinstance(meta["settings"], dict) and meta["settings"].get("method") == "lmi"
+    _check(meta["settings"], path, _LMI_SETTINGS if lmi else _DESIGN_SETTINGS,
+           "design settings")
+    present = [k for k in _LQG_MEMBERS if k in arrays]
+    if lmi and present:
+        raise FileFormatError(f"{path}: an LMI design holds no LQG gains; found {present}.")
+    if not lmi and len(present) != len(_LQG_MEMBERS):
+        missing = [k for k in _LQG_MEMBERS if k not in arrays]
+        raise FileFormatError(f"{path}: an LQG design file needs the members {missing} "
+                              "(gains and Riccati solutions); they are missing.")
     if meta["settings"]["variant"] != meta["variant"]:
         raise FileFormatError(f"{path}: the metadata name two variants "
                               f"({meta['variant']!r} and {meta['settings']['variant']!r}).")
@@ -473,6 +504,8 @@ def load_design(path, *, rtol: float = 1e-9, riccati_rtol: float = 1e-7):
             raise FileFormatError(f"{path}: the stored {prefix} is not a state-space system "
                                   f"({' '.join(str(err).split())[:100]}).") from None
     s = meta["settings"]
+    if lmi:
+        return _load_lmi(path, arrays, meta, model, comp, filters), model, comp, meta
     check = s.get("compliance_check")
     # Rebuilt as it was designed: with the stored tolerance, or without one if it was waived.
     tol = check["tol"] if check is not None and check["enforced"] else None
@@ -495,3 +528,23 @@ def load_design(path, *, rtol: float = 1e-9, riccati_rtol: float = 1e-7):
                                   "from the stored model and settings; the file is "
                                   "inconsistent.")
     return design, model, comp, meta
+
+
+def _load_lmi(path, arrays, meta, model, comp, filters):
+    """An LMI design: the stored controller, checked again (the SDP is not re-solved)."""
+    from .errors import SolverError
+    from .lmi_synthesis import verified_design
+
+    try:
+        ctrl = _ss_from(arrays, "controller", float(meta["ts"]))
+    except (ValueError, TypeError) as err:
+        raise FileFormatError(f"{path}: the stored controller is not a state-space system "
+                              f"({' '.join(str(err).split())[:100]}).") from None
+    if np.abs(np.asarray(ctrl.D)).max(initial=0.0) != 0.0:
+        raise FileFormatError(f"{path}: the stored controller has a feedthrough D_c; an LMI "
+                              "design's controller is strictly proper.")
+    try:
+        return verified_design(model, comp, ctrl, **filters, settings=meta["settings"])
+    except SolverError as err:
+        raise FileFormatError(f"{path}: the stored controller fails the design's own check: "
+                              f"{err}") from None

@@ -48,6 +48,27 @@ def paper_reference_filter(p: int = 2, ts: float = 1e-3, *, poles=(0.995, 0.9995
     return diagonal_filter([1.0, -1.0], np.poly([a, b]), p, ts)
 
 
+def smoothed_reference_filter(p: int = 2, ts: float = 1e-3, *, cutoff_hz: float = 5.0,
+                              poles=(0.995, 0.9995)) -> control.StateSpace:
+    """W_r (5.14) followed by a unit-gain first-order low-pass at `cutoff_hz`.
+
+    (5.14) has relative degree one: its commands carry a white innovation every sample that no
+    controller can follow, and in an H2 cost that untrackable part outweighs the in-band
+    tracking by orders of magnitude.  A low-pass well above the 0.1–1 Hz band keeps the band
+    and removes it (a command model for synthesis; the paper's LQG keeps (5.14)).
+
+    Returns
+    -------
+    control.StateSpace
+        ``W_r(z) · (1 − a)/(z − a) · I_p`` with ``a = exp(−2π cutoff_hz t_s)``.
+    """
+    cutoff_hz = as_positive_scalar(cutoff_hz, "cutoff_hz")
+    a = float(np.exp(-2 * np.pi * cutoff_hz * ts))
+    num = np.polymul([1.0, -1.0], [1 - a])
+    den = np.polymul(np.poly(poles), [1.0, -a])
+    return diagonal_filter(num, den, p, ts)
+
+
 def paper_backward_path_filter(p: int = 2, ts: float = 1e-3, *, pole: float = 0.99
                                ) -> control.StateSpace:
     """G_bp(z) = (z − 1) / (z − a) I_p, (5.15), a = 0.99: stable with G_bp(1) = 0.

@@ -20,7 +20,6 @@ from .errors import InputError
 from .experiment import _bias_vector
 from .plant import Plant
 from .resources import check_memory
-from .synthesis import LQGDesign
 
 __all__ = ["Sinusoid", "PAPER_COMMANDS", "TrackingRun", "simulate_tracking",
            "default_commands",
@@ -103,8 +102,8 @@ class TrackingRun(Result):
                 f"the last {self.steady_window_s:g} s = [{rel}] of the amplitudes)")
 
 
-def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration: float = 40.0,
-                      commands=None, bias=None,
+def simulate_tracking(plant: Plant, design, *, duration: float = 40.0,
+                      commands=None, bias=None, force=None,
                       steady_window_s: float = 10.0) -> TrackingRun:
     """Simulate Figs. 9–10: track `commands` with a constant `bias` on the accelerometers.
 
@@ -112,7 +111,7 @@ def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration:
     ----------
     plant : Plant
         The true system.
-    design : LQGDesign or ClosedLoop
+    design : LQGDesign, LMIDesign or ClosedLoop
         The controller (closed around `plant`) or an already closed loop.
     duration : float
         Seconds; starts from rest.
@@ -122,6 +121,8 @@ def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration:
     bias : (p,) array_like or (N, p) array, optional
         Constant bias (a scalar is the same on every channel), or a bias signal sampled at the
         control rate; default :func:`~workbench.experiment.default_bias`.
+    force : (N, m) array, optional
+        A force disturbance added to the plant's inputs, sampled at the control rate (N).
     steady_window_s : float
         Window at the end of the run over which the steady-state error is measured.
 
@@ -163,9 +164,16 @@ def simulate_tracking(plant: Plant, design: LQGDesign | ClosedLoop, *, duration:
     if v.shape != (n_samples, p) or not np.all(np.isfinite(v)):
         raise InputError(f"bias should be a finite array of shape ({p},) or ({n_samples}, {p}); "
                          f"got {bias.shape}.")
-    resp = control.forced_response(cl.system, T=t, U=np.hstack([r, v]).T)
-    y = np.asarray(resp.outputs).T
     m = plant.n_inputs
+    if force is None:
+        d = np.zeros((n_samples, m))
+    else:
+        d = as_real_array(force, "force")
+        if d.shape != (n_samples, m) or not np.all(np.isfinite(d)):
+            raise InputError(f"force should be a finite ({n_samples}, {m}) array (a force "
+                             f"disturbance per sample and input, N); got {d.shape}.")
+    resp = control.forced_response(cl.system, T=t, U=np.hstack([r, v, d]).T)
+    y = np.asarray(resp.outputs).T
     y_pos, y_acc, u = y[:, p:2 * p], y[:, 2 * p:3 * p], y[:, 3 * p:3 * p + m]
     win = t >= t[-1] + plant.ts - steady_window_s - 1e-12
     err = y_pos[win] - r[win]

@@ -499,22 +499,29 @@ class DesignCertificate(Result):
     A lighter call (``sdp=False``, ``h2=False``) checks less; :attr:`scope` says what.
     """
 
-    control: DareCertificate
-    estimator: DareCertificate
+    control: DareCertificate | None
+    estimator: DareCertificate | None
     stability: LyapunovCertificate
     h2: H2Certificate | None
     quadratic_stability: LyapunovCertificate | None
     sdp: bool = True
+    claims: dict | None = None
 
     @property
     def checks(self) -> dict:
         """``{part: verdict}`` of every part that was run."""
-        out = {"control": self.control.certified, "estimator": self.estimator.certified,
-               "stability": self.stability.certified}
+        out = {}
+        if self.control is not None:
+            out["control"] = self.control.certified
+        if self.estimator is not None:
+            out["estimator"] = self.estimator.certified
+        out["stability"] = self.stability.certified
         if self.h2 is not None:
             out["h2"] = self.h2.certified
         if self.quadratic_stability is not None:
             out["quadratic_stability"] = self.quadratic_stability.certified
+        for key, ok in (self.claims or {}).items():
+            out[key] = ok
         return out
 
     @property
@@ -529,8 +536,9 @@ class DesignCertificate(Result):
 
     def summary(self) -> dict:
         return {"certified": self.certified, "checks": self.checks, "scope": self.scope,
-                "control": self.control.summary(),
-                "estimator": self.estimator.summary(), "stability": self.stability.summary(),
+                "control": None if self.control is None else self.control.summary(),
+                "estimator": None if self.estimator is None else self.estimator.summary(),
+                "stability": self.stability.summary(), "claims": self.claims,
                 "h2": None if self.h2 is None else self.h2.summary(),
                 "quadratic_stability": (None if self.quadratic_stability is None
                                         else self.quadratic_stability.summary())}
@@ -541,10 +549,13 @@ class DesignCertificate(Result):
         return html_repr(self)
 
     def __repr__(self) -> str:
-        lines = [f"DesignCertificate(certified={self.certified}; checked: {self.scope}",
-                 f"  control:   {self.control.verdict}",
-                 f"  estimator: {self.estimator.verdict}",
-                 f"  stability: {self.stability.verdict}"]
+        lines = [f"DesignCertificate(certified={self.certified}; checked: {self.scope}"]
+        if self.control is not None and self.estimator is not None:
+            lines += [f"  control:   {self.control.verdict}",
+                      f"  estimator: {self.estimator.verdict}"]
+        lines.append(f"  stability: {self.stability.verdict}")
+        for key, ok in (self.claims or {}).items():
+            lines.append(f"  {key}: {'certified' if ok else 'rejected'}")
         if self.h2 is not None:
             lines.append(f"  H2: {self.h2!r}")
         if self.quadratic_stability is not None:
@@ -556,7 +567,12 @@ class DesignCertificate(Result):
 def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
                    polytope=None, time_limit: float | None = None,
                    progress=None) -> DesignCertificate:
-    """Certify an :class:`~workbench.synthesis.LQGDesign` in one call.
+    """Certify an :class:`~workbench.synthesis.LQGDesign` or an
+    :class:`~workbench.lmi_synthesis.LMIDesign` in one call.
+
+    An LMI design has no Riccati solutions: instead of the ``control`` and ``estimator``
+    parts, its claims are checked: ``region`` (the design loop's eigenvalues inside its disk)
+    and, with `h2`, ``h2_bound`` (the certified H2 norm within the LMI's bound).
 
     Parameters
     ----------
@@ -609,12 +625,18 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
         if progress is not None:
             progress(text)
 
+    from .lmi_synthesis import LMIDesign
+
+    lmi = isinstance(design, LMIDesign)
     with limit(time_limit):
-        stage("the control Riccati equation")
-        ctrl = certify_dare(pr.A, pr.B, pr.Q, pr.R, pr.S, P=design.P, sdp=sdp, name="control")
-        stage("the estimator Riccati equation")
-        est = certify_dare(pr.A.T, pr.C.T, pr.V, pr.W, pr.N, P=design.Y, sdp=sdp,
-                           name="estimator")
+        ctrl = est = None
+        if not lmi:  # an LMI design has no Riccati solutions; its claims are checked below
+            stage("the control Riccati equation")
+            ctrl = certify_dare(pr.A, pr.B, pr.Q, pr.R, pr.S, P=design.P, sdp=sdp,
+                                name="control")
+            stage("the estimator Riccati equation")
+            est = certify_dare(pr.A.T, pr.C.T, pr.V, pr.W, pr.N, P=design.Y, sdp=sdp,
+                               name="estimator")
         stage("closed-loop stability")
         stab = certify_stability(A_nom, sdp=sdp)
         h2_cert = None
@@ -626,5 +648,14 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
             stage(f"quadratic stability over {len(polytope)} plants")
             verts = [close_loop(p, design).A_cl for p in polytope]
             qs = certify_stability(A_nom, verts, sdp=True)
+        claims = None
+        if lmi:
+            stage("the LMI design's claims (pole region, H2 bound)")
+            radius = float(max(abs(np.linalg.eigvals(np.asarray(loop_sys.A)))))
+            claims = {"region": bool(design.region_radius is None
+                                     or radius <= design.region_radius)}
+            if h2_cert is not None:
+                claims["h2_bound"] = bool(h2_cert.certified and h2_cert.value
+                                          <= design.h2_bound * (1 + 1e-6))
         check_deadline("the verdict")
-    return DesignCertificate(ctrl, est, stab, h2_cert, qs, sdp)
+    return DesignCertificate(ctrl, est, stab, h2_cert, qs, sdp, claims)

@@ -233,17 +233,7 @@ def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u
     W_b = default_bias_filter(p, ts) if W_b is None else W_b
     prob = standard_problem(A, B, C_acc, D_acc, C_pos, ts, G_bp=G_bp, W_r=W_r, W_b=W_b, E_u=E_u,
                             eps=eps, variant=variant, force_noise=force_noise)
-    gbp = control.ss(G_bp) if isinstance(G_bp, control.TransferFunction) else G_bp
-    gbp = control.ss(gbp.A, gbp.B, gbp.C, gbp.D, ts)
-    try:
-        g1 = dc_gain(gbp)
-    except AssumptionError:
-        raise AssumptionError("G_bp(1) = 0", "G_bp has a pole at z = 1, so G_bp(1) is infinite; "
-                              "bias rejection (Proposition 2.1) needs a zero there, "
-                              "G_bp(1) = 0.") from None
-    if require_gbp_zero_dc and np.linalg.norm(g1) > 1e-9 * max(1.0, float(np.linalg.norm(gbp.D))):
-        raise AssumptionError("G_bp(1) = 0", f"G_bp(1) should be 0 for bias rejection "
-                              f"(Proposition 2.1); ‖G_bp(1)‖ = {np.linalg.norm(g1):.3g}.")
+    gbp, g1 = check_gbp(G_bp, ts, require_gbp_zero_dc)
     _check_assumptions(prob)
     check = None
     if not (isinstance(inertance, Plant) and compliance is None):
@@ -275,6 +265,29 @@ def design_lqg(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None, E_u
     return LQGDesign(K=K, L=L, P=ctrl.X, Y=est.X, controller=controller, control_riccati=ctrl,
                      estimator_riccati=est, problem=prob, G_bp=gbp, settings=settings,
                      elapsed_s=time.perf_counter() - start, W_r=W_r, W_b=W_b)
+
+
+def check_gbp(G_bp, ts: float, require_zero_dc: bool = True) -> tuple:
+    """G_bp as a `control.StateSpace` at `ts` and its DC gain, checked for G_bp(1) = 0.
+
+    Raises
+    ------
+    AssumptionError
+        ``"G_bp(1) = 0"`` when G_bp has a pole at z = 1, or (with `require_zero_dc`) a
+        non-zero DC gain (Proposition 2.1 needs the zero).
+    """
+    gbp = control.ss(G_bp) if isinstance(G_bp, control.TransferFunction) else G_bp
+    gbp = control.ss(gbp.A, gbp.B, gbp.C, gbp.D, ts)
+    try:
+        g1 = dc_gain(gbp)
+    except AssumptionError:
+        raise AssumptionError("G_bp(1) = 0", "G_bp has a pole at z = 1, so G_bp(1) is infinite; "
+                              "bias rejection (Proposition 2.1) needs a zero there, "
+                              "G_bp(1) = 0.") from None
+    if require_zero_dc and np.linalg.norm(g1) > 1e-9 * max(1.0, float(np.linalg.norm(gbp.D))):
+        raise AssumptionError("G_bp(1) = 0", f"G_bp(1) should be 0 for bias rejection "
+                              f"(Proposition 2.1); ‖G_bp(1)‖ = {np.linalg.norm(g1):.3g}.")
+    return gbp, g1
 
 
 def _check_assumptions(prob: StandardProblem) -> None:

@@ -1,0 +1,557 @@
+"""Controllers that use their accelerometers: the paper's LQG, the LQG with a force disturbance,
+and LMI designs with a pole region, side by side.
+
+Writes ``reports/feedback_design/``: ``report.md``/``report.html``, ``summary.json`` and figures.
+Run with ``python -m studies.feedback_design [--out DIR] [--quick]``.
+
+Every design is made on the model identified from the paper's record (the paper study's
+experiment: 20 s, seed 1, order 4) and closed around the true two-mass plant.  Measured for
+each: tracking RMS on the paper's commands with the biases [5, 3] m/s² present from t = 0;
+position RMS under a white force disturbance of 1 N per sample on both inputs (seeded); the
+response to the paper's biases appearing as a step (peak, and the time after which the
+position stays within 1 mm); a bias ramp; the slowest closed-loop modes and where they live;
+peak and RMS force; robust stability over ±1, ±5, ±10 % on m1, m2, k1, k2 (the
+parameter-dependent certificate on the vertex loops, and a grid of the physical box); solve
+time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import string
+import time
+from dataclasses import asdict, dataclass, field
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import workbench as wb  # noqa: E402
+from workbench.reporting import environment, fmt, markdown_table, save_figure  # noqa: E402
+
+try:
+    from studies.paths import report_dir, write_outputs
+except ImportError:  # pragma: no cover
+    from paths import report_dir, write_outputs
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = "feedback_design"
+    # identification: the paper study's experiment
+    id_duration_s: float = 20.0
+    id_seed: int = 1
+    id_force_std: float = 1.0
+    id_bias: tuple = (5.0, 3.0)
+    order: int = 4
+    # evaluation
+    bias: tuple = (5.0, 3.0)
+    track_duration_s: float = 60.0
+    steady_window_s: float = 10.0
+    force_std: float = 1.0
+    force_seed: int = 3
+    force_duration_s: float = 100.0
+    force_skip_s: float = 20.0
+    step_time_s: float = 10.0
+    step_duration_s: float = 90.0
+    within_m: float = 1e-3
+    ramp_rate: float = 1e-2  # m/s² per s on both channels, on top of [5, 3]
+    # designs
+    paper_E_u: float = 1e-6
+    lqg_force_noise: tuple = (1.0, 10.0)
+    # LMI designs: (tau_max s, σ_d N, W_b gain, W_b pole); E_u, ε and the command model shared
+    lmi: tuple = ((10.0, 1.0, 0.1, 0.999), (10.0, 30.0, 0.03, 0.9995), (3.0, 30.0, 0.03, 0.9995))
+    lmi_E_u: float = 1e-6
+    lmi_eps: float = 1e-3
+    lmi_W_r_cutoff_hz: float = 5.0
+    # the cross-check: unconstrained H2 synthesis against the LQG on the paper problem (σ_d)
+    crosscheck_force_noise: float = 1.0
+    # robustness
+    spreads: tuple = (0.01, 0.05, 0.1)
+    grid_points: dict = field(default_factory=lambda: {0.01: 4, 0.05: 6, 0.1: 10})
+    certify: bool = True
+
+
+QUICK = dict(track_duration_s=20.0, steady_window_s=5.0, force_duration_s=30.0,
+             force_skip_s=10.0, step_duration_s=40.0, lmi=((10.0, 1.0, 0.1, 0.999),),
+             lqg_force_noise=(1.0,), spreads=(0.05,), grid_points={0.05: 3}, certify=False,
+             crosscheck_force_noise=None)
+
+
+def identified_model(sc: Scenario, plant):
+    data = wb.simulate_experiment(plant, duration=sc.id_duration_s, seed=sc.id_seed,
+                                  force_std=sc.id_force_std, bias=sc.id_bias)
+    model = wb.identify_inertance(data.u, data.y_acc, plant.ts, sc.order)
+    return model, wb.compliance_from_inertance(model)
+
+
+def designs(sc: Scenario, model, comp, ts) -> dict:
+    """Every design of the study: key → (label, design, solve time)."""
+    out = {}
+    t0 = time.perf_counter()
+    out["paper"] = ("paper LQG", wb.design_lqg(model, comp, E_u=sc.paper_E_u),
+                    time.perf_counter() - t0)
+    for sd in sc.lqg_force_noise:
+        t0 = time.perf_counter()
+        d = wb.design_lqg(model, comp, E_u=sc.paper_E_u, force_noise=sd)
+        out[f"lqg_sd{sd:g}"] = (f"LQG, σ_d = {sd:g} N", d, time.perf_counter() - t0)
+    W_r = wb.smoothed_reference_filter(2, ts, cutoff_hz=sc.lmi_W_r_cutoff_hz)
+    for tau, sd, gain, pole in sc.lmi:
+        t0 = time.perf_counter()
+        d = wb.design_lmi(model, comp, E_u=sc.lmi_E_u, eps=sc.lmi_eps, force_noise=sd,
+                          tau_max=tau, W_r=W_r,
+                          W_b=wb.default_bias_filter(2, ts, gain=gain, pole=pole))
+        out[f"lmi_tau{tau:g}_sd{sd:g}"] = (f"LMI, τ_max = {tau:g} s, σ_d = {sd:g} N, W_b "
+                                           f"{gain:g}/(z − {pole:g})", d,
+                                           time.perf_counter() - t0)
+    return out
+
+
+def crosscheck(sc: Scenario, model, comp) -> dict | None:
+    """Unconstrained H2 synthesis against the LQG on the paper problem with σ_d."""
+    if sc.crosscheck_force_noise is None:
+        return None
+    from workbench.lmi_synthesis import h2_norm
+    from workbench.stability import design_closed_loop
+
+    lqg = wb.design_lqg(model, comp, E_u=sc.paper_E_u, force_noise=sc.crosscheck_force_noise)
+    loop = design_closed_loop(lqg)
+    h_lqg = h2_norm(loop.A, loop.B, loop.C)
+    out = {"force_noise": sc.crosscheck_force_noise, "lqg_h2": h_lqg,
+           "lqg_spectral_radius": float(max(abs(np.linalg.eigvals(np.asarray(loop.A)))))}
+    try:
+        t0 = time.perf_counter()
+        d = wb.design_lmi(model, comp, E_u=sc.paper_E_u, force_noise=sc.crosscheck_force_noise,
+                          reconstruction_margin=0.0)
+        out.update(lmi_h2=d.h2, lmi_bound=d.h2_bound, status=d.status,
+                   solve_s=time.perf_counter() - t0,
+                   h2_relative_gap=d.h2 / h_lqg - 1, bound_relative_gap=d.h2_bound / h_lqg - 1)
+    except wb.WorkbenchError as err:
+        out.update(error=str(err))
+    return out
+
+
+def _time_within(dy, t, t0, bound):
+    """Seconds after t0 from which |dy| stays below bound (None: not within the run)."""
+    outside = np.where(np.abs(dy).max(axis=1) > bound)[0]
+    if not outside.size:
+        return 0.0
+    if outside[-1] >= dy.shape[0] - 1:
+        return None
+    return float(max(t[outside[-1] + 1] - t0, 0.0))
+
+
+def evaluate(sc: Scenario, plant, design) -> dict:
+    ts, p, m = plant.ts, plant.n_outputs, plant.n_inputs
+    cl = wb.close_loop(plant, design)
+    out = {"spectral_radius": cl.spectral_radius,
+           "slow_modes": [{"time_constant_s": s.time_constant_s, "where": s.dominant_block}
+                          for s in cl.slow_modes[:3]]}
+    dc = wb.closed_loop.bias_dc_gain(plant, design)
+    out["G_sens_v_dc"] = dc["structural"]
+    out["G_sens_v_dc_loop"] = dc["loop"]
+    if cl.spectral_radius >= 1:
+        out["stable"] = False
+        return out
+    out["stable"] = True
+    trk = wb.simulate_tracking(plant, cl, duration=sc.track_duration_s, bias=sc.bias,
+                               steady_window_s=sc.steady_window_s)
+    out["tracking_rms_relative"] = trk.steady_rms_relative.tolist()
+    out["force_peak"] = float(np.abs(trk.u).max())
+    out["force_rms"] = np.sqrt(np.mean(trk.u ** 2, axis=0)).tolist()
+    quiet = [wb.Sinusoid(0.0, 0.1)] * p
+    n = int(round(sc.force_duration_s / ts))
+    f = sc.force_std * np.random.default_rng(sc.force_seed).standard_normal((n, m))
+    dist = wb.simulate_tracking(plant, cl, duration=sc.force_duration_s, bias=np.zeros(p),
+                                force=f, commands=quiet, steady_window_s=1.0)
+    keep = dist.t >= sc.force_skip_s
+    out["disturbance_position_rms"] = np.sqrt(np.mean(dist.y_pos[keep] ** 2, axis=0)).tolist()
+    out["disturbance_force_rms"] = np.sqrt(np.mean(dist.u[keep] ** 2, axis=0)).tolist()
+    ns = int(round(sc.step_duration_s / ts))
+    t = np.arange(ns) * ts
+    step = np.where(t[:, None] >= sc.step_time_s, np.asarray(sc.bias)[None, :], 0.0)
+    run = wb.simulate_tracking(plant, cl, duration=sc.step_duration_s, bias=step,
+                               commands=quiet, steady_window_s=1.0)
+    dy = run.y_pos
+    out["step_peak_m"] = float(np.abs(dy).max())
+    out["step_within_s"] = _time_within(dy, t, sc.step_time_s, sc.within_m)
+    out["step_final_m"] = float(np.abs(dy[-1]).max())
+    out["step_trace"] = dy[::100].tolist()
+    out["disturbance_trace"] = dist.y_pos[::100].tolist()
+    ramp = wb.bias_signal(ns, ts, sc.bias, ramp=(sc.ramp_rate,) * p)
+    rr = wb.simulate_tracking(plant, cl, duration=sc.step_duration_s, bias=ramp,
+                              steady_window_s=sc.steady_window_s)
+    out["ramp_tracking_rms_relative"] = rr.steady_rms_relative.tolist()
+    out["ramp_mean_error_m"] = rr.steady_mean_error.tolist()
+    return out
+
+
+def robustness(sc: Scenario, plant, design) -> list:
+    rows = []
+    nominal = wb.robust.loop_matrix(plant, design)
+    for spread in sc.spreads:
+        row = {"spread": spread}
+        grid = wb.grid_stability(design, plant, spread, points=sc.grid_points[spread])
+        row.update(grid_stable=grid.stable, grid_points=grid.n_points,
+                   grid_max_radius=grid.max_radius, grid_unstable=grid.n_unstable,
+                   grid_s=grid.elapsed_s)
+        if sc.certify and grid.stable:
+            verts = [wb.robust.loop_matrix(pl, design)
+                     for pl in wb.plant_polytope(spread, plant=plant)]
+            cert = wb.certify_robust_stability(verts, nominal=nominal, ts=plant.ts)
+            row.update(certified=cert.certified, verdict=cert.verdict, margin=cert.margin,
+                       min_eig=cert.min_eig, certificate_s=cert.solve_s)
+        rows.append(row)
+    return rows
+
+
+def run(sc: Scenario) -> tuple[dict, dict]:
+    """The summary and the designs (key → (label, design, solve time))."""
+    plant = wb.two_mass_plant()
+    model, comp = identified_model(sc, plant)
+    ds = designs(sc, model, comp, plant.ts)
+    out = {}
+    for key, (label, d, solve_s) in ds.items():
+        row = {"label": label, "solve_s": solve_s, **evaluate(sc, plant, d)}
+        if isinstance(d, wb.LMIDesign):
+            row.update(h2=d.h2, h2_bound=d.h2_bound, status=d.status, lmi_solve_s=d.solve_s,
+                       region_radius=d.region_radius, design_radius=d.spectral_radius,
+                       in_region=d.in_region, lmi_margins=d.lmi_margins,
+                       conditioning=d.conditioning)
+        row["robustness"] = robustness(sc, plant, d) if row["stable"] else []
+        out[key] = row
+    summary = {"scenario": asdict(sc) | {"grid_points": {str(k): v for k, v in
+                                                         sc.grid_points.items()}},
+               "designs": out, "crosscheck": crosscheck(sc, model, comp),
+               "environment": environment()}
+    return summary, ds
+
+
+def _figures(out, sc, s):
+    ds = s["designs"]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
+    for row in ds.values():
+        if "step_trace" not in row:
+            continue
+        dy = np.asarray(row["step_trace"])
+        tt = np.arange(dy.shape[0]) * 0.1
+        axes[0].plot(tt, 1e3 * dy[:, 0], label=row["label"])
+        axes[1].plot(tt, 1e3 * dy[:, 1], label=row["label"])
+    for ax, mass in zip(axes, ("m1", "m2"), strict=True):
+        ax.axvline(sc.step_time_s, color="k", ls=":", lw=1)
+        ax.axhspan(-1, 1, color="0.85", zorder=0)
+        ax.set_xlabel(f"time (s); dotted: bias step {list(sc.bias)} m/s²")
+        ax.set_ylabel(f"position of {mass} (mm)")
+        ax.set_yscale("symlog", linthresh=1.0)
+    axes[0].legend(fontsize=7)
+    axes[0].set_title("Bias step (grey: ±1 mm)")
+    save_figure(fig, out / "fig_bias_step.png")
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
+    for row in ds.values():
+        if "disturbance_trace" not in row:
+            continue
+        y = np.asarray(row["disturbance_trace"])
+        tt = np.arange(y.shape[0]) * 0.1
+        for i, ax in enumerate(axes):
+            ax.plot(tt, 1e3 * y[:, i], lw=0.8, label=row["label"])
+    for ax, mass in zip(axes, ("m1", "m2"), strict=True):
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(f"position of {mass} (mm)")
+    axes[0].legend(fontsize=7)
+    axes[0].set_title(f"White force disturbance, {sc.force_std:g} N per sample (seed "
+                      f"{sc.force_seed})")
+    save_figure(fig, out / "fig_disturbance.png")
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.2), layout="constrained")
+    for row in ds.values():
+        if not row.get("stable"):
+            continue
+        x = 100 * max(row["tracking_rms_relative"])
+        y = 1e3 * max(row["disturbance_position_rms"])
+        w = row["step_within_s"]
+        ax.scatter(x, y, s=60)
+        ax.annotate(f"{row['label']}\n(bias step: "
+                    + (f"{w:.0f} s" if w is not None else "not settled") + ")", (x, y),
+                    fontsize=7, xytext=(4, 4), textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("worse tracking RMS with biases [5, 3] (% of amplitude)")
+    ax.set_ylabel("worse position RMS under the force disturbance (mm)")
+    ax.set_title("Trade-off: tracking, disturbance rejection, bias settling")
+    save_figure(fig, out / "fig_tradeoff.png")
+
+
+def sensitivity_figure(out, plant, ds):
+    freq = np.logspace(-3, np.log10(400), 400)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
+    for label, d, _ in ds.values():
+        cl = wb.close_loop(plant, d)
+        if cl.spectral_radius >= 1:
+            continue
+        for ax, G in zip(axes, (cl.G_sens_r, cl.G_sens_v), strict=True):
+            mag = np.abs(wb.frequency_response(G[0, 0], freq)[0, 0])
+            ax.loglog(freq, np.maximum(mag, 1e-20), label=label)
+    axes[0].set_title("|G_sens,r| (r1 → tracking error of m1)")
+    axes[1].set_title("|G_sens,v| (bias 1 → position of m1)")
+    for ax in axes:
+        ax.set_xlabel("frequency (Hz)")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=7)
+    save_figure(fig, out / "fig_sensitivities.png")
+
+
+TEMPLATE = string.Template("""\
+# Feedback that uses the accelerometers: LQG against LMI synthesis
+
+Generated by `studies/feedback_design.py`; every number is in `summary.json`. Every design is
+made on the model identified from the paper's record (20 s, seed $id_seed, order $order) and
+closed around the true two-mass plant. Tracking: the paper's commands with the biases
+[5, 3] m/s² from t = 0, RMS error over the last $steady s of $track s, m1 / m2, % of each
+amplitude. Disturbance: white force of $force_std N per sample on both inputs (seed
+$force_seed), position RMS after $skip s, m1 / m2. Bias step: the paper's biases appear at
+t = $step_t s with no command; "within 1 mm" is the time after the step from which both
+positions stay within 1 mm. Ramp: $ramp m/s² per s on top of [5, 3], tracking RMS.
+
+## Designs
+
+- **paper LQG**: the paper's standard problem (E_u = $paper_E_u, ε = 1e-3, no force
+  disturbance): it runs the model open loop from r.
+- **LQG, σ_d**: the same with a force disturbance σ_d in the design model, so that the
+  estimator uses the accelerometers.
+- **LMI**: `design_lmi`: H2 from (command, force disturbance σ_d, sensor noise ε) to (tracking
+  error, E_u-weighted force), every mode of the design loop inside |z| ≤ exp(−t_s/τ_max);
+  E_u = $lmi_E_u, ε = $lmi_eps, the bias model W_b = 1 + g/(z − a) of each label, and a command
+  model with a $cutoff Hz low-pass after (5.14) (`smoothed_reference_filter`: the per-sample
+  innovation of (5.14), which no controller can follow, otherwise dominates the H2 cost and
+  drowns the in-band tracking; with it the LQG tracks the paper's commands to 0.1 %).
+
+$design_table
+
+## Against the targets of the issue (the LMI designs with τ_max = 10 s)
+
+$target_table
+
+$crosscheck
+
+## Bias step, disturbance, sensitivities
+
+![bias step](fig_bias_step.png)
+
+*Position after the paper's biases appear as a step at t = $step_t s (no command); symmetric
+log scale, grey band ±1 mm.*
+
+![disturbance](fig_disturbance.png)
+
+*Positions under the white force disturbance (no command).*
+
+![sensitivities](fig_sensitivities.png)
+
+*|G_sens,r| and |G_sens,v| of each loop (first channel).*
+
+![trade-off](fig_tradeoff.png)
+
+*Tracking against disturbance rejection; labels give the bias-step settling time.*
+
+## Robust stability
+
+$robust_table
+
+$robust_text
+
+## What this shows
+
+$conclusion
+
+## Reproducibility
+
+Identification seed $id_seed, disturbance seed $force_seed; run time $elapsed s. $env
+""")
+
+
+def _pct(v):
+    return " / ".join(f"{100 * x:.2f} %" for x in v)
+
+
+def _mm(v):
+    return " / ".join(f"{1e3 * x:.3g}" for x in v)
+
+
+def _yes(ok) -> str:
+    return "met" if ok else "**not met**"
+
+
+def _targets(sc, ds) -> tuple[list, list]:
+    paper = ds["paper"]
+    rows, missed = [], []
+    for r in ds.values():
+        if "h2_bound" not in r or r["region_radius"] is None:
+            continue
+        tau = -1e-3 / np.log(r["region_radius"])
+        if abs(tau - 10.0) > 1e-6 or not r["stable"]:
+            continue
+        ratio = min(a / b for a, b in zip(paper["disturbance_position_rms"],
+                                          r["disturbance_position_rms"], strict=True))
+        w = r["step_within_s"]
+        checks = [
+            ("max |G_sens,v(1)| ≤ 1e-10", f"{r['G_sens_v_dc']:.1e} by its factors (the whole "
+             f"loop evaluated at z = 1: {r['G_sens_v_dc_loop']:.1e}, round-off)",
+             r["G_sens_v_dc"] <= 1e-10),
+            ("design-loop poles in the region", f"ρ(loop) {r['design_radius']:.9f} ≤ "
+             f"{r['region_radius']:.9f}", r["in_region"]),
+            ("within 1 mm from 30 s after the bias step",
+             f"{w:.1f} s" if w is not None else "not within the run",
+             w is not None and w <= 30.0),
+            ("position RMS under 1 N ≥ 10× below the paper design's", f"{ratio:.3g}×",
+             ratio >= 10),
+            ("tracking RMS ≤ 2 % with biases [5, 3]",
+             _pct(r["tracking_rms_relative"]), max(r["tracking_rms_relative"]) <= 0.02),
+            ("recomputed H2 ≤ bound × (1 + 1e-6)", f"{r['h2']:.6g} ≤ {r['h2_bound']:.6g}",
+             r["h2"] <= r["h2_bound"] * (1 + 1e-6)),
+            ("solve time < 30 s", f"{r['lmi_solve_s']:.1f} s", r["lmi_solve_s"] < 30),
+        ]
+        for name, value, ok in checks:
+            rows.append([r["label"], name, value, _yes(ok)])
+            if not ok:
+                missed.append(name)
+    return rows, missed
+
+
+def _report(sc, s) -> str:
+    ds = s["designs"]
+    head = ["design", "tracking RMS", "position RMS, force (mm)", "bias step peak (mm)",
+            "within 1 mm after (s)", "ramp: tracking RMS", "slowest τ (s), where",
+            "peak force (N)", "solve (s)"]
+    rows = []
+    for r in ds.values():
+        if not r["stable"]:
+            rows.append([r["label"], "unstable loop", "", "", "", "", "", "", fmt(r["solve_s"])])
+            continue
+        slow = r["slow_modes"][0]
+        w = r["step_within_s"]
+        rows.append([r["label"], _pct(r["tracking_rms_relative"]),
+                     _mm(r["disturbance_position_rms"]), f"{1e3 * r['step_peak_m']:.3g}",
+                     f"{w:.1f}" if w is not None else f"> {sc.step_duration_s - sc.step_time_s:g}",
+                     _pct(r["ramp_tracking_rms_relative"]),
+                     f"{slow['time_constant_s']:.3g}, {slow['where']}",
+                     f"{r['force_peak']:.3g}", f"{r['solve_s']:.2f}"])
+    trows, missed = _targets(sc, ds)
+    cc = s.get("crosscheck")
+    if cc is None:
+        crosscheck = "(The cross-check against the LQG was not run.)"
+    elif "error" in cc:
+        crosscheck = (f"**Cross-check on the paper problem (σ_d = {cc['force_noise']:g} N, "
+                      f"no region):** the LQG's H2 cost is {cc['lqg_h2']:.8g}; the "
+                      f"unconstrained LMI synthesis failed: {cc['error']}")
+    else:
+        crosscheck = (
+            f"**Cross-check on the paper problem (σ_d = {cc['force_noise']:g} N, no region):** "
+            f"LQG H2 cost {cc['lqg_h2']:.8g} (its loop has spectral radius "
+            f"{cc['lqg_spectral_radius']:.12f}); the unconstrained LMI synthesis returns a "
+            f"controller with H2 {cc['lmi_h2']:.8g} ({100 * cc['h2_relative_gap']:+.3g} %) and "
+            f"the bound {cc['lmi_bound']:.8g} ({100 * cc['bound_relative_gap']:+.3g} %), solver "
+            f"{cc['status']!r}, {cc['solve_s']:.0f} s. On random systems the two agree to "
+            f"{100 * 2e-3:g} % (tests/test_lmi_synthesis.py); on this problem the LQG optimum "
+            "has a mode within 3e-9 of z = 1, which the LMI can only approach through a "
+            "Lyapunov matrix of unbounded condition number.")
+    rhead = ["design", "spread", "grid points", "grid: stable", "grid: max radius",
+             "certificate", "certificate (s)"]
+    rrows = []
+    for r in ds.values():
+        for row in r["robustness"]:
+            cert = ("not run (the grid found an unstable plant)" if not row["grid_stable"]
+                    else "certified" if row.get("certified") else row.get("verdict", "not run"))
+            rrows.append([r["label"], f"±{100 * row['spread']:g} %", str(row["grid_points"]),
+                          "yes" if row["grid_stable"] else f"no ({row['grid_unstable']})",
+                          f"{row['grid_max_radius']:.9f}", cert,
+                          fmt(row.get("certificate_s", float("nan")))])
+    robust_text = (
+        "The certificate is the parameter-dependent Lyapunov test of de Oliveira, Bernussou & "
+        "Geromel (1999) on the 16 vertex loops (every combination of m1, m2, k1, k2 at its "
+        "bound): it proves stability of every matrix in their convex hull. The loop depends on "
+        "the masses and springs nonlinearly, so that hull is not the physical family; the grid "
+        "closes the loop for every point of a regular grid of the physical box, which can find "
+        "an unstable member but proves nothing between its points. Multi-model synthesis (one "
+        "controller designed over the vertices) is not built yet: with an uncertain plant the "
+        "change of variables is no longer linear, and the workbench has no convex substitute "
+        "that it has verified.")
+    conclusion = _conclusion(ds, missed)
+    return TEMPLATE.substitute(
+        id_seed=sc.id_seed, order=sc.order, steady=f"{sc.steady_window_s:g}",
+        track=f"{sc.track_duration_s:g}", force_std=f"{sc.force_std:g}",
+        force_seed=sc.force_seed, skip=f"{sc.force_skip_s:g}", step_t=f"{sc.step_time_s:g}",
+        ramp=f"{sc.ramp_rate:g}", paper_E_u=f"{sc.paper_E_u:g}", lmi_E_u=f"{sc.lmi_E_u:g}",
+        lmi_eps=f"{sc.lmi_eps:g}", cutoff=f"{sc.lmi_W_r_cutoff_hz:g}",
+        design_table=markdown_table(head, rows),
+        target_table=markdown_table(["design", "target", "measured", ""], trows)
+        if trows else "(no LMI design with τ_max = 10 s in this run)",
+        crosscheck=crosscheck,
+        robust_table=markdown_table(rhead, rrows) if rrows else "(not run)",
+        robust_text=robust_text, conclusion=conclusion, elapsed=f"{s['elapsed_s']:.0f}",
+        env=_env_line(s["environment"]))
+
+
+def _env_line(env) -> str:
+    return (f"Python {env['python']} ({env['machine']}); "
+            + ", ".join(f"{k} {v}" for k, v in env["packages"].items()) + ".")
+
+
+def _conclusion(ds, missed) -> str:
+    paper = ds["paper"]
+    lmis = [r for r in ds.values() if "h2_bound" in r and r["stable"]]
+    lqgs = [r for k, r in ds.items() if k.startswith("lqg") and r["stable"]]
+    parts = []
+    if lqgs:
+        w = [r["step_within_s"] for r in lqgs]
+        parts.append(
+            "The LQG designs that use the accelerometers never settle after a bias step within "
+            "the run (" + ", ".join("not settled" if x is None else f"{x:.0f} s" for x in w)
+            + "): their slowest modes are " + ", ".join(
+                f"{r['slow_modes'][0]['time_constant_s']:.3g} s" for r in lqgs) + ".")
+    if lmis:
+        best = min(lmis, key=lambda r: max(r["disturbance_position_rms"]))
+        ratio = min(a / b for a, b in zip(paper["disturbance_position_rms"],
+                                          best["disturbance_position_rms"], strict=True))
+        fastest = min((r for r in lmis if r["step_within_s"] is not None),
+                      key=lambda r: r["step_within_s"], default=None)
+        parts.append(
+            f"The pole region does what the LQG cannot: every LMI design forgets the bias step "
+            f"(slowest mode at most τ_max); the best disturbance rejection here is "
+            f"{ratio:.3g}× below the paper design's ({best['label']})"
+            + (f", the fastest return to within 1 mm {fastest['step_within_s']:.0f} s after "
+               f"the step ({fastest['label']})" if fastest else "") + ".")
+        parts.append(
+            "The price is the bias step's transient: feedback strong enough to damp the modes "
+            "at 0.1–0.26 Hz also acts on the pulse G_bp passes when a bias appears (5 m/s² for "
+            "about 0.1 s looks like a 0.5 N·s force impulse), so the peak reaches metres before "
+            "the region's decay removes it; stronger rejection costs a larger peak (the "
+            "trade-off figure).")
+    if missed:
+        parts.append("Targets not met in this run: " + "; ".join(sorted(set(missed))) + ".")
+    return "\n\n".join(parts)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=None, help="output folder (default reports/feedback_design)")
+    ap.add_argument("--quick", action="store_true", help="short runs, one LMI design, no "
+                    "certificates (for the tests)")
+    args = ap.parse_args(argv)
+    sc = Scenario(**QUICK) if args.quick else Scenario()
+    from pathlib import Path
+
+    out = Path(args.out) if args.out else report_dir(sc.name)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    s, ds = run(sc)
+    s["elapsed_s"] = time.perf_counter() - t0
+    _figures(out, sc, s)
+    sensitivity_figure(out, wb.two_mass_plant(), ds)
+    write_outputs(out, s, _report(sc, s))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

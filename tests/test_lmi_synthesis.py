@@ -1,0 +1,257 @@
+"""LMI synthesis (workbench.lmi_synthesis) and the robust-stability tests (workbench.robust).
+
+Cross-validation: without a pole region or an H∞ constraint the H2 synthesis solves the problem
+the LQG solves through two Riccati equations, so both must reach the same H2 cost.  Tolerance:
+the LMI's optimum is degenerate (I − XY becomes singular at the H2 optimum, where strict
+complementarity fails), and Clarabel stops 1e-5 to 1e-4 (relative) above it on these systems;
+the bound is asked to lie within 2e-3 of the LQG cost, and the controller rebuilt from it to lie
+between the LQG cost (it cannot beat the optimum) and the bound.
+"""
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+import workbench as wb
+from workbench.errors import AssumptionError, InputError
+from workbench.lmi_synthesis import LMIDesign, design_lmi, fixed_modes, h2_norm, synthesize
+from workbench.riccati import solve_dare
+from workbench.robust import certify_robust_stability, grid_stability
+
+H2_AGREEMENT = 2e-3
+
+
+def _loop(A, B1, B2, C1, C2, D12, D21, Ac, Bc, Cc):
+    Acl = np.block([[A, B2 @ Cc], [Bc @ C2, Ac]])
+    return Acl, np.vstack([B1, Bc @ D21]), np.hstack([C1, D12 @ Cc])
+
+
+def _lqg(A, B1, B2, C1, C2, D12, D21):
+    c = solve_dare(A, B2, C1.T @ C1, D12.T @ D12, C1.T @ D12)
+    e = solve_dare(A.T, C2.T, B1 @ B1.T, D21 @ D21.T, B1 @ D21.T)
+    K, L = c.K, -e.K.T
+    return A + B2 @ K - L @ C2, L, K
+
+
+def _random_plant(rng, n, ts):
+    nu = ny = 2
+    nw, nz = 3, 3
+    F = rng.standard_normal((n, n))
+    F -= (max(np.linalg.eigvals(F).real) + 0.5) * np.eye(n)
+    A = scipy.linalg.expm(F * ts) if ts < 1 else 0.9 * F / max(abs(np.linalg.eigvals(F)))
+    B1 = rng.standard_normal((n, nw))
+    B2 = (ts if ts < 1 else 1.0) * rng.standard_normal((n, nu))
+    C1 = np.vstack([rng.standard_normal((nz - nu, n)), np.zeros((nu, n))])
+    D12 = np.vstack([np.zeros((nz - nu, nu)), np.eye(nu)])
+    C2 = rng.standard_normal((ny, n))
+    D21 = np.hstack([np.zeros((ny, nw - ny)), np.eye(ny)])
+    return A, B1, B2, C1, C2, D12, D21
+
+
+@pytest.mark.parametrize("seed,ts", [(1, 1.0), (2, 1.0), (3, 1e-3), (4, 1e-3)])
+def test_unconstrained_h2_synthesis_reaches_the_lqg_optimum(seed, ts):
+    rng = np.random.default_rng(seed)
+    A, B1, B2, C1, C2, D12, D21 = _random_plant(rng, 5, ts)
+    h_lqg = h2_norm(*_loop(A, B1, B2, C1, C2, D12, D21, *_lqg(A, B1, B2, C1, C2, D12, D21)))
+    r = synthesize(A, B1, B2, C1, C2, np.zeros((3, 3)), D12, D21, np.zeros((2, 2)), ts,
+                   margin=0.0, cost_scale=h_lqg)
+    h_lmi = h2_norm(*_loop(A, B1, B2, C1, C2, D12, D21, r["A_c"], r["B_c"], r["C_c"]))
+    assert abs(r["h2_bound"] / h_lqg - 1) < H2_AGREEMENT
+    assert h_lqg * (1 - 1e-9) <= h_lmi <= r["h2_bound"] * (1 + 1e-6)
+
+
+def test_a_pole_region_costs_h2_and_is_respected():
+    rng = np.random.default_rng(5)
+    ts = 1e-3
+    A, B1, B2, C1, C2, D12, D21 = _random_plant(rng, 4, ts)
+    free = synthesize(A, B1, B2, C1, C2, np.zeros((3, 3)), D12, D21, np.zeros((2, 2)), ts,
+                      margin=0.0)
+    Acl, *_ = _loop(A, B1, B2, C1, C2, D12, D21, free["A_c"], free["B_c"], free["C_c"])
+    slow = max(abs(np.linalg.eigvals(Acl)))
+    rho = 1 - (1 - slow) * 3  # three times faster decay than the unconstrained design
+    reg = synthesize(A, B1, B2, C1, C2, np.zeros((3, 3)), D12, D21, np.zeros((2, 2)), ts,
+                     margin=0.0, rho=rho)
+    Acl, B, C = _loop(A, B1, B2, C1, C2, D12, D21, reg["A_c"], reg["B_c"], reg["C_c"])
+    assert max(abs(np.linalg.eigvals(Acl))) <= rho * (1 + 1e-12)
+    assert reg["h2_bound"] > free["h2_bound"] * (1 - 1e-6)
+    assert h2_norm(Acl, B, C) <= reg["h2_bound"] * (1 + 1e-6)
+
+
+@pytest.fixture(scope="module")
+def one_mass():
+    """One mass on a spring (p = m = 1): not the paper's plant."""
+    return wb.chain_plant([2.0], [3.0], [0.2], ts=1e-3)
+
+
+@pytest.fixture(scope="module")
+def one_mass_design(one_mass):
+    # E_u = 1e-2: with E_u = 1e-3 this loop loses stability at −5 % on the mass (measured:
+    # spectral radius 1.0011), with 1e-2 the ±10 % box is certified.
+    return design_lmi(one_mass, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0)
+
+
+def test_lmi_design_on_another_plant_is_checked_and_closes_the_loop(one_mass, one_mass_design):
+    d = one_mass_design
+    assert isinstance(d, LMIDesign) and d.in_region and d.stabilizing
+    assert d.h2 <= d.h2_bound * (1 + 1e-6)
+    assert d.controller.ninputs == 2 and d.controller.noutputs == 1
+    cl = wb.close_loop(one_mass, d)
+    assert cl.spectral_radius <= d.region_radius * (1 + 1e-12)  # true plant = design model
+    g1 = np.asarray(cl.G_sens_v(1.0), dtype=complex)
+    assert np.abs(g1).max() < 1e-10  # Proposition 2.1 holds by structure
+    run = wb.simulate_tracking(one_mass, cl, duration=4.0, bias=[2.0],
+                               force=np.ones((4000, 1)), steady_window_s=1.0)
+    assert np.all(np.isfinite(run.y_pos))
+
+
+def test_force_disturbance_input_of_the_loop(one_mass, one_mass_design):
+    cl = wb.close_loop(one_mass, one_mass_design)
+    n = 2000
+    zero = wb.simulate_tracking(one_mass, cl, duration=2.0, bias=[0.0], steady_window_s=1.0)
+    push = wb.simulate_tracking(one_mass, cl, duration=2.0, bias=[0.0], steady_window_s=1.0,
+                                force=np.ones((n, 1)))
+    assert np.abs(push.y_pos - zero.y_pos).max() > 1e-4  # a 1 N push moves the mass
+    with pytest.raises(InputError, match="force should be"):
+        wb.simulate_tracking(one_mass, cl, duration=2.0, force=np.ones((n, 2)),
+                             steady_window_s=1.0)
+
+
+def test_a_region_slower_than_a_fixed_mode_is_refused_before_solving(one_mass):
+    # W_r (5.14) has a pole at 0.9995: a 2 s mode no controller moves.
+    with pytest.raises(AssumptionError, match="no controller can move") as err:
+        design_lmi(one_mass, tau_max=1.0)
+    assert "tau_max above 1.99" in str(err.value)
+    pr = wb.standard_problem(one_mass.A, one_mass.B, one_mass.C_acc, one_mass.D_acc,
+                             one_mass.C_pos, one_mass.ts,
+                             G_bp=wb.paper_backward_path_filter(1, 1e-3),
+                             W_r=wb.paper_reference_filter(1, 1e-3),
+                             W_b=wb.default_bias_filter(1, 1e-3))
+    fm = np.sort(np.abs(fixed_modes(pr)))
+    assert np.allclose(fm, [0.995, 0.999, 0.9995], atol=1e-9)
+
+
+def test_bad_design_inputs_get_clear_errors(one_mass):
+    with pytest.raises(InputError, match="tau_max"):
+        design_lmi(one_mass, tau_max=-1.0)
+    with pytest.raises(InputError, match="hinf"):
+        design_lmi(one_mass, hinf={"outputs": ["z_pos"]})
+    with pytest.raises(InputError, match="not one of"):
+        design_lmi(one_mass, hinf={"bound": 1.0, "inputs": ["w_nothing"]})
+
+
+def test_hinf_bound_is_met_when_asked(one_mass, one_mass_design):
+    d0 = one_mass_design
+    from workbench.lmi_synthesis import _hinf_norm
+    from workbench.stability import design_closed_loop
+
+    loop = design_closed_loop(d0)
+    B = np.asarray(loop.B)[:, -1:]  # w_d: the force disturbance
+    C = np.asarray(loop.C)[:1]  # z_pos
+    free = _hinf_norm(np.asarray(loop.A), B, C, np.zeros((1, 1)), 1e-3)
+    d = design_lmi(one_mass, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0,
+                   hinf={"bound": 0.7 * free, "inputs": ["w_d"], "outputs": ["z_pos"]})
+    assert d.hinf <= 0.7 * free * (1 + 1e-6)
+    assert d.h2_bound >= d0.h2_bound * (1 - 1e-6)  # a constraint cannot lower the H2 bound
+
+
+def test_parameter_dependent_certificate_is_not_fooled_by_stable_vertices():
+    # Both vertices nilpotent (stable), their midpoint [[0, 1.5], [1.5, 0]] is not.
+    A1 = np.array([[0.0, 3.0], [0.0, 0.0]])
+    A2 = A1.T
+    cert = certify_robust_stability([A1, A2], ts=1.0)
+    assert not cert.certified
+    # A contraction family is certified.
+    rng = np.random.default_rng(0)
+    base = rng.standard_normal((4, 4))
+    base *= 0.5 / max(abs(np.linalg.eigvals(base)))
+    verts = [base + 0.05 * rng.standard_normal((4, 4)) for _ in range(4)]
+    cert = certify_robust_stability(verts, nominal=base, ts=1.0)
+    assert cert.certified and cert.min_eig > 0
+    # An unstable vertex is rejected before any LMI.
+    cert = certify_robust_stability([base, 1.5 * np.eye(4)], ts=1.0)
+    assert not cert.certified and "vertex 1" in cert.verdict
+
+
+def test_parameter_dependent_certificate_on_a_fast_sampled_loop(one_mass, one_mass_design):
+    verts = [wb.robust.loop_matrix(pl, one_mass_design)
+             for pl in wb.plant_polytope(0.1, plant=one_mass)]
+    cert = certify_robust_stability(verts, nominal=wb.robust.loop_matrix(one_mass,
+                                                                         one_mass_design))
+    grid = grid_stability(one_mass_design, one_mass, 0.1, points=5)
+    assert grid.n_points == 25 and grid.stable
+    assert cert.certified, cert.verdict
+
+
+def test_grid_agrees_with_close_loop_and_finds_instability(one_mass, one_mass_design):
+    import dataclasses
+
+    import control
+
+    c = one_mass_design.controller
+    bad = dataclasses.replace(one_mass_design, controller=control.ss(c.A, c.B, -40 * c.C, c.D,
+                                                                     c.dt))
+    g = grid_stability(bad, one_mass, 0.3, points=3)
+    radii = [wb.close_loop(wb.perturbed_plant(one_mass, {"m1": fm, "k1": fk}), bad)
+             .spectral_radius for fm in (0.7, 1.0, 1.3) for fk in (0.7, 1.0, 1.3)]
+    assert g.n_points == 9
+    assert g.max_radius == pytest.approx(max(radii), rel=1e-9)
+    assert g.n_unstable == sum(r >= 1 for r in radii)
+    assert g.n_unstable > 0 and not g.stable
+    with pytest.raises(InputError, match="spread"):
+        grid_stability(one_mass_design, one_mass, 1.5)
+
+
+def test_lmi_design_file_round_trip_is_verified_not_trusted(one_mass, one_mass_design, tmp_path):
+    import json
+    import zipfile
+
+    from workbench import files
+    from workbench.errors import FileFormatError
+
+    model = wb.as_inertance_model(one_mass.inertance)
+    d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0,
+                   compliance_tol=None)
+    comp = wb.compliance.ComplianceModel(A=model.A, B=model.B, C_pos=one_mass.C_pos,
+                                         ts=model.ts, method="exact", horizon=0,
+                                         fit_residual=0.0)
+    path = files.save_design(tmp_path / "lmi.npz", d, model, comp)
+    back, *_ = files.load_design(path)
+    assert isinstance(back, LMIDesign)
+    assert np.array_equal(np.asarray(back.controller.A), np.asarray(d.controller.A))
+    assert back.h2 == pytest.approx(d.h2, rel=1e-12) and back.in_region
+    # A controller edited in the file (hash recomputed) is caught by the check, not trusted.
+    with zipfile.ZipFile(path) as zf:
+        members = {n: zf.read(n) for n in zf.namelist()}
+    import io
+
+    A = np.load(io.BytesIO(members["controller_A.npy"]))
+    A[0, 0] += 0.5
+    buf = io.BytesIO()
+    np.save(buf, A)
+    members["controller_A.npy"] = buf.getvalue()
+    meta = json.loads(np.load(io.BytesIO(members["__meta__.npy"])).item())
+    arrays = {n[:-4]: np.load(io.BytesIO(b)) for n, b in members.items()
+              if n != "__meta__.npy"}
+    meta.pop("content_sha256")
+    meta.pop("format_version", None)
+    files._write_npz(tmp_path / "edited.npz", arrays, meta)
+    with pytest.raises(FileFormatError, match="fails the design's own check"):
+        files.load_design(tmp_path / "edited.npz")
+
+
+def test_bias_dc_gain_is_zero_by_structure_and_not_without_gbp(one_mass, one_mass_design):
+    dc = wb.closed_loop.bias_dc_gain(one_mass, one_mass_design)
+    assert dc["G_bp"] == 0.0 and dc["structural"] == 0.0
+    assert dc["loop"] < 1e-6  # the whole loop at z = 1: round-off only
+    d = wb.design_lqg(one_mass, G_bp=wb.identity_filter(1, 1e-3), require_gbp_zero_dc=False,
+                      force_noise=1.0)
+    dc = wb.closed_loop.bias_dc_gain(one_mass, d)
+    assert dc["structural"] > 1e-5  # no zero at z = 1: a constant bias moves the mass (1.2e-4)
+    assert dc["structural"] == pytest.approx(dc["loop"], rel=1e-6)
+
+
+def test_certify_design_checks_an_lmi_designs_claims(one_mass, one_mass_design):
+    cert = wb.certify_design(one_mass_design, one_mass)
+    assert cert.control is None and cert.estimator is None
+    assert cert.checks == {"stability": True, "h2": True, "region": True, "h2_bound": True}
+    assert cert.certified

@@ -1,0 +1,43 @@
+"""The feedback-design study runs end to end (quick mode: one LMI design, short runs) and its
+numbers are consistent with what it reports."""
+
+import json
+
+import pytest
+
+from studies import feedback_design
+
+
+@pytest.fixture(scope="module")
+def summary(tmp_path_factory):
+    out = tmp_path_factory.mktemp("feedback_design")
+    assert feedback_design.main(["--out", str(out), "--quick"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    s["report"] = (out / "report.md").read_text()
+    s["files"] = sorted(p.name for p in out.iterdir())
+    return s
+
+
+def test_study_writes_its_report_and_figures(summary):
+    for name in ("fig_bias_step.png", "fig_disturbance.png", "fig_sensitivities.png",
+                 "fig_tradeoff.png", "report.md", "report.html", "summary.json"):
+        assert name in summary["files"]
+    assert "## Against the targets of the issue" in summary["report"]
+
+
+def test_the_pole_region_bounds_the_slowest_mode_and_the_lqg_does_not(summary):
+    ds = summary["designs"]
+    lmi = [r for k, r in ds.items() if k.startswith("lmi")]
+    assert lmi and all(r["in_region"] and r["h2"] <= r["h2_bound"] * (1 + 1e-6) for r in lmi)
+    for r in lmi:  # with the true plant: the identified model is close, so the region nearly holds
+        assert r["slow_modes"][0]["time_constant_s"] < 10.5
+    assert ds["lqg_sd1"]["slow_modes"][0]["time_constant_s"] > 1e4  # the 1 − 2.5e-9 mode
+    assert ds["paper"]["G_sens_v_dc"] == 0.0 and all(r["G_sens_v_dc"] == 0.0 for r in lmi)
+
+
+def test_feedback_rejects_the_force_disturbance_better_than_the_paper_design(summary):
+    ds = summary["designs"]
+    paper = max(ds["paper"]["disturbance_position_rms"])
+    for k, r in ds.items():
+        if k.startswith("lmi"):
+            assert max(r["disturbance_position_rms"]) < paper

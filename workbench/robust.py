@@ -1,0 +1,287 @@
+"""Robust stability of a designed loop over a plant family: a parameter-dependent Lyapunov
+certificate over the vertices, and a dense grid of the physical parameter box.
+
+Two different statements, kept apart on purpose:
+
+- **Certificate (matrix polytope).**  The loop closed around each vertex plant (every chosen
+  mass and spring at its ±x % bound) gives a matrix A_i.  The extended LMI of de Oliveira,
+  Bernussou & Geromel (Systems & Control Letters 37, 1999),
+
+  .. math::
+
+      \\begin{bmatrix} P_i & A_i G \\\\ G^T A_i^T & G + G^T − P_i \\end{bmatrix} ≻ 0
+      \\quad (i = 1 … N),
+
+  proves that every matrix of the *convex hull* co{A_i} is Schur stable (with the
+  parameter-dependent Lyapunov matrix P(α) = Σ αᵢPᵢ), which the common quadratic test
+  (one P for all vertices) is a special case of (G = P).  The closed loop depends on the masses
+  and springs nonlinearly (1/m, the matrix exponential of the sampling), so the physical family
+  is **not** inside that hull in general: the certificate is about the matrix polytope.
+- **Grid (physical family).**  The closed-loop eigenvalues for every point of a grid of the
+  physical box: a falsification check that can find an unstable plant, never a proof.
+
+Conditioning: at t_s = 1 ms the vertex loops have eigenvalues within 1e-4 of z = 1; the LMI is
+posed after the exact congruence ``[a; b] ↦ [a − b; b]`` and a 1/√t_s scaling (delta form), in
+the basis that whitens the nominal loop's Lyapunov solution, and the returned P_i, G are checked
+in numpy (eigenvalues of every block matrix), not taken from the solver's status.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._results import Result
+from .errors import InputError
+from .lyapunov import balancing_scales_of, solve_stein
+
+__all__ = ["RobustStabilityCertificate", "GridCheck", "certify_robust_stability",
+           "grid_stability", "loop_matrix"]
+
+
+def loop_matrix(plant, design) -> np.ndarray:
+    """A of the loop of Fig. 2 closed around `plant` (plant, controller, G_bp)."""
+    from .closed_loop import close_loop
+
+    return close_loop(plant, design).A_cl
+
+
+@dataclass(frozen=True, repr=False, eq=False)
+class RobustStabilityCertificate(Result):
+    """The parameter-dependent Lyapunov test over the vertex loops.
+
+    Attributes
+    ----------
+    certified : bool
+        The LMI's P_i and G pass the independent check: every block matrix positive definite.
+    verdict : str
+    n_vertices : int
+    margin : float
+        The LMI's margin t (block matrices ⪰ t I in the scaled basis); > 0 is needed.
+    min_eig : float
+        Smallest eigenvalue over the vertices of the checked block matrices, relative to their
+        norm (the independent check).
+    vertex_radii : list of float
+        Spectral radius of each vertex loop.
+    status : str
+        Solver status.
+    solve_s : float
+    scope : str
+        What is certified (the matrix polytope, not the physical family).
+    """
+
+    certified: bool
+    verdict: str
+    n_vertices: int
+    margin: float
+    min_eig: float
+    vertex_radii: list
+    status: str
+    solve_s: float
+    scope: str = ("every matrix in the convex hull of the vertex closed loops is Schur stable "
+                  "(parameter-dependent Lyapunov function); the physical family is not inside "
+                  "that hull in general, see the grid check")
+    settings: dict = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        return (f"RobustStabilityCertificate({self.verdict}; {self.n_vertices} vertices, "
+                f"margin={self.margin:.3g}, min_eig={self.min_eig:.3g}, "
+                f"max vertex radius={max(self.vertex_radii):.9f})")
+
+
+def certify_robust_stability(vertex_loops, *, nominal=None, ts: float = 1e-3,
+                             tol: float = 1e-9, solver: str = "CLARABEL"
+                             ) -> RobustStabilityCertificate:
+    """Certify Schur stability of the matrix polytope co{A_i} by the extended LMI (1999).
+
+    Parameters
+    ----------
+    vertex_loops : sequence of (n, n) array_like
+        The closed-loop matrices at the vertices (see :func:`loop_matrix`).
+    nominal : (n, n) array_like, optional
+        The nominal loop, which fixes the basis (default: the mean of the vertices).
+    ts : float
+        Sampling time, for the delta-form scaling.
+    tol : float
+        Solver tolerances.
+    solver : str
+        cvxpy solver.
+
+    Returns
+    -------
+    RobustStabilityCertificate
+    """
+    import cvxpy as cp
+
+    from .certificates import solve_problem
+
+    mats = [np.asarray(M, dtype=float) for M in vertex_loops]
+    if not mats:
+        raise InputError("vertex_loops should hold at least one closed-loop matrix.")
+    n = mats[0].shape[0]
+    for k, M in enumerate(mats):
+        if M.shape != (n, n) or not np.all(np.isfinite(M)):
+            raise InputError(f"vertex loop {k} should be a finite ({n}, {n}) matrix; got "
+                             f"{M.shape}.")
+    radii = [float(max(abs(np.linalg.eigvals(M)))) for M in mats]
+    if max(radii) >= 1:
+        bad = int(np.argmax(radii))
+        return RobustStabilityCertificate(False, f"rejected: vertex {bad} is not stable "
+                                          f"(spectral radius {radii[bad]:.12f})", len(mats),
+                                          float("nan"), float("nan"), radii, "not run", 0.0)
+    A0 = np.mean(mats, axis=0) if nominal is None else np.asarray(nominal, dtype=float)
+    if A0.shape != (n, n) or max(abs(np.linalg.eigvals(A0))) >= 1:
+        A0 = mats[int(np.argmin(radii))]  # the basis only needs a stable member
+    d = balancing_scales_of(A0)
+    mats = [M * d[None, :] / d[:, None] for M in mats]
+    A0 = A0 * d[None, :] / d[:, None]
+    X0 = solve_stein(A0.T, np.eye(n))
+    w, U = np.linalg.eigh((X0 + X0.T) / 2)
+    T = U / np.sqrt(w)  # x = T ξ whitens X0
+    Ti = (U * np.sqrt(w)).T
+    h = float(ts)
+    sq = np.sqrt(h)
+    Fs = [(Ti @ M @ T - np.eye(n)) / h for M in mats]
+    G = cp.Variable((n, n))
+    t = cp.Variable()
+    Ps, blocks, cons = [], [], []
+    for F in Fs:
+        P = cp.Variable((n, n), symmetric=True)
+        Ps.append(P)
+        # [[P, AG], [(AG)ᵀ, G + Gᵀ − P]] ≻ 0 after [a; b] ↦ [a − b; b] and 1/√h on block 2.
+        off = (G - P) / sq + sq * (F @ G)
+        B = cp.bmat([[P, off], [off.T, -(F @ G + (F @ G).T)]])
+        blocks.append(B)
+        cons.append((B + B.T) / 2 - t * np.eye(2 * n) >> 0)
+    cons += [cp.trace(G + G.T) == 2 * n, t <= 1.0]
+    prob = cp.Problem(cp.Maximize(t), cons)
+    opts = (dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, max_iter=400)
+            if solver == "CLARABEL" else {})
+    status, solve_s = solve_problem(prob, solver, **opts)
+    if G.value is None:
+        return RobustStabilityCertificate(False, f"rejected: the LMI returned no solution "
+                                          f"({status})", len(mats), float("nan"),
+                                          float("nan"), radii, status, solve_s)
+    # Independent check: the congruent (delta-form) block matrices rebuilt in numpy from the
+    # returned P_i and G (positive definite iff the extended matrices of the docstring are).
+    Gv = np.asarray(G.value)
+    min_eig = np.inf
+    for F, P in zip(Fs, Ps, strict=True):
+        Pv = _sym(np.asarray(P.value))
+        off = (Gv - Pv) / sq + sq * (F @ Gv)
+        Md = np.block([[Pv, off], [off.T, -(F @ Gv + (F @ Gv).T)]])
+        Md = (Md + Md.T) / 2
+        min_eig = min(min_eig, float(np.linalg.eigvalsh(Md)[0] / np.linalg.norm(Md, 2)))
+    margin = float(t.value)  # type: ignore[arg-type]  # set: G.value is not None
+    ok = bool(margin > 0 and min_eig > 0)
+    verdict = ("certified" if ok else
+               f"rejected: no parameter-dependent Lyapunov function found (margin {margin:.2e}, "
+               f"independent check λmin = {min_eig:.2e}; solver status {status!r})")
+    return RobustStabilityCertificate(ok, verdict, len(mats), margin, min_eig, radii, status,
+                                      solve_s)
+
+
+def _sym(M: np.ndarray) -> np.ndarray:
+    return (M + M.T) / 2
+
+
+@dataclass(frozen=True, repr=False, eq=False)
+class GridCheck(Result):
+    """Closed-loop spectral radius on a grid of the physical parameter box.
+
+    Attributes
+    ----------
+    stable : bool
+        Every grid point gives a stable loop (a falsification check, not a proof).
+    n_points : int
+    max_radius : float
+        Largest closed-loop spectral radius over the grid.
+    worst : dict
+        The parameter factors of the worst point.
+    n_unstable : int
+    spread : float
+    vary : list of str
+    elapsed_s : float
+    """
+
+    stable: bool
+    n_points: int
+    max_radius: float
+    worst: dict
+    n_unstable: int
+    spread: float
+    vary: list
+    elapsed_s: float
+
+    def __repr__(self) -> str:
+        return (f"GridCheck(stable={self.stable}, {self.n_points} points of ±{self.spread:.0%} "
+                f"on {self.vary}, max radius={self.max_radius:.9f}, unstable={self.n_unstable})")
+
+
+def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10) -> GridCheck:
+    """Close the loop around every plant of a `points`-per-axis grid of ±`spread` and report
+    the spectral radii.
+
+    Parameters
+    ----------
+    design : LQGDesign or LMIDesign
+    plant : Plant
+        The nominal plant (built by :func:`~workbench.plant.two_mass_plant`,
+        :func:`~workbench.plant.chain_plant` or :func:`~workbench.plant.mechanical_plant`).
+    spread : float
+        Relative half-width of the box, in [0, 1).
+    vary : sequence of str, optional
+        The parameters that vary (default: as :func:`~workbench.stability.plant_polytope`).
+    points : int
+        Grid points per parameter (the ends included); 10 points on 4 parameters are 10⁴ loops.
+
+    Returns
+    -------
+    GridCheck
+    """
+    import re
+
+    from .plant import Plant, perturbed_plant
+
+    if not isinstance(plant, Plant):
+        raise InputError(f"plant should be a Plant; got {type(plant).__name__}.")
+    spread = float(spread)
+    if not 0 <= spread < 1:
+        raise InputError(f"spread should be in [0, 1); got {spread}.")
+    points = int(points)
+    if points < 2:
+        raise InputError(f"points should be at least 2 per parameter; got {points}.")
+    if vary is None:
+        vary = [k for k in plant.parameters if re.fullmatch(r"[mk]\d+", k)] or ["M", "K"]
+    vary = list(vary)
+    if points ** len(vary) > 10 ** 6:
+        raise InputError(f"{points}^{len(vary)} grid points are too many (at most 10⁶).")
+    t0 = time.perf_counter()
+    ctrl = design.controller
+    gbp = design.G_bp
+    Ac, Bc, Cc = (np.asarray(M, dtype=float) for M in (ctrl.A, ctrl.B, ctrl.C))
+    Ab, Bb, Cb, Db = (np.asarray(M, dtype=float) for M in (gbp.A, gbp.B, gbp.C, gbp.D))
+    p = Bb.shape[1]
+    Bcy = Bc[:, :p]
+    axis = np.linspace(1 - spread, 1 + spread, points)
+    worst, max_r, n_bad, count = {}, -1.0, 0, 0
+    for vals in itertools.product(axis, repeat=len(vary)):
+        f = dict(zip(vary, (float(v) for v in vals), strict=True))
+        pl = perturbed_plant(plant, f)
+        A, B, C, D = pl.A, pl.B, pl.C_acc, pl.D_acc
+        # plant x, G_bp x_bp, controller x_c; u = Cc x_c; ỹ = Cb x_bp + Db (C x + D u)
+        nA, nb = A.shape[0], Ab.shape[0]
+        Acl = np.block([
+            [A, np.zeros((nA, nb)), B @ Cc],
+            [Bb @ C, Ab, Bb @ D @ Cc],
+            [Bcy @ Db @ C, Bcy @ Cb, Ac + Bcy @ Db @ D @ Cc]])
+        r = float(max(abs(np.linalg.eigvals(Acl))))
+        count += 1
+        n_bad += r >= 1
+        if r > max_r:
+            max_r, worst = r, f
+    return GridCheck(bool(n_bad == 0), count, max_r, worst, int(n_bad), spread, vary,
+                     time.perf_counter() - t0)

@@ -60,11 +60,10 @@ class Scenario:
     ramp_rate: float = 1e-2  # m/s² per s on both channels, on top of [5, 3]
     # designs
     paper_E_u: float = 1e-6
-    lqg_force_noise: tuple = (1.0, 10.0)
-    # LMI designs: (tau_max s, σ_d N, W_b gain, W_b pole); E_u, ε and the command model shared
-    lmi: tuple = ((10.0, 1.0, 0.1, 0.999), (10.0, 30.0, 0.03, 0.9995), (3.0, 30.0, 0.03, 0.9995))
-    lmi_E_u: float = 1e-6
-    lmi_eps: float = 1e-3
+    lqg: tuple = ((1e-6, 1.0), (1e-6, 10.0), (1e-4, 1.0))  # (E_u, σ_d N)
+    # LMI designs: (tau_max s, σ_d N, W_b gain, W_b pole, E_u, ε); the command model shared
+    lmi: tuple = ((10.0, 1.0, 0.1, 0.999, 1e-6, 1e-3), (10.0, 30.0, 0.03, 0.9995, 1e-6, 1e-3),
+                  (3.0, 30.0, 0.03, 0.9995, 1e-6, 1e-3), (10.0, 1.0, 0.1, 0.999, 1e-4, 0.1))
     lmi_W_r_cutoff_hz: float = 5.0
     # the cross-check: unconstrained H2 synthesis against the LQG on the paper problem (σ_d)
     crosscheck_force_noise: float = 1.0
@@ -75,8 +74,8 @@ class Scenario:
 
 
 QUICK = dict(track_duration_s=20.0, steady_window_s=5.0, force_duration_s=30.0,
-             force_skip_s=10.0, step_duration_s=40.0, lmi=((10.0, 1.0, 0.1, 0.999),),
-             lqg_force_noise=(1.0,), spreads=(0.05,), grid_points={0.05: 3}, certify=False,
+             force_skip_s=10.0, step_duration_s=40.0, lmi=((10.0, 1.0, 0.1, 0.999, 1e-6, 1e-3),),
+             lqg=((1e-6, 1.0),), spreads=(0.05,), grid_points={0.05: 3}, certify=False,
              crosscheck_force_noise=None)
 
 
@@ -93,19 +92,21 @@ def designs(sc: Scenario, model, comp, ts) -> dict:
     t0 = time.perf_counter()
     out["paper"] = ("paper LQG", wb.design_lqg(model, comp, E_u=sc.paper_E_u),
                     time.perf_counter() - t0)
-    for sd in sc.lqg_force_noise:
+    for E_u, sd in sc.lqg:
         t0 = time.perf_counter()
-        d = wb.design_lqg(model, comp, E_u=sc.paper_E_u, force_noise=sd)
-        out[f"lqg_sd{sd:g}"] = (f"LQG, σ_d = {sd:g} N", d, time.perf_counter() - t0)
+        d = wb.design_lqg(model, comp, E_u=E_u, force_noise=sd)
+        key = f"lqg_sd{sd:g}" + ("" if E_u == sc.paper_E_u else f"_Eu{E_u:g}")
+        out[key] = (f"LQG, σ_d = {sd:g} N" + ("" if E_u == sc.paper_E_u else f", E_u = {E_u:g}"),
+                    d, time.perf_counter() - t0)
     W_r = wb.smoothed_reference_filter(2, ts, cutoff_hz=sc.lmi_W_r_cutoff_hz)
-    for tau, sd, gain, pole in sc.lmi:
+    for tau, sd, gain, pole, E_u, eps in sc.lmi:
         t0 = time.perf_counter()
-        d = wb.design_lmi(model, comp, E_u=sc.lmi_E_u, eps=sc.lmi_eps, force_noise=sd,
-                          tau_max=tau, W_r=W_r,
+        d = wb.design_lmi(model, comp, E_u=E_u, eps=eps, force_noise=sd, tau_max=tau, W_r=W_r,
                           W_b=wb.default_bias_filter(2, ts, gain=gain, pole=pole))
-        out[f"lmi_tau{tau:g}_sd{sd:g}"] = (f"LMI, τ_max = {tau:g} s, σ_d = {sd:g} N, W_b "
-                                           f"{gain:g}/(z − {pole:g})", d,
-                                           time.perf_counter() - t0)
+        extra = "" if (E_u, eps) == (1e-6, 1e-3) else f", E_u = {E_u:g}, ε = {eps:g}"
+        out[f"lmi_tau{tau:g}_sd{sd:g}_Eu{E_u:g}"] = (
+            f"LMI, τ_max = {tau:g} s, σ_d = {sd:g} N, W_b {gain:g}/(z − {pole:g}){extra}", d,
+            time.perf_counter() - t0)
     return out
 
 
@@ -146,9 +147,15 @@ def _time_within(dy, t, t0, bound):
 def evaluate(sc: Scenario, plant, design) -> dict:
     ts, p, m = plant.ts, plant.n_outputs, plant.n_inputs
     cl = wb.close_loop(plant, design)
-    out = {"spectral_radius": cl.spectral_radius,
+    out: dict = {"spectral_radius": cl.spectral_radius,
            "slow_modes": [{"time_constant_s": s.time_constant_s, "where": s.dominant_block}
                           for s in cl.slow_modes[:3]]}
+    # The controller's one-step reaction to its own force through the accelerometers'
+    # feedthrough: a mass error δ leaves about δ times this in the loop at every sample.
+    c = design.controller
+    one_step = (np.asarray(c.C) @ np.asarray(c.B)[:, :p] @ np.asarray(design.G_bp.D)
+                @ plant.D_acc)
+    out["one_step_gain"] = float(max(abs(np.linalg.eigvals(one_step))))
     dc = wb.closed_loop.bias_dc_gain(plant, design)
     out["G_sens_v_dc"] = dc["structural"]
     out["G_sens_v_dc_loop"] = dc["loop"]
@@ -196,6 +203,8 @@ def robustness(sc: Scenario, plant, design) -> list:
         grid = wb.grid_stability(design, plant, spread, points=sc.grid_points[spread])
         row.update(grid_stable=grid.stable, grid_points=grid.n_points,
                    grid_max_radius=grid.max_radius, grid_unstable=grid.n_unstable,
+                   grid_worst=grid.worst, grid_worst_eigenvalue=[grid.worst_eigenvalue.real,
+                                                                 grid.worst_eigenvalue.imag],
                    grid_s=grid.elapsed_s)
         if sc.certify and grid.stable:
             verts = [wb.robust.loop_matrix(pl, design)
@@ -320,10 +329,11 @@ positions stay within 1 mm. Ramp: $ramp m/s² per s on top of [5, 3], tracking R
 - **paper LQG**: the paper's standard problem (E_u = $paper_E_u, ε = 1e-3, no force
   disturbance): it runs the model open loop from r.
 - **LQG, σ_d**: the same with a force disturbance σ_d in the design model, so that the
-  estimator uses the accelerometers.
+  estimator uses the accelerometers (E_u = $paper_E_u unless the label says otherwise).
 - **LMI**: `design_lmi`: H2 from (command, force disturbance σ_d, sensor noise ε) to (tracking
   error, E_u-weighted force), every mode of the design loop inside |z| ≤ exp(−t_s/τ_max);
-  E_u = $lmi_E_u, ε = $lmi_eps, the bias model W_b = 1 + g/(z − a) of each label, and a command
+  E_u = 1e-6 and ε = 1e-3 unless the label says otherwise, the bias model W_b = 1 + g/(z − a)
+  of each label, the default `reconstruction_margin` (X − Y⁻¹ ⪰ 1e-3 X), and a command
   model with a $cutoff Hz low-pass after (5.14) (`smoothed_reference_filter`: the per-sample
   innovation of (5.14), which no controller can follow, otherwise dominates the H2 cost and
   drowns the in-band tracking; with it the LQG tracks the paper's commands to 0.1 %).
@@ -423,11 +433,12 @@ def _report(sc, s) -> str:
     ds = s["designs"]
     head = ["design", "tracking RMS", "position RMS, force (mm)", "bias step peak (mm)",
             "within 1 mm after (s)", "ramp: tracking RMS", "slowest τ (s), where",
-            "peak force (N)", "solve (s)"]
+            "peak force (N)", "ρ(C_c B_c,y D_bp D_acc)", "solve (s)"]
     rows = []
     for r in ds.values():
         if not r["stable"]:
-            rows.append([r["label"], "unstable loop", "", "", "", "", "", "", fmt(r["solve_s"])])
+            rows.append([r["label"], "unstable loop", "", "", "", "", "", "",
+                         f"{r['one_step_gain']:.3g}", fmt(r["solve_s"])])
             continue
         slow = r["slow_modes"][0]
         w = r["step_within_s"]
@@ -436,7 +447,8 @@ def _report(sc, s) -> str:
                      f"{w:.1f}" if w is not None else f"> {sc.step_duration_s - sc.step_time_s:g}",
                      _pct(r["ramp_tracking_rms_relative"]),
                      f"{slow['time_constant_s']:.3g}, {slow['where']}",
-                     f"{r['force_peak']:.3g}", f"{r['solve_s']:.2f}"])
+                     f"{r['force_peak']:.3g}", f"{r['one_step_gain']:.3g}",
+                     f"{r['solve_s']:.2f}"])
     trows, missed = _targets(sc, ds)
     cc = s.get("crosscheck")
     if cc is None:
@@ -482,8 +494,8 @@ def _report(sc, s) -> str:
         id_seed=sc.id_seed, order=sc.order, steady=f"{sc.steady_window_s:g}",
         track=f"{sc.track_duration_s:g}", force_std=f"{sc.force_std:g}",
         force_seed=sc.force_seed, skip=f"{sc.force_skip_s:g}", step_t=f"{sc.step_time_s:g}",
-        ramp=f"{sc.ramp_rate:g}", paper_E_u=f"{sc.paper_E_u:g}", lmi_E_u=f"{sc.lmi_E_u:g}",
-        lmi_eps=f"{sc.lmi_eps:g}", cutoff=f"{sc.lmi_W_r_cutoff_hz:g}",
+        ramp=f"{sc.ramp_rate:g}", paper_E_u=f"{sc.paper_E_u:g}",
+        cutoff=f"{sc.lmi_W_r_cutoff_hz:g}",
         design_table=markdown_table(head, rows),
         target_table=markdown_table(["design", "target", "measured", ""], trows)
         if trows else "(no LMI design with τ_max = 10 s in this run)",
@@ -528,6 +540,32 @@ def _conclusion(ds, missed) -> str:
             "about 0.1 s looks like a 0.5 N·s force impulse), so the peak reaches metres before "
             "the region's decay removes it; stronger rejection costs a larger peak (the "
             "trade-off figure).")
+    fragile = [(r["label"], r["one_step_gain"], r["robustness"][0]["spread"],
+                complex(*r["robustness"][0]["grid_worst_eigenvalue"]))
+               for r in ds.values()
+               if r.get("robustness") and not r["robustness"][0]["grid_stable"]]
+    robust = [(r["label"], r["one_step_gain"], max(x["spread"] for x in r["robustness"]
+                                                   if x["grid_stable"]))
+              for r in ds.values() if r.get("robustness") and r["robustness"][0]["grid_stable"]]
+    if fragile:
+        parts.append(
+            "Robustness is where these designs fail: "
+            + "; ".join(f"{lab} loses stability on the ±{100 * sp:g} % grid (one-step gain "
+                        f"{g:.3g}; worst eigenvalue {ev.real:.3g}{ev.imag:+.3g}j)"
+                        for lab, g, sp, ev in fragile)
+            + (". Stable on every grid point up to the spread shown: "
+               + "; ".join(f"{lab} (±{100 * sp:g} %, one-step gain {g:.3g})"
+                           for lab, g, sp in robust) if robust else "")
+            + ". The accelerometers see the force directly (D_acc = M⁻¹F), and the controller "
+              "subtracts the acceleration it predicts from its own force; a mass error δ leaves "
+              "δ of it in the loop, multiplied at every sample by the controller's one-step gain "
+              "ρ(C_c B_c,y D_bp D_acc). With a gain of tens, a few per cent on a mass is enough "
+              "(the unstable eigenvalues sit far outside the unit circle, near the Nyquist "
+              "frequency, not near z = 1). A heavier E_u lowers the "
+              "gain of the LQG (compare its E_u = 1e-4 row), but the LMI designs keep a high "
+              "one-step gain at the same E_u (the E_u = 1e-4 LMI row): robustness has to be "
+              "asked of the synthesis (multi-model, or an H∞ bound on the input complementary "
+              "sensitivity, which Clarabel did not solve on this problem).")
     if missed:
         parts.append("Targets not met in this run: " + "; ".join(sorted(set(missed))) + ".")
     return "\n\n".join(parts)
@@ -538,12 +576,21 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=None, help="output folder (default reports/feedback_design)")
     ap.add_argument("--quick", action="store_true", help="short runs, one LMI design, no "
                     "certificates (for the tests)")
+    ap.add_argument("--from-summary", action="store_true", help="re-render the report and "
+                    "figures from the folder's summary.json (no designs, no runs)")
     args = ap.parse_args(argv)
     sc = Scenario(**QUICK) if args.quick else Scenario()
     from pathlib import Path
 
     out = Path(args.out) if args.out else report_dir(sc.name)
     out.mkdir(parents=True, exist_ok=True)
+    if args.from_summary:
+        import json
+
+        s = json.loads((out / "summary.json").read_text())
+        _figures(out, sc, s)
+        write_outputs(out, s, _report(sc, s))
+        return 0
     t0 = time.perf_counter()
     s, ds = run(sc)
     s["elapsed_s"] = time.perf_counter() - t0

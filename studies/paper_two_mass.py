@@ -933,6 +933,14 @@ def _report(sc: Scenario, s: dict, figs: dict) -> str:
         "switched on at t = 0 has not died out after "
         f"{sc.sim_duration_s:g} s. Proposition 2.1 is asymptotic, and here slow.*",
         "",
+        "Controllers that use the accelerometers *and* forget a bias within seconds come from "
+        "convex synthesis with a pole region (`design_lmi`: every closed-loop mode faster than "
+        "τ_max, G_bp kept in the loop so that Proposition 2.1 still holds by structure); "
+        "`reports/feedback_design/` compares them with these LQGs on the same identified model "
+        "(tracking, force-disturbance rejection, bias steps and ramps, robust stability by a "
+        "parameter-dependent certificate and a grid of the plant family) and says which of "
+        "their targets are not met yet.",
+        "",
         "### LQG designed on the true model",
         "",
         markdown_table(["design model", "steady RMS error m1 / m2", "closed-loop ρ",

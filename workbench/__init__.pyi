@@ -5,6 +5,7 @@ from . import (
     certificates,
     cli,
     closed_loop,
+    codegen,
     compliance,
     compliance_check,
     compliance_fit,
@@ -21,6 +22,7 @@ from . import (
     pem,
     plant,
     quality,
+    realization,
     records,
     reporting,
     resources,
@@ -32,6 +34,7 @@ from . import (
 )
 from .certificates import DareCertificate, certify_dare
 from .closed_loop import ClosedLoop, SlowMode, close_loop
+from .codegen import export_c
 from .compliance import (
     ComplianceModel,
     compliance_from_inertance,
@@ -122,18 +125,18 @@ __all__ = [
     "ValidationResult", "WorkbenchError", "WorkbenchWarning", "as_inertance_model",
     "bias_signal", "certificates", "certify_dare", "certify_design", "certify_h2",
     "certify_robust_stability", "certify_stability", "chain_plant", "check_compliance", "cli",
-    "close_loop", "closed_loop", "compliance", "compliance_check", "compliance_fit",
+    "close_loop", "closed_loop", "codegen", "compliance", "compliance_check", "compliance_fit",
     "compliance_from_inertance", "continuous_model", "continuous_poles", "dc_gain",
     "default_bias", "default_bias_filter", "default_commands", "design_lmi", "design_lqg",
-    "double_integration_estimate", "double_integrator", "errors", "experiment", "files",
-    "filters", "frequency", "frequency_response", "grid_stability", "hankel_singular_values",
-    "identification", "identify_decimated", "identify_inertance", "identify_multirate",
-    "identity_filter", "lmi_synthesis", "lyapunov", "magnitude_db", "markov_parameters",
-    "mechanical_plant", "model_matrices", "multirate", "noise_model",
+    "double_integration_estimate", "double_integrator", "errors", "experiment", "export_c",
+    "files", "filters", "frequency", "frequency_response", "grid_stability",
+    "hankel_singular_values", "identification", "identify_decimated", "identify_inertance",
+    "identify_multirate", "identity_filter", "lmi_synthesis", "lyapunov", "magnitude_db",
+    "markov_parameters", "mechanical_plant", "model_matrices", "multirate", "noise_model",
     "paper_backward_path_filter", "paper_reference_filter", "pem", "perturbed_plant", "plant",
-    "plant_polytope", "pole_error", "quality", "records", "refine_pem", "relative_markov_error",
-    "reporting", "resample_model", "resources", "riccati", "robust", "simulate_experiment",
-    "simulate_tracking", "simulation", "smoothed_reference_filter", "solve_dare", "solve_stein",
-    "stability", "standard_problem", "suggest_order", "synthesis", "two_mass_plant",
-    "validate_model", "__version__",
+    "plant_polytope", "pole_error", "quality", "realization", "records", "refine_pem",
+    "relative_markov_error", "reporting", "resample_model", "resources", "riccati", "robust",
+    "simulate_experiment", "simulate_tracking", "simulation", "smoothed_reference_filter",
+    "solve_dare", "solve_stein", "stability", "standard_problem", "suggest_order", "synthesis",
+    "two_mass_plant", "validate_model", "__version__",
 ]

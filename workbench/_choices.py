@@ -18,3 +18,6 @@ COMPLIANCE_METHODS = ("zoh", "printed", "continuous", "casadi")
 DEFAULT_ORDER = 4
 #: Largest in-band relative compliance error :func:`workbench.design_lqg` accepts by default.
 DEFAULT_COMPLIANCE_TOL = 0.1
+
+#: Controller realizations of workbench.realization (and ``workbench export-c --form``).
+FORMS = ("as-designed", "balanced", "modal", "delta", "delta-compensated")

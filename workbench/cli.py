@@ -34,6 +34,7 @@ from ._choices import (
     DEFAULT_E_U,
     DEFAULT_EPS,
     DEFAULT_ORDER,
+    FORMS,
     VARIANTS,
 )
 from .errors import InputError, NumericalError, WorkbenchError
@@ -500,6 +501,38 @@ def _write_trajectory(path, run):
     _atomic_write(Path(path), buf.getvalue())
 
 
+def _cmd_export_c(args):
+    from workbench import files
+    from workbench.codegen import export_c
+    from workbench.realization import loop_radius
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a directory; export-c writes a header and "
+                         "a source into a directory.")
+    design, _, _, meta = files.load_design(args.design)
+    prov = json.dumps({"design_file": str(args.design),
+                       "content_sha256": meta.get("content_sha256"),
+                       "settings": meta.get("settings"), "provenance": meta.get("provenance")},
+                      sort_keys=True, default=str, indent=1)
+    res = export_c(design, out, form=args.form, dtype=args.dtype, name=args.name,
+                   provenance="design: " + prov)
+    impl = res["implementation"]
+    result = {"header": str(res["header"]), "source": str(res["source"]), "form": args.form,
+              "dtype": args.dtype, "states": impl.n_states,
+              "operations_per_step": impl.operations_per_step}
+    note = ""
+    if args.plant is not None:
+        plant = read_plant(args.plant)
+        result["loop_spectral_radius"] = loop_radius(plant, impl)
+        note = (f"; loop with {args.plant} and these {args.dtype} coefficients: spectral radius "
+                f"{result['loop_spectral_radius']:.12f}"
+                + ("" if result["loop_spectral_radius"] < 1 else " (UNSTABLE)"))
+    _emit(args, result, f"wrote {res['header']} and {res['source']} ({args.form} form, "
+                        f"{args.dtype}, {impl.n_states} states){note}")
+    return EXIT_OK
+
+
 def _cmd_reproduce(args):
     try:
         from studies import paper_two_mass
@@ -691,6 +724,18 @@ def _parser():
                          "0.5:0.25 and 1:0.125 repeated over the outputs)")
     sp.add_argument("--out", type=Path, default=None,
                     help="write the trajectory (t, r, y_pos, y_acc, u) as .csv or .npz")
+    sp = add("export-c", _cmd_export_c, "write the controller (with G_bp) as C99 code: a header "
+                                        "and a source, static state, no heap", writes=False)
+    sp.add_argument("design", type=Path, help="design file written by design")
+    sp.add_argument("--form", default="delta", choices=FORMS,
+                    help="realization (delta: x += Δ(A_δ x + B_δ y), on the modal basis)")
+    sp.add_argument("--dtype", default="float32", choices=("float32", "float64"),
+                    help="number format of the coefficients, state and arithmetic")
+    sp.add_argument("--name", default="wb_controller", help="prefix of files and functions")
+    sp.add_argument("--plant", default=None,
+                    help=plant_help + "; reports the loop's spectral radius with the exported "
+                                      "coefficients")
+    sp.add_argument("--out", type=Path, default=Path("controller"), help="directory to write")
     add("reproduce", _cmd_reproduce, "run the paper study (writes reports/paper_two_mass)",
         writes=False)
     return p

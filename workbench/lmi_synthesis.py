@@ -240,9 +240,10 @@ def design_lmi(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None,
     tol : float, keyword-only
         Solver tolerances (gap and feasibility).
     reconstruction_margin : float, keyword-only
-        Asks ``[[X, I], [I, Y]] ⪰ margin · I`` relative to its scale, which keeps ``I − XY``
-        away from singular so that the controller is rebuilt without inverting a nearly
-        singular matrix; it costs a relative ~margin in the H2 bound.  0 disables it.
+        μ in ``X − Y⁻¹ ⪰ μX`` (the LMI ``[[(1 − μ)X, I], [I, Y]] ⪰ 0``), which keeps
+        ``I − XY`` away from singular relative to X, so that the controller is rebuilt without
+        inverting a nearly singular matrix and its first Markov parameter ``C_c B_c`` stays
+        bounded; it raises the H2 bound.  0 disables it.
 
     Returns
     -------
@@ -459,8 +460,9 @@ def _synthesize_once(A, B1, B2, C1, C2, D11, D12, D21, D22, ts, rho, hinf, margi
     cons = [_sym_expr(L1) >> 0, _sym_expr(L2) >> 0,
             cp.trace(Z) + float(np.sum(D11s ** 2)) <= gamma]
     if margin > 0:
-        # [[X, I], [I, Y]] ⪰ μ I keeps I − XY away from singular.
-        cons.append(_sym_expr(P) - margin * np.eye(2 * n) >> 0)
+        # [[(1 − μ)X, I], [I, Y]] ⪰ 0, i.e. X − Y⁻¹ ⪰ μX: keeps I − YX = −Y(X − Y⁻¹) away from
+        # singular relative to X, so that C_c B_c = Ĉ (I − YX)⁻¹ B̂ stays bounded.
+        cons.append(_sym_expr(cp.bmat([[(1 - margin) * X, I], [I, Y]])) >> 0)
     if rho is not None:
         beta = (1 - rho) / h
         Rg = cp.bmat([[rho * P, sq * (beta * P + Fb).T],

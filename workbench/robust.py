@@ -201,6 +201,8 @@ class GridCheck(Result):
         Largest closed-loop spectral radius over the grid.
     worst : dict
         The parameter factors of the worst point.
+    worst_eigenvalue : complex
+        The eigenvalue of largest modulus there.
     n_unstable : int
     spread : float
     vary : list of str
@@ -211,6 +213,7 @@ class GridCheck(Result):
     n_points: int
     max_radius: float
     worst: dict
+    worst_eigenvalue: complex
     n_unstable: int
     spread: float
     vary: list
@@ -267,7 +270,7 @@ def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10)
     p = Bb.shape[1]
     Bcy = Bc[:, :p]
     axis = np.linspace(1 - spread, 1 + spread, points)
-    worst, max_r, n_bad, count = {}, -1.0, 0, 0
+    worst, worst_ev, max_r, n_bad, count = {}, 0j, -1.0, 0, 0
     for vals in itertools.product(axis, repeat=len(vary)):
         f = dict(zip(vary, (float(v) for v in vals), strict=True))
         pl = perturbed_plant(plant, f)
@@ -278,10 +281,12 @@ def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10)
             [A, np.zeros((nA, nb)), B @ Cc],
             [Bb @ C, Ab, Bb @ D @ Cc],
             [Bcy @ Db @ C, Bcy @ Cb, Ac + Bcy @ Db @ D @ Cc]])
-        r = float(max(abs(np.linalg.eigvals(Acl))))
+        ev = np.linalg.eigvals(Acl)
+        k = int(np.argmax(abs(ev)))
+        r = float(abs(ev[k]))
         count += 1
         n_bad += r >= 1
         if r > max_r:
-            max_r, worst = r, f
-    return GridCheck(bool(n_bad == 0), count, max_r, worst, int(n_bad), spread, vary,
+            max_r, worst, worst_ev = r, f, complex(ev[k])
+    return GridCheck(bool(n_bad == 0), count, max_r, worst, worst_ev, int(n_bad), spread, vary,
                      time.perf_counter() - t0)

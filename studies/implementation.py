@@ -1,0 +1,380 @@
+"""From a design to a processor: realizations, number formats, and the compiled C step.
+
+Writes ``reports/implementation/``: ``report.md``/``report.html``, ``summary.json``, figures.
+Run with ``python -m studies.implementation [--out DIR] [--quick]``.
+
+Designs on the model identified from the paper's record (the paper study's experiment),
+closed around the true two-mass plant: the paper's LQG, an LQG with a force disturbance and a
+heavier E_u, and an LMI design with a pole region.  For each design × form × number format:
+the loop's spectral radius with the quantized coefficients; the relative coefficient
+perturbation the loop tolerates (eigenvalue sensitivities, checked by perturbation); the
+smallest fixed-point word length that keeps the loop stable.  For the paper design, one hour
+at 1 kHz computed in float32 and float64 (numpy operations in that type) against the ideal, and
+the generated C step timed at -O2 against an empty loop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import shutil
+import string
+import subprocess
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import workbench as wb  # noqa: E402
+from workbench import codegen  # noqa: E402
+from workbench import realization as rz  # noqa: E402
+from workbench.reporting import environment, markdown_table, save_figure  # noqa: E402
+
+try:
+    from studies.paths import report_dir, write_outputs
+except ImportError:  # pragma: no cover
+    from paths import report_dir, write_outputs
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = "implementation"
+    id_duration_s: float = 20.0
+    id_seed: int = 1
+    order: int = 4
+    long_s: float = 3600.0
+    steady_window_s: float = 60.0
+    word_lengths: tuple = tuple(range(8, 65, 2))
+    lmi: bool = True
+    timing_steps: int = 2_000_000
+
+
+QUICK = dict(long_s=20.0, steady_window_s=5.0, word_lengths=(16, 24, 32, 48), lmi=False,
+             timing_steps=100_000)
+
+NUMBER_FORMATS = ("float64", "float32")
+
+
+def _designs(sc, model, comp, ts):
+    out = {"paper": ("paper LQG", wb.design_lqg(model, comp)),
+           "lqg_sd1_Eu1e-4": ("LQG, σ_d = 1 N, E_u = 1e-4",
+                              wb.design_lqg(model, comp, E_u=1e-4, force_noise=1.0))}
+    if sc.lmi:
+        out["lmi_tau10"] = ("LMI, τ_max = 10 s, σ_d = 1 N",
+                            wb.design_lmi(model, comp, E_u=1e-6, force_noise=1.0, tau_max=10.0,
+                                          W_r=wb.smoothed_reference_filter(2, ts)))
+    return out
+
+
+def _smallest_word(plant, d, form, words):
+    for w in words:
+        try:
+            if rz.loop_radius(plant, rz.implement(d, form, f"fixed{w}")) < 1:
+                return w
+        except wb.WorkbenchError:
+            return None
+    return None
+
+
+def _long_run(sc, plant, d, form, dtype):
+    ts = plant.ts
+    n = int(round(sc.long_s / ts))
+    t = np.arange(n) * ts
+    r = wb.simulation.command_signal(wb.PAPER_COMMANDS, t)
+    v = np.tile(wb.PAPER_BIAS, (n, 1))
+    impl = rz.implement(d, form, dtype)
+    t0 = time.perf_counter()
+    run = rz.simulate_implementation(plant, impl, r, v, exact_order=False)
+    win = t >= t[-1] + ts - sc.steady_window_s - 1e-12
+    err = run["y_pos"][win] - r[win]
+    amp = np.array([c.amplitude for c in wb.PAPER_COMMANDS])
+    return {"y_pos": run["y_pos"], "rms_relative": (np.sqrt(np.mean(err ** 2, axis=0)) / amp)
+            .tolist(), "run_s": time.perf_counter() - t0}
+
+
+HARNESS = """#define _POSIX_C_SOURCE 199309L
+#include <stdio.h>
+#include <time.h>
+#include "{name}.h"
+static double now(void) {{ struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
+  return t.tv_sec + 1e-9 * t.tv_nsec; }}
+int main(void) {{
+  static {name}_real y[{p}], r[{p}], u[{m}];
+  volatile {name}_real sink = 0;
+  long k, n = {steps};
+  double t0, t1, t2;
+  {name}_init();
+  t0 = now();
+  for (k = 0; k < n; ++k) {{ y[0] = ({name}_real)(k & 7); sink += y[0]; }}
+  t1 = now();
+  for (k = 0; k < n; ++k) {{ y[0] = ({name}_real)(k & 7); {name}_step(y, r, u); sink += u[0]; }}
+  t2 = now();
+  printf("%.6f %.6f\\n", (t1 - t0) / n * 1e9, (t2 - t1) / n * 1e9);
+  return 0;
+}}
+"""
+
+
+def _c_timing(sc, d, form, dtype, workdir):
+    cc = shutil.which("cc")
+    if cc is None:
+        return None
+    res = codegen.export_c(d, workdir, form=form, dtype=dtype)
+    impl = res["implementation"]
+    harness = workdir / "harness.c"
+    harness.write_text(HARNESS.format(name="wb_controller", p=impl.n_y, m=impl.C.shape[0],
+                                      steps=sc.timing_steps))
+    exe = workdir / "harness"
+    subprocess.run([cc, "-O2", "-std=c99", "-o", str(exe), str(harness), str(res["source"])],
+                   check=True, capture_output=True)
+    empty, step = (float(x) for x in subprocess.run([str(exe)], check=True, capture_output=True,
+                                                     text=True).stdout.split())
+    return {"empty_ns": empty, "step_ns": step, "net_ns": step - empty}
+
+
+def _c_agreement(plant, d, form, dtype, workdir, n=20_000):
+    """Closed loop with the compiled C step against the numpy implementation, n steps."""
+    cc = shutil.which("cc")
+    if cc is None:
+        return None
+    res = codegen.export_c(d, workdir, form=form, dtype=dtype)
+    so = workdir / "lib.so"
+    subprocess.run([cc, "-O2", "-std=c99", "-shared", "-fPIC", "-o", str(so),
+                    str(res["source"])], check=True, capture_output=True)
+    lib = ctypes.CDLL(str(so))
+    ct = ctypes.c_double if dtype == "float64" else ctypes.c_float
+    Y, R, U = (ct * 2)(), (ct * 2)(), (ct * 2)()
+    lib.wb_controller_init()
+
+    def step(y, r):
+        Y[0], Y[1], R[0], R[1] = float(y[0]), float(y[1]), float(r[0]), float(r[1])
+        lib.wb_controller_step(Y, R, U)
+        return [U[0], U[1]]
+
+    t = np.arange(n) * plant.ts
+    r = wb.simulation.command_signal(wb.PAPER_COMMANDS, t)
+    v = np.tile(wb.PAPER_BIAS, (n, 1))
+    impl = res["implementation"]
+    c = rz.simulate_implementation(plant, impl, r, v, step=step)
+    py = rz.simulate_implementation(plant, impl, r, v)
+    diff = np.abs(c["u"] - py["u"])
+    return {"steps": n, "max_abs_difference": float(diff.max()),
+            "max_relative_difference": float(diff.max() / np.abs(py["u"]).max())}
+
+
+def run(sc: Scenario) -> dict:
+    plant = wb.two_mass_plant()
+    data = wb.simulate_experiment(plant, duration=sc.id_duration_s, seed=sc.id_seed,
+                                  force_std=1.0, bias=(5.0, 3.0))
+    model = wb.identify_inertance(data.u, data.y_acc, plant.ts, sc.order)
+    comp = wb.compliance_from_inertance(model)
+    ds = _designs(sc, model, comp, plant.ts)
+    rows = {}
+    for key, (label, d) in ds.items():
+        row = {"label": label, "forms": {}}
+        for form in wb.realization.FORMS:
+            entry = {}
+            try:
+                impls = {fmt_: rz.implement(d, form, fmt_) for fmt_ in NUMBER_FORMATS}
+            except wb.WorkbenchError as err:
+                entry["error"] = str(err)
+                row["forms"][form] = entry
+                continue
+            for fmt_, impl in impls.items():
+                entry[fmt_] = {"radius": rz.loop_radius(plant, impl)}
+            impl = impls["float64"]
+            entry["margin"] = rz.stability_margin(plant, impl)
+            entry["smallest_fixed_word"] = _smallest_word(plant, d, form, sc.word_lengths)
+            entry["fixed_radius"] = {str(w): rz.loop_radius(plant, rz.implement(d, form,
+                                                                                f"fixed{w}"))
+                                     for w in sc.word_lengths}
+            entry["operations_per_step"] = impl.operations_per_step
+            entry["state_bytes"] = {f: rz.implement(d, form, f).state_bytes
+                                    for f in ("float64", "float32", "fixed16")}
+            row["forms"][form] = entry
+        rows[key] = row
+    # long runs and C timing, paper design
+    d = ds["paper"][1]
+    long = {}
+    ideal = _long_run(sc, plant, d, "as-designed", "float64")
+    for form in ("as-designed", "modal", "delta", "delta-compensated"):
+        for fmt_ in NUMBER_FORMATS:
+            lr = ideal if (form, fmt_) == ("as-designed", "float64") else _long_run(
+                sc, plant, d, form, fmt_)
+            dev = np.abs(lr["y_pos"] - ideal["y_pos"]).max(axis=1)
+            q = max(1, dev.size // 10)
+            long[f"{form}/{fmt_}"] = {
+                "rms_relative": lr["rms_relative"],
+                "rms_difference_points": float(100 * max(abs(a - b) for a, b in zip(
+                    lr["rms_relative"], ideal["rms_relative"], strict=True))),
+                "max_deviation_m": float(dev.max()),
+                "deviation_first_tenth_m": float(dev[:q].max()),
+                "deviation_last_tenth_m": float(dev[-q:].max()), "run_s": lr["run_s"]}
+    timing, agreement = {}, {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for form in ("as-designed", "delta", "delta-compensated"):
+            for fmt_ in NUMBER_FORMATS:
+                wd = Path(tmp) / f"{form}_{fmt_}"
+                timing[f"{form}/{fmt_}"] = _c_timing(sc, d, form, fmt_, wd)
+                agreement[f"{form}/{fmt_}"] = _c_agreement(plant, d, form, fmt_, wd)
+    return {"scenario": asdict(sc), "designs": rows, "long_runs": long, "c_timing": timing,
+            "c_agreement": agreement, "environment": environment()}
+
+
+def _figures(out, sc, s):
+    fig, axes = plt.subplots(1, len(s["designs"]), figsize=(4.2 * len(s["designs"]), 3.8),
+                             layout="constrained", squeeze=False)
+    for ax, row in zip(axes[0], s["designs"].values(), strict=True):
+        for form, entry in row["forms"].items():
+            if "fixed_radius" not in entry:
+                continue
+            w = [int(k) for k in entry["fixed_radius"]]
+            rad = np.array(list(entry["fixed_radius"].values()))
+            ax.semilogy(w, np.maximum(np.abs(rad - 1), 1e-16), "o-", ms=3,
+                        label=f"{form} ({'stable' if entry['smallest_fixed_word'] else 'never'}"
+                              f" from {entry['smallest_fixed_word']} bits)")
+        ax.set_xlabel("fixed-point word length (bits)")
+        ax.set_ylabel("|spectral radius − 1| of the loop")
+        ax.set_title(row["label"], fontsize=9)
+        ax.legend(fontsize=7)
+    save_figure(fig, out / "fig_word_length.png")
+
+
+TEMPLATE = string.Template("""\
+# Implementation: realizations, number formats, generated C
+
+Generated by `studies/implementation.py`; every number is in `summary.json`. Designs on the
+model identified from the paper's record (seed $id_seed, order $order), closed around the true
+two-mass plant. The controller includes G_bp and takes the raw accelerometer samples. Forms:
+as designed; balanced (Gramians: needs a stable, minimal controller); modal (real block
+diagonal, SLICOT MB03RD); delta (x ← x + Δ(A_δ x + B_δ y) on the modal basis, Δ = 2⁻¹⁰ s).
+Fixed point: one signed word per coefficient, fraction bits chosen per matrix from its largest
+entry, round to nearest, saturate (coefficients only: the arithmetic is not emulated).
+
+## Stability with quantized coefficients
+
+$radius_table
+
+"Margin" is the relative perturbation of every stored coefficient the loop tolerates to first
+order (eigenvalue sensitivities), checked by random sign perturbations of that size; "bits" is
+−log₂ of it.
+
+![word length](fig_word_length.png)
+
+*Distance of the loop's spectral radius from 1 against the fixed-point word length, per form.*
+
+## One hour at 1 kHz, paper design
+
+$long_table
+
+Tracking RMS over the last $window s of $hours h of the paper's commands with biases [5, 3],
+the controller computing in its own type (numpy operations in that type), the float64
+as-designed loop as the ideal.
+
+## Generated C
+
+$c_table
+
+$c_text
+
+## What this shows
+
+$conclusion
+
+## Reproducibility
+
+Identification seed $id_seed. $env
+""")
+
+
+def _report(sc, s) -> str:
+    head = ["design", "form", "float64 radius", "float32 radius", "margin (bits)",
+            "smallest stable fixed word", "ops / step", "state bytes f64/f32/fx16"]
+    rows = []
+    for row in s["designs"].values():
+        for form, e in row["forms"].items():
+            if "error" in e:
+                rows.append([row["label"], form, "not available: " + e["error"][:80], "", "",
+                             "", "", ""])
+                continue
+            r64, r32 = e["float64"]["radius"], e["float32"]["radius"]
+            m = e["margin"]
+            rows.append([row["label"], form, f"{r64:.12f}",
+                         f"{r32:.12f}" + ("" if r32 < 1 else " **unstable**"),
+                         f"{m['margin']:.3g} ({m['bits']:.1f})"
+                         + ("" if m["checked_stable"] else " (check failed)"),
+                         str(e["smallest_fixed_word"]) if e["smallest_fixed_word"]
+                         else f"> {max(sc.word_lengths)}", str(e["operations_per_step"]),
+                         "/".join(str(v) for v in e["state_bytes"].values())])
+    lhead = ["form / type", "tracking RMS m1 / m2", "difference (points)",
+             "max deviation from ideal (m)", "first / last tenth (m)"]
+    lrows = [[k, " / ".join(f"{100 * x:.4f} %" for x in v["rms_relative"]),
+              f"{v['rms_difference_points']:.2e}", f"{v['max_deviation_m']:.3g}",
+              f"{v['deviation_first_tenth_m']:.3g} / {v['deviation_last_tenth_m']:.3g}"]
+             for k, v in s["long_runs"].items()]
+    chead = ["form / type", "C step (ns, net of an empty loop)", "loop with C vs numpy: max "
+             "relative difference of u"]
+    crows = []
+    for k, tm in s["c_timing"].items():
+        ag = s["c_agreement"][k]
+        crows.append([k, "no C compiler" if tm is None else f"{tm['net_ns']:.1f}",
+                      "no C compiler" if ag is None else
+                      f"{ag['max_relative_difference']:.1e} over {ag['steps']} steps"])
+    c_text = ("C99 from a template (`workbench.export_c`, `workbench export-c`): static "
+              "coefficient arrays as exact hexadecimal literals, static state, no heap, no "
+              "libm; the step's operation order is the one of `simulate_implementation`, so "
+              "the loop with the compiled step and the numpy loop agree bit for bit (0 above "
+              "means identical). Compiled with `cc -O2 -std=c99`; timing from "
+              f"{sc.timing_steps} steps against an empty loop in the same run.")
+    paper = s["designs"]["paper"]["forms"]
+    fail32 = [f for f, e in paper.items() if "float32" in e and e["float32"]["radius"] >= 1]
+    ok32 = [f for f, e in paper.items() if "float32" in e and e["float32"]["radius"] < 1]
+    words = {f: e.get("smallest_fixed_word") for f, e in paper.items() if "margin" in e}
+    best = min((w, f) for f, w in words.items() if w) if any(words.values()) else None
+    lr = s["long_runs"]
+    parts = [
+        "Paper design in float32: unstable in " + (", ".join(
+            f"{f} (radius 1 + {paper[f]['float32']['radius'] - 1:.2g})" for f in fail32)
+            or "no form") + "; stable in " + (", ".join(ok32) or "no form") + ".",
+        "Smallest fixed-point word keeping the paper design's loop stable: " + ", ".join(
+            f"{f} {w if w else '> ' + str(max(sc.word_lengths))} bits" for f, w in words.items())
+        + (f"; the fewest bits: {best[1]} ({best[0]})." if best else "."),
+        "One hour in float32, delta form: tracking RMS differs from the float64 ideal by "
+        f"{lr['delta/float32']['rms_difference_points']:.2e} percentage points; with "
+        "compensated summation of the state update "
+        f"{lr['delta-compensated/float32']['rms_difference_points']:.2e}.",
+    ]
+    env = s["environment"]
+    return TEMPLATE.substitute(
+        id_seed=sc.id_seed, order=sc.order, radius_table=markdown_table(head, rows),
+        long_table=markdown_table(lhead, lrows), window=f"{sc.steady_window_s:g}",
+        hours=f"{sc.long_s / 3600:g}", c_table=markdown_table(chead, crows), c_text=c_text,
+        conclusion="\n\n".join(parts),
+        env=f"Python {env['python']} ({env['machine']}); "
+            + ", ".join(f"{k} {v}" for k, v in env["packages"].items()) + ".")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=None, help="output folder (default reports/implementation)")
+    ap.add_argument("--quick", action="store_true", help="short runs (for the tests)")
+    args = ap.parse_args(argv)
+    sc = Scenario(**QUICK) if args.quick else Scenario()
+    out = Path(args.out) if args.out else report_dir(sc.name)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    s = run(sc)
+    s["elapsed_s"] = time.perf_counter() - t0
+    _figures(out, sc, s)
+    write_outputs(out, s, _report(sc, s))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

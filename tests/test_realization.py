@@ -1,0 +1,155 @@
+"""Realizations, number formats and generated C (workbench.realization, workbench.codegen)."""
+
+import ctypes
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+import workbench as wb
+from workbench import codegen
+from workbench import realization as rz
+from workbench.errors import InputError
+
+CC = shutil.which("cc")
+needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (cc) on this machine: the "
+                              "generated code cannot be compiled here")
+
+
+@pytest.fixture(scope="module")
+def paper():
+    plant = wb.two_mass_plant()
+    return plant, wb.design_lqg(plant)
+
+
+def test_float32_breaks_the_shift_form_and_not_the_delta_form(paper):
+    plant, d = paper
+    exact = rz.loop_radius(plant, rz.implement(d, "as-designed", "float64"))
+    assert exact == pytest.approx(wb.close_loop(plant, d).spectral_radius, abs=1e-12)
+    shift32 = rz.loop_radius(plant, rz.implement(d, "as-designed", "float32"))
+    delta32 = rz.loop_radius(plant, rz.implement(d, "delta", "float32"))
+    assert shift32 > 1.0  # measured 1 + 9.6e-9: float32 rounds the slow poles onto z = 1
+    assert delta32 < 1.0 and delta32 == pytest.approx(exact, abs=1e-9)
+
+
+def test_implementation_keeps_the_controller_and_gbp(paper):
+    plant, d = paper
+    full = rz.implementation_system(d)
+    for form in ("as-designed", "modal", "delta"):
+        Ak, Bk, Ck = rz.implement(d, form, "float64").shift_matrices()
+        # same transfer function from [y_acc; r] to u at a few frequencies
+        for w in (0.5, 5.0, 50.0):  # rad/s, away from the poles within 1e-9 of z = 1
+            z = np.exp(1j * w * plant.ts)
+            g0 = full.C @ np.linalg.solve(z * np.eye(full.nstates) - full.A, full.B)
+            g1 = Ck @ np.linalg.solve(z * np.eye(Ak.shape[0]) - Ak, Bk)
+            assert np.allclose(g1, g0, rtol=1e-6, atol=1e-9 * np.abs(g0).max())
+
+
+def test_fixed_point_quantization_rounds_and_saturates():
+    M = np.array([[0.3, -1.7], [2.49, 1e-6]])
+    q, frac = rz.quantize(M, "fixed8")
+    assert frac == 8 - 1 - 2  # max |M| = 2.49 < 2^2
+    assert np.all(np.abs(q - M) <= 2.0 ** -frac / 2 + 1e-15)
+    assert q[1, 1] == 0.0  # below the resolution
+    assert rz.quantize(np.array([[1.0 - 1e-9]]), "float32")[0][0, 0] == 1.0
+    with pytest.raises(InputError, match="fixedW"):
+        rz.quantize(M, "fixed2")
+    with pytest.raises(InputError, match="form should be one of"):
+        rz.implement(None, "companion", "float32")
+
+
+def test_stability_margin_is_checked_and_favours_the_delta_form(paper):
+    plant, d = paper
+    m_shift = rz.stability_margin(plant, rz.implement(d, "as-designed", "float64"))
+    m_delta = rz.stability_margin(plant, rz.implement(d, "delta", "float64"))
+    assert m_shift["checked_stable"] and m_delta["checked_stable"]
+    assert m_delta["margin"] > 100 * m_shift["margin"]  # measured 8e-7 against 2.5e-9
+    assert m_delta["radius_at_10x"] > m_delta["radius_at_margin"]
+
+
+def _compile(source, tmp_path):
+    so = tmp_path / "libctrl.so"
+    subprocess.run([CC, "-O2", "-std=c99", "-Wall", "-Werror", "-shared", "-fPIC", "-o",
+                    str(so), str(source)], check=True, capture_output=True)
+    return ctypes.CDLL(str(so))
+
+
+def _c_step(lib, ctype, p, m, name="wb_controller"):
+    Y, R, U = (ctype * p)(), (ctype * p)(), (ctype * m)()
+    getattr(lib, f"{name}_init")()
+    step_fn = getattr(lib, f"{name}_step")
+
+    def step(y, r):
+        for i in range(p):
+            Y[i], R[i] = float(y[i]), float(r[i])
+        step_fn(Y, R, U)
+        return [U[i] for i in range(m)]
+
+    return step
+
+
+@needs_cc
+@pytest.mark.parametrize("form, dtype, ctype", [
+    ("delta", "float64", ctypes.c_double), ("delta", "float32", ctypes.c_float),
+    ("as-designed", "float32", ctypes.c_float),
+    ("delta-compensated", "float32", ctypes.c_float)])
+def test_generated_c_equals_the_python_implementation(paper, tmp_path, form, dtype, ctype):
+    plant, d = paper
+    res = codegen.export_c(d, tmp_path, form=form, dtype=dtype, provenance="test")
+    assert "malloc" not in res["source"].read_text()
+    lib = _compile(res["source"], tmp_path)
+    n = 3000
+    t = np.arange(n) * plant.ts
+    r = np.column_stack([0.5 * np.sin(2 * np.pi * 0.25 * t), np.sin(2 * np.pi * 0.125 * t)])
+    v = np.tile([5.0, 3.0], (n, 1))
+    impl = res["implementation"]
+    c = rz.simulate_implementation(plant, impl, r, v, step=_c_step(lib, ctype, 2, 2))
+    py = rz.simulate_implementation(plant, impl, r, v)
+    # same operations in the same order: bit-for-bit equal (the bound asked is 1e-12 / ulps)
+    assert np.array_equal(c["u"], py["u"])
+
+
+@needs_cc
+def test_export_c_round_trip_from_the_command_line(tmp_path, capsys):
+    # identify → design → export-c → compile → the forces of the Python controller, on a plant
+    # that is not the paper's (one mass, one accelerometer).
+    from workbench import cli, files
+
+    (tmp_path / "one.toml").write_text("[plant]\nM = [[2.0]]\nC = [[0.2]]\nK = [[3.0]]\n"
+                                       "F = [[1.0]]\nts = 0.001\n")
+    spec = str(tmp_path / "one.toml")
+    for argv in (["record", spec, "--duration", "20", "--out", str(tmp_path / "r.csv")],
+                 ["identify", str(tmp_path / "r.csv"), "--order", "2", "--out",
+                  str(tmp_path / "m.npz")],
+                 ["design", str(tmp_path / "m.npz"), "--out", str(tmp_path / "d.npz")],
+                 ["export-c", str(tmp_path / "d.npz"), "--dtype", "float64", "--plant", spec,
+                  "--out", str(tmp_path / "c")]):
+        assert cli.main(argv) == 0, capsys.readouterr()
+    out = capsys.readouterr().out
+    assert "spectral radius" in out and "UNSTABLE" not in out
+    header = (tmp_path / "c" / "wb_controller.h").read_text()
+    assert "content_sha256" in header and "#define WB_CONTROLLER_N_Y 1" in header
+    lib = _compile(tmp_path / "c" / "wb_controller.c", tmp_path)
+    design, *_ = files.load_design(tmp_path / "d.npz")
+    plant = cli.read_plant(spec)
+    impl = rz.implement(design, "delta", "float64")
+    n = 2000
+    r = 0.1 * np.sin(np.arange(n) * 1e-3)[:, None]
+    v = np.full((n, 1), 2.0)
+    c = rz.simulate_implementation(plant, impl, r, v, step=_c_step(lib, ctypes.c_double, 1, 1))
+    py = rz.simulate_implementation(plant, impl, r, v)
+    assert np.array_equal(c["u"], py["u"])
+    # and the float64 implementation is the design's own loop
+    run = wb.simulate_tracking(plant, design, duration=2.0, commands=[wb.Sinusoid(0.0, 0.1)],
+                               bias=[0.0], steady_window_s=1.0)
+    quiet = rz.simulate_implementation(plant, impl, np.zeros((2000, 1)), np.zeros((2000, 1)))
+    assert np.allclose(quiet["u"], run.u, atol=1e-9)
+
+
+def test_c_export_refuses_fixed_point_and_bad_names(paper, tmp_path):
+    _, d = paper
+    with pytest.raises(InputError, match="fixed point is analysed"):
+        codegen.export_c(d, tmp_path, dtype="fixed16")
+    with pytest.raises(InputError, match="C identifier"):
+        codegen.export_c(d, tmp_path, name="1 bad")

@@ -53,10 +53,11 @@ class Scenario:
     word_lengths: tuple = tuple(range(8, 65, 2))
     lmi: bool = True
     timing_steps: int = 2_000_000
+    agreement_steps: int = 1_000_000  # delta form; the other forms 20 000
 
 
 QUICK = dict(long_s=20.0, steady_window_s=5.0, word_lengths=(16, 24, 32, 48), lmi=False,
-             timing_steps=100_000)
+             timing_steps=100_000, agreement_steps=20_000)
 
 NUMBER_FORMATS = ("float64", "float32")
 
@@ -72,14 +73,26 @@ def _designs(sc, model, comp, ts):
     return out
 
 
-def _smallest_word(plant, d, form, words):
+def _smallest_word(radius_by_word: dict):
+    """The smallest word length W such that every word length ≥ W tried keeps the loop stable
+    (a short word can be "stable" by rounding the controller into another one)."""
+    best = None
+    for w in sorted(radius_by_word, key=int, reverse=True):
+        if radius_by_word[w] < 1:
+            best = int(w)
+        else:
+            break
+    return best
+
+
+def _fixed_radii(plant, d, form, words) -> dict:
+    out = {}
     for w in words:
         try:
-            if rz.loop_radius(plant, rz.implement(d, form, f"fixed{w}")) < 1:
-                return w
+            out[str(w)] = rz.loop_radius(plant, rz.implement(d, form, f"fixed{w}"))
         except wb.WorkbenchError:
-            return None
-    return None
+            out[str(w)] = float("inf")
+    return out
 
 
 def _long_run(sc, plant, d, form, dtype):
@@ -190,10 +203,8 @@ def run(sc: Scenario) -> dict:
                 entry[fmt_] = {"radius": rz.loop_radius(plant, impl)}
             impl = impls["float64"]
             entry["margin"] = rz.stability_margin(plant, impl)
-            entry["smallest_fixed_word"] = _smallest_word(plant, d, form, sc.word_lengths)
-            entry["fixed_radius"] = {str(w): rz.loop_radius(plant, rz.implement(d, form,
-                                                                                f"fixed{w}"))
-                                     for w in sc.word_lengths}
+            entry["fixed_radius"] = _fixed_radii(plant, d, form, sc.word_lengths)
+            entry["smallest_fixed_word"] = _smallest_word(entry["fixed_radius"])
             entry["operations_per_step"] = impl.operations_per_step
             entry["state_bytes"] = {f: rz.implement(d, form, f).state_bytes
                                     for f in ("float64", "float32", "fixed16")}
@@ -222,7 +233,8 @@ def run(sc: Scenario) -> dict:
             for fmt_ in NUMBER_FORMATS:
                 wd = Path(tmp) / f"{form}_{fmt_}"
                 timing[f"{form}/{fmt_}"] = _c_timing(sc, d, form, fmt_, wd)
-                agreement[f"{form}/{fmt_}"] = _c_agreement(plant, d, form, fmt_, wd)
+                agreement[f"{form}/{fmt_}"] = _c_agreement(
+                    plant, d, form, fmt_, wd, n=sc.agreement_steps if form == "delta" else 20_000)
     return {"scenario": asdict(sc), "designs": rows, "long_runs": long, "c_timing": timing,
             "c_agreement": agreement, "environment": environment()}
 
@@ -234,13 +246,17 @@ def _figures(out, sc, s):
         for form, entry in row["forms"].items():
             if "fixed_radius" not in entry:
                 continue
-            w = [int(k) for k in entry["fixed_radius"]]
-            rad = np.array(list(entry["fixed_radius"].values()))
-            ax.semilogy(w, np.maximum(np.abs(rad - 1), 1e-16), "o-", ms=3,
-                        label=f"{form} ({'stable' if entry['smallest_fixed_word'] else 'never'}"
-                              f" from {entry['smallest_fixed_word']} bits)")
+            items = sorted((int(k), v) for k, v in entry["fixed_radius"].items())
+            w = np.array([k for k, _ in items])
+            rad = np.array([v for _, v in items])
+            gap = np.maximum(np.abs(rad - 1), 1e-16)
+            (line,) = ax.semilogy(w, gap, "-", lw=1,
+                                  label=f"{form} (stable from {entry['smallest_fixed_word']} "
+                                        "bits)")
+            ax.semilogy(w[rad < 1], gap[rad < 1], "o", ms=3, color=line.get_color())
+            ax.semilogy(w[rad >= 1], gap[rad >= 1], "x", ms=5, color=line.get_color())
         ax.set_xlabel("fixed-point word length (bits)")
-        ax.set_ylabel("|spectral radius − 1| of the loop")
+        ax.set_ylabel("|spectral radius − 1| (o stable, x unstable)")
         ax.set_title(row["label"], fontsize=9)
         ax.legend(fontsize=7)
     save_figure(fig, out / "fig_word_length.png")
@@ -263,11 +279,16 @@ $radius_table
 
 "Margin" is the relative perturbation of every stored coefficient the loop tolerates to first
 order (eigenvalue sensitivities), checked by random sign perturbations of that size; "bits" is
-−log₂ of it.
+−log₂ of it: what a floating-point mantissa needs. Fixed point with one scale per matrix is
+coarser: it moves a small entry by up to its whole value, so it needs more bits than the
+margin says. "Smallest stable fixed word": every word length from it up to 64 keeps the loop
+stable (a very short word can give a stable loop by rounding the controller into another
+one, which is not counted).
 
 ![word length](fig_word_length.png)
 
-*Distance of the loop's spectral radius from 1 against the fixed-point word length, per form.*
+*Distance of the loop's spectral radius from 1 against the fixed-point word length, per form
+(dots: stable, crosses: unstable; the delta curves lie on each other).*
 
 ## One hour at 1 kHz, paper design
 
@@ -344,7 +365,13 @@ def _report(sc, s) -> str:
             or "no form") + "; stable in " + (", ".join(ok32) or "no form") + ".",
         "Smallest fixed-point word keeping the paper design's loop stable: " + ", ".join(
             f"{f} {w if w else '> ' + str(max(sc.word_lengths))} bits" for f, w in words.items())
-        + (f"; the fewest bits: {best[1]} ({best[0]})." if best else "."),
+        + (f"; the fewest bits: {best[1]} ({best[0]})." if best else ".")
+        + " Stable is not faithful: " + "; ".join(
+            f"{f} at {w} bits has loop radius 1 − {1 - paper[f]['fixed_radius'][str(w)]:.3g} "
+            f"against 1 − {1 - paper[f]['float64']['radius']:.3g} in float64"
+            for f, w in words.items() if w) + " (rounding the slowest poles of the shift and "
+        "modal forms moves them away from z = 1: another controller, which this table does not "
+        "score).",
         "One hour in float32, delta form: tracking RMS differs from the float64 ideal by "
         f"{lr['delta/float32']['rms_difference_points']:.2e} percentage points; with "
         "compensated summation of the state update "
@@ -364,10 +391,23 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=None, help="output folder (default reports/implementation)")
     ap.add_argument("--quick", action="store_true", help="short runs (for the tests)")
+    ap.add_argument("--from-summary", action="store_true", help="re-render the report and "
+                    "figure from the folder's summary.json")
     args = ap.parse_args(argv)
     sc = Scenario(**QUICK) if args.quick else Scenario()
     out = Path(args.out) if args.out else report_dir(sc.name)
     out.mkdir(parents=True, exist_ok=True)
+    if args.from_summary:
+        import json
+
+        s = json.loads((out / "summary.json").read_text())
+        for row in s["designs"].values():
+            for e in row["forms"].values():
+                if "fixed_radius" in e:
+                    e["smallest_fixed_word"] = _smallest_word(e["fixed_radius"])
+        _figures(out, sc, s)
+        write_outputs(out, s, _report(sc, s))
+        return 0
     t0 = time.perf_counter()
     s = run(sc)
     s["elapsed_s"] = time.perf_counter() - t0

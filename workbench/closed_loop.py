@@ -198,7 +198,8 @@ def close_loop(plant: Plant, design, *, n_slow_modes: int = 5) -> ClosedLoop:
 
 
 def bias_dc_gain(plant: Plant, design) -> dict:
-    """|G_sens,v(1)| two ways: from the closed loop, and from the factors of Proposition 2.1.
+    """The bias-to-position gain G_sens,v(1) two ways: from the closed loop, and from the
+    factors of Proposition 2.1.
 
     With ``u = C_y ỹ + C_r r`` and ``ỹ = G_bp (P_acc u + v)``, the bias reaches the position
     through ``G_sens,v = P_pos (I − C_y G_bp P_acc)⁻¹ C_y G_bp``: each factor is evaluated at

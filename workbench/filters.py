@@ -57,6 +57,17 @@ def smoothed_reference_filter(p: int = 2, ts: float = 1e-3, *, cutoff_hz: float 
     tracking by orders of magnitude.  A low-pass well above the 0.1–1 Hz band keeps the band
     and removes it (a command model for synthesis; the paper's LQG keeps (5.14)).
 
+    Parameters
+    ----------
+    p : int
+        Number of channels.
+    ts : float
+        Sampling time (s).
+    cutoff_hz : float
+        Corner of the low-pass (Hz).
+    poles : (2,) sequence of float
+        The poles of (5.14).
+
     Returns
     -------
     control.StateSpace

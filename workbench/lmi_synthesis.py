@@ -457,18 +457,18 @@ def _synthesize_once(A, B1, B2, C1, C2, D11, D12, D21, D22, ts, rho, hinf, margi
                   [Cb, -Cb / sq, np.eye(nz)]])
     L2 = cp.bmat([[Z, Bb.T], [Bb, P]])
     lmis = {"h2_lyapunov": L1, "h2_input": L2}
-    cons = [_sym_expr(L1) >> 0, _sym_expr(L2) >> 0,
+    cons = [_sym(L1) >> 0, _sym(L2) >> 0,
             cp.trace(Z) + float(np.sum(D11s ** 2)) <= gamma]
     if margin > 0:
         # [[(1 − μ)X, I], [I, Y]] ⪰ 0, i.e. X − Y⁻¹ ⪰ μX: keeps I − YX = −Y(X − Y⁻¹) away from
         # singular relative to X, so that C_c B_c = Ĉ (I − YX)⁻¹ B̂ stays bounded.
-        cons.append(_sym_expr(cp.bmat([[(1 - margin) * X, I], [I, Y]])) >> 0)
+        cons.append(_sym(cp.bmat([[(1 - margin) * X, I], [I, Y]])) >> 0)
     if rho is not None:
         beta = (1 - rho) / h
         Rg = cp.bmat([[rho * P, sq * (beta * P + Fb).T],
                       [sq * (beta * P + Fb), -(2 * beta * P + Fb + Fb.T)]])
         lmis["region"] = Rg
-        cons.append(_sym_expr(Rg) >> 0)
+        cons.append(_sym(Rg) >> 0)
     if hinf is not None:
         rows, cols, bound = hinf
         # ‖T‖∞ < γ∞ as ‖T/γ∞‖∞ < 1: the bound of a weighted channel (E_u = 1e-6) is tiny,
@@ -485,7 +485,7 @@ def _synthesize_once(A, B1, B2, C1, C2, D11, D12, D21, D22, ts, rho, hinf, margi
             [Bs.T, -Bs.T / sq, ginf * np.eye(nc), Ds.T],
             [np.zeros((nr, 2 * n)), Cs / sq, Ds, ginf * np.eye(nr)]])
         lmis["hinf"] = Hm
-        cons.append(_sym_expr(Hm) >> 0)
+        cons.append(_sym(Hm) >> 0)
     problem = cp.Problem(cp.Minimize(gamma), cons)
     opts = (dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, max_iter=500)
             if solver == "CLARABEL" else {})
@@ -557,10 +557,6 @@ def _cost_scale(A, B1, B2, C1, C2, D11, D12, D21, D22) -> float:
     except Exception:  # noqa: BLE001 - only a scale: any failure falls back to the open loop
         val = h2_norm(A, B1, C1, D11) if max(abs(np.linalg.eigvals(A))) < 1 else 1.0
     return float(val) if np.isfinite(val) and val > 0 else 1.0
-
-
-def _sym_expr(M):
-    return (M + M.T) / 2
 
 
 def _hinf_channel(prob: StandardProblem, hinf):

@@ -316,7 +316,7 @@ class _Stepper:
         self.C: np.ndarray = np.asarray(impl.C).astype(t)
         self.delta = None if impl.delta is None else t(impl.delta)
         self.x: np.ndarray = np.zeros(impl.n_states, dtype=t)
-        self.c: np.ndarray = np.zeros(impl.n_states, dtype=t)  # Kahan compensation (delta-compensated)
+        self.c: np.ndarray = np.zeros(impl.n_states, dtype=t)  # Kahan (delta-compensated)
         self.compensated = impl.compensated
         self.zero_x: np.ndarray = np.zeros(impl.n_states, dtype=t)
         self.zero_u: np.ndarray = np.zeros(self.C.shape[0], dtype=t)

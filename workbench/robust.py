@@ -224,6 +224,24 @@ class GridCheck(Result):
                 f"on {self.vary}, max radius={self.max_radius:.9f}, unstable={self.n_unstable})")
 
 
+_GRID_CACHE: dict = {}
+
+
+def _grid_plant(plant, factors: dict):
+    """(A, B, C_acc, D_acc) of a perturbed plant, cached: a study closes many designs around
+    the same grid, and building a plant (matrix exponential, checks) costs more than the
+    eigenvalues of its loop."""
+    from .plant import perturbed_plant
+
+    key = (repr(sorted(plant.parameters.items())), plant.ts, tuple(sorted(factors.items())))
+    if key not in _GRID_CACHE:
+        if len(_GRID_CACHE) > 200_000:
+            _GRID_CACHE.clear()
+        pl = perturbed_plant(plant, factors)
+        _GRID_CACHE[key] = (pl.A, pl.B, pl.C_acc, pl.D_acc)
+    return _GRID_CACHE[key]
+
+
 def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10) -> GridCheck:
     """Close the loop around every plant of a `points`-per-axis grid of ±`spread` and report
     the spectral radii.
@@ -247,7 +265,7 @@ def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10)
     """
     import re
 
-    from .plant import Plant, perturbed_plant
+    from .plant import Plant
 
     if not isinstance(plant, Plant):
         raise InputError(f"plant should be a Plant; got {type(plant).__name__}.")
@@ -273,8 +291,7 @@ def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10)
     worst, worst_ev, max_r, n_bad, count = {}, 0j, -1.0, 0, 0
     for vals in itertools.product(axis, repeat=len(vary)):
         f = dict(zip(vary, (float(v) for v in vals), strict=True))
-        pl = perturbed_plant(plant, f)
-        A, B, C, D = pl.A, pl.B, pl.C_acc, pl.D_acc
+        A, B, C, D = _grid_plant(plant, f)
         # plant x, G_bp x_bp, controller x_c; u = Cc x_c; ỹ = Cb x_bp + Db (C x + D u)
         nA, nb = A.shape[0], Ab.shape[0]
         Acl = np.block([

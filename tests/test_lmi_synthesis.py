@@ -255,3 +255,20 @@ def test_certify_design_checks_an_lmi_designs_claims(one_mass, one_mass_design):
     assert cert.control is None and cert.estimator is None
     assert cert.checks == {"stability": True, "h2": True, "region": True, "h2_bound": True}
     assert cert.certified
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda m, d: design_lmi(m, tau_max="ten"), "tau_max"),
+    (lambda m, d: design_lmi(m, tau_max=float("nan")), "tau_max"),
+    (lambda m, d: design_lmi(m, hinf={"bound": "big"}), "hinf\\['bound'\\]"),
+    (lambda m, d: grid_stability(d, m, 0.1, points="many"), "points"),
+    (lambda m, d: grid_stability(d, m, "wide"), "spread"),
+    (lambda m, d: grid_stability(None, m, 0.1), "LQGDesign or an LMIDesign"),
+    (lambda m, d: certify_robust_stability([[1, 2], "x"]), "vertex"),
+    (lambda m, d: certify_robust_stability([np.eye(2), np.eye(3)]), "vertex loop 1"),
+    (lambda m, d: wb.realization.implement("design.npz"), "LQGDesign or an LMIDesign"),
+    (lambda m, d: wb.export_c(42, "out"), "LQGDesign or an LMIDesign"),
+])
+def test_hostile_arguments_get_workbench_errors(one_mass, one_mass_design, call, match):
+    with pytest.raises(InputError, match=match):
+        call(one_mass, one_mass_design)

@@ -46,6 +46,7 @@ import control
 import numpy as np
 
 from ._results import Result
+from ._validation import as_positive_scalar
 from .compliance_check import DEFAULT_COMPLIANCE_TOL, check_compliance
 from .errors import AssumptionError, InputError, SolverError
 from .filters import default_bias_filter, paper_backward_path_filter, paper_reference_filter
@@ -264,8 +265,7 @@ def design_lmi(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None,
                                                      compliance_tol)
     rho = None
     if tau_max is not None:
-        if isinstance(tau_max, bool) or not (np.isfinite(tau_max) and tau_max > 0):
-            raise InputError(f"tau_max should be a positive number of seconds; got {tau_max!r}.")
+        tau_max = as_positive_scalar(tau_max, "tau_max (s)")
         rho = float(np.exp(-ts / tau_max))
         fm = fixed_modes(prob)
         slow = fm[np.abs(fm) > rho]
@@ -565,9 +565,7 @@ def _hinf_channel(prob: StandardProblem, hinf):
     if not isinstance(hinf, dict) or "bound" not in hinf:
         raise InputError("hinf should be a dict with a 'bound' and optional 'inputs' and "
                          "'outputs' (labels of the standard problem's w and z).")
-    bound = float(hinf["bound"])
-    if not (np.isfinite(bound) and bound > 0):
-        raise InputError(f"hinf['bound'] should be a positive number; got {hinf['bound']!r}.")
+    bound = as_positive_scalar(hinf["bound"], "hinf['bound']")
     nw, nz = prob.D1.shape[1], prob.E1.shape[0]
     w_labels = list(prob.system.input_labels[:nw])
     z_labels = list(prob.system.output_labels[:nz])

@@ -56,6 +56,12 @@ __all__ = ["FORMS", "Implementation", "implementation_system", "implement", "qua
 
 def implementation_system(design) -> control.StateSpace:
     """G_c([G_bp y_acc; r]): the controller with G_bp, inputs ``[y_acc; r]``, output u."""
+    from .lmi_synthesis import LMIDesign
+    from .synthesis import LQGDesign
+
+    if not isinstance(design, (LQGDesign, LMIDesign)):
+        raise InputError(f"design should be an LQGDesign or an LMIDesign; got "
+                         f"{type(design).__name__}.")
     c, g = design.controller, design.G_bp
     Ac, Bc, Cc, Dc = (np.asarray(M, dtype=float) for M in (c.A, c.B, c.C, c.D))
     Ab, Bb, Cb, Db = (np.asarray(M, dtype=float) for M in (g.A, g.B, g.C, g.D))

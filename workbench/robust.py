@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._results import Result
+from ._validation import as_int, as_positive_scalar
 from .errors import InputError
 from .lyapunov import balancing_scales_of, solve_stein
 
@@ -118,12 +119,16 @@ def certify_robust_stability(vertex_loops, *, nominal=None, ts: float = 1e-3,
 
     from .certificates import solve_problem
 
-    mats = [np.asarray(M, dtype=float) for M in vertex_loops]
+    try:
+        mats = [np.asarray(M, dtype=float) for M in vertex_loops]
+    except (TypeError, ValueError):
+        raise InputError("vertex_loops should be a sequence of square real matrices (the "
+                         "closed-loop A of each vertex plant).") from None
     if not mats:
         raise InputError("vertex_loops should hold at least one closed-loop matrix.")
-    n = mats[0].shape[0]
+    n = mats[0].shape[0] if mats[0].ndim == 2 else -1
     for k, M in enumerate(mats):
-        if M.shape != (n, n) or not np.all(np.isfinite(M)):
+        if M.ndim != 2 or M.shape != (n, n) or not np.all(np.isfinite(M)):
             raise InputError(f"vertex loop {k} should be a finite ({n}, {n}) matrix; got "
                              f"{M.shape}.")
     radii = [float(max(abs(np.linalg.eigvals(M)))) for M in mats]
@@ -265,14 +270,19 @@ def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10)
     """
     import re
 
+    from .lmi_synthesis import LMIDesign
     from .plant import Plant
+    from .synthesis import LQGDesign
 
     if not isinstance(plant, Plant):
         raise InputError(f"plant should be a Plant; got {type(plant).__name__}.")
-    spread = float(spread)
+    if not isinstance(design, (LQGDesign, LMIDesign)):
+        raise InputError(f"design should be an LQGDesign or an LMIDesign; got "
+                         f"{type(design).__name__}.")
+    spread = as_positive_scalar(spread, "spread", allow_zero=True)
     if not 0 <= spread < 1:
         raise InputError(f"spread should be in [0, 1); got {spread}.")
-    points = int(points)
+    points = as_int(points, "points", minimum=2)
     if points < 2:
         raise InputError(f"points should be at least 2 per parameter; got {points}.")
     if vary is None:

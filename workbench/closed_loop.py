@@ -20,7 +20,7 @@ from ._results import Result
 from .errors import InputError
 from .filters import dc_gain
 from .plant import Plant
-from .synthesis import LQGDesign
+from .synthesis import ControllerDesign, LQGDesign
 
 __all__ = ["ClosedLoop", "SlowMode", "bias_dc_gain", "close_loop", "slowest_modes"]
 
@@ -140,9 +140,7 @@ def close_loop(plant: Plant, design, *, n_slow_modes: int = 5) -> ClosedLoop:
     if not isinstance(plant, Plant):
         raise InputError(f"plant should be a Plant (the true system); got "
                          f"{type(plant).__name__}.")
-    from .lmi_synthesis import LMIDesign
-
-    if not isinstance(design, (LQGDesign, LMIDesign)):
+    if not isinstance(design, ControllerDesign):
         raise InputError(f"design should be an LQGDesign or an LMIDesign; got "
                          f"{type(design).__name__}.")
     ts = plant.ts

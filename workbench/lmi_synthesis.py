@@ -53,7 +53,7 @@ from .filters import default_bias_filter, paper_backward_path_filter, paper_refe
 from .lyapunov import balancing_scales_of, solve_stein
 from .plant import Plant
 from .standard_problem import DEFAULT_EPS, StandardProblem, standard_problem
-from .synthesis import _check_assumptions, check_gbp, model_matrices
+from .synthesis import ControllerDesign, _check_assumptions, check_gbp, model_matrices
 
 __all__ = ["LMIDesign", "design_lmi", "fixed_modes", "h2_norm", "DEFAULT_LMI_E_U"]
 
@@ -63,7 +63,7 @@ DEFAULT_LMI_E_U = 1e-3
 
 
 @dataclass(frozen=True, repr=False, eq=False)
-class LMIDesign(Result):
+class LMIDesign(Result, ControllerDesign):
     """A position-tracking controller from :func:`design_lmi`, and what certifies it.
 
     Attributes
@@ -116,28 +116,6 @@ class LMIDesign(Result):
     conditioning: dict
     settings: dict = field(default_factory=dict)
     elapsed_s: float = 0.0
-
-    @property
-    def A_c(self) -> np.ndarray:
-        return np.asarray(self.controller.A)
-
-    @property
-    def B_c(self) -> np.ndarray:
-        return np.asarray(self.controller.B)
-
-    @property
-    def C_c(self) -> np.ndarray:
-        return np.asarray(self.controller.C)
-
-    @property
-    def B_cy(self) -> np.ndarray:
-        """Columns of B_c fed by ỹ_acc."""
-        return self.B_c[:, : self.G_bp.noutputs]
-
-    @property
-    def B_cr(self) -> np.ndarray:
-        """Columns of B_c fed by r."""
-        return self.B_c[:, self.G_bp.noutputs:]
 
     @property
     def stabilizing(self) -> bool:

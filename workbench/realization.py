@@ -56,10 +56,9 @@ __all__ = ["FORMS", "Implementation", "implementation_system", "implement", "qua
 
 def implementation_system(design) -> control.StateSpace:
     """G_c([G_bp y_acc; r]): the controller with G_bp, inputs ``[y_acc; r]``, output u."""
-    from .lmi_synthesis import LMIDesign
-    from .synthesis import LQGDesign
+    from .synthesis import ControllerDesign
 
-    if not isinstance(design, (LQGDesign, LMIDesign)):
+    if not isinstance(design, ControllerDesign):
         raise InputError(f"design should be an LQGDesign or an LMIDesign; got "
                          f"{type(design).__name__}.")
     c, g = design.controller, design.G_bp
@@ -243,9 +242,13 @@ def implement(design, form: str = "as-designed", dtype: str = "float64") -> Impl
 def loop_matrix(plant, impl: Implementation) -> np.ndarray:
     """A of the loop of the true plant with the implemented controller (shift form)."""
     Ak, Bk, Ck = impl.shift_matrices()
-    Bky = Bk[:, :impl.n_y]
-    A, B, C, D = plant.A, plant.B, plant.C_acc, plant.D_acc
-    return np.block([[A, B @ Ck], [Bky @ C, Ak + Bky @ D @ Ck]])
+    return loop_a(plant.A, plant.B, plant.C_acc, plant.D_acc, Ak, Bk[:, :impl.n_y], Ck)
+
+
+def loop_a(A, B, C_acc, D_acc, Ak, Bky, Ck) -> np.ndarray:
+    """``[[A, B C_k], [B_k,y C_acc, A_k + B_k,y D_acc C_k]]``: the plant closed by a strictly
+    proper controller (with G_bp) fed by the raw accelerometers."""
+    return np.block([[A, B @ Ck], [Bky @ C_acc, Ak + Bky @ D_acc @ Ck]])
 
 
 def loop_radius(plant, impl: Implementation) -> float:

@@ -232,7 +232,7 @@ class GridCheck(Result):
 _GRID_CACHE: dict = {}
 
 
-def _grid_plant(plant, factors: dict):
+def _grid_plant(plant, factors: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, C_acc, D_acc) of a perturbed plant, cached: a study closes many designs around
     the same grid, and building a plant (matrix exponential, checks) costs more than the
     eigenvalues of its loop."""
@@ -270,13 +270,12 @@ def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10)
     """
     import re
 
-    from .lmi_synthesis import LMIDesign
     from .plant import Plant
-    from .synthesis import LQGDesign
+    from .synthesis import ControllerDesign
 
     if not isinstance(plant, Plant):
         raise InputError(f"plant should be a Plant; got {type(plant).__name__}.")
-    if not isinstance(design, (LQGDesign, LMIDesign)):
+    if not isinstance(design, ControllerDesign):
         raise InputError(f"design should be an LQGDesign or an LMIDesign; got "
                          f"{type(design).__name__}.")
     spread = as_positive_scalar(spread, "spread", allow_zero=True)
@@ -291,23 +290,16 @@ def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10)
     if points ** len(vary) > 10 ** 6:
         raise InputError(f"{points}^{len(vary)} grid points are too many (at most 10⁶).")
     t0 = time.perf_counter()
-    ctrl = design.controller
-    gbp = design.G_bp
-    Ac, Bc, Cc = (np.asarray(M, dtype=float) for M in (ctrl.A, ctrl.B, ctrl.C))
-    Ab, Bb, Cb, Db = (np.asarray(M, dtype=float) for M in (gbp.A, gbp.B, gbp.C, gbp.D))
-    p = Bb.shape[1]
-    Bcy = Bc[:, :p]
+    from .realization import implementation_system, loop_a
+
+    k_sys = implementation_system(design)  # controller with G_bp, inputs [y_acc; r]
+    Ak, Ck = np.asarray(k_sys.A), np.asarray(k_sys.C)
+    Bky = np.asarray(k_sys.B)[:, :design.G_bp.ninputs]
     axis = np.linspace(1 - spread, 1 + spread, points)
     worst, worst_ev, max_r, n_bad, count = {}, 0j, -1.0, 0, 0
     for vals in itertools.product(axis, repeat=len(vary)):
         f = dict(zip(vary, (float(v) for v in vals), strict=True))
-        A, B, C, D = _grid_plant(plant, f)
-        # plant x, G_bp x_bp, controller x_c; u = Cc x_c; ỹ = Cb x_bp + Db (C x + D u)
-        nA, nb = A.shape[0], Ab.shape[0]
-        Acl = np.block([
-            [A, np.zeros((nA, nb)), B @ Cc],
-            [Bb @ C, Ab, Bb @ D @ Cc],
-            [Bcy @ Db @ C, Bcy @ Cb, Ac + Bcy @ Db @ D @ Cc]])
+        Acl = loop_a(*_grid_plant(plant, f), Ak, Bky, Ck)
         ev = np.linalg.eigvals(Acl)
         k = int(np.argmax(abs(ev)))
         r = float(abs(ev[k]))

@@ -37,11 +37,44 @@ from .plant import Plant
 from .riccati import RiccatiSolution, solve_dare
 from .standard_problem import DEFAULT_E_U, DEFAULT_EPS, StandardProblem, standard_problem
 
-__all__ = ["LQGDesign", "design_lqg", "model_matrices", "DEFAULT_E_U", "DEFAULT_EPS"]
+__all__ = ["ControllerDesign", "LQGDesign", "design_lqg", "model_matrices", "DEFAULT_E_U",
+           "DEFAULT_EPS"]
+
+
+class ControllerDesign:
+    """What every position-controller design offers (:class:`LQGDesign`,
+    :class:`~workbench.lmi_synthesis.LMIDesign`): a strictly proper ``controller`` with inputs
+    ``[ỹ_acc; r]``, its ``G_bp`` and the ``problem`` it was designed on, and their matrices."""
+
+    controller: control.StateSpace
+    G_bp: control.StateSpace
+    problem: StandardProblem
+
+    @property
+    def A_c(self) -> np.ndarray:
+        return np.asarray(self.controller.A)
+
+    @property
+    def B_c(self) -> np.ndarray:
+        return np.asarray(self.controller.B)
+
+    @property
+    def C_c(self) -> np.ndarray:
+        return np.asarray(self.controller.C)
+
+    @property
+    def B_cy(self) -> np.ndarray:
+        """Columns of B_c fed by ỹ_acc."""
+        return self.B_c[:, : self.G_bp.noutputs]
+
+    @property
+    def B_cr(self) -> np.ndarray:
+        """Columns of B_c fed by r."""
+        return self.B_c[:, self.G_bp.noutputs:]
 
 
 @dataclass(frozen=True, repr=False, eq=False)
-class LQGDesign(Result):
+class LQGDesign(Result, ControllerDesign):
     """An LQG position-tracking controller and everything it was built from.
 
     Attributes
@@ -78,28 +111,6 @@ class LQGDesign(Result):
     elapsed_s: float = 0.0
     W_r: control.StateSpace | None = None
     W_b: control.StateSpace | None = None
-
-    @property
-    def A_c(self) -> np.ndarray:
-        return np.asarray(self.controller.A)
-
-    @property
-    def B_c(self) -> np.ndarray:
-        return np.asarray(self.controller.B)
-
-    @property
-    def C_c(self) -> np.ndarray:
-        return np.asarray(self.controller.C)
-
-    @property
-    def B_cy(self) -> np.ndarray:
-        """Columns of B_c fed by ỹ_acc."""
-        return self.B_c[:, : self.G_bp.noutputs]
-
-    @property
-    def B_cr(self) -> np.ndarray:
-        """Columns of B_c fed by r."""
-        return self.B_c[:, self.G_bp.noutputs:]
 
     @property
     def stabilizing(self) -> bool:

@@ -5,8 +5,10 @@ well, so a message that loses its row number, names the wrong column or prints a
 fails a test (issue 15: mutants that only change a message survived the fragment checks).
 
 Paths of the test's temporary folders are replaced by ``<tmp>`` and ``<golden>``, and the memory
-budget (a share of this machine's memory, ``workbench.resources``) by ``<budget>``; nothing else
-is normalized but whitespace (argparse wraps usage lines to the terminal's width).
+budget (a share of this machine's memory, ``workbench.resources``) by ``<budget>``, and numbers
+of round-off size (|x| < 1e-12, printed in exponent form: an eigenvalue's real part of 5.3e-17
+on one CPU is 5.6e-17 on another, as OpenBLAS picks other kernels) by ``<round-off>``; nothing
+else is normalized but whitespace (argparse wraps usage lines to the terminal's width).
 
 After a deliberate change of wording, regenerate the files and read the diff before committing::
 
@@ -30,6 +32,7 @@ def normalize(text: str, *folders: Path) -> str:
             text = text.replace(form, tag)
     text = re.sub(r"[0-9.]+ [KMGTP]?i?B is available", "<budget> is available", text)
     text = re.sub(r"at most [0-9]{10,} bytes", "at most <budget> bytes", text)  # from the budget
+    text = re.sub(r"-?[0-9]+(\.[0-9]+)?e-(1[3-9]|[2-9][0-9]|[0-9]{3})\b", "<round-off>", text)
     return " ".join(text.split())  # argparse wraps its usage to the terminal's width
 
 

@@ -1,3 +1,4 @@
+import control
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -67,8 +68,38 @@ def test_true_plant_is_used(plant, paper_loop):
     assert_allclose(paper_loop.A_cl[:4, :4], plant.A, rtol=0, atol=0)
 
 
-def test_printed_eps_loop_is_not_internally_stable(plant, model, compliance):
+def test_printed_eps_loop_keeps_a_mode_on_the_unit_circle(plant, model, compliance):
     d = wb.design_lqg(model, compliance, E_u=1e-6, variant="printed-eps")
     cl = wb.close_loop(plant, d)
-    assert not cl.stable
+    # Its estimator Riccati equation has a unit-circle eigenvalue: in exact arithmetic the loop
+    # keeps a mode on |z| = 1. The float64 design puts it within 1e-10 of the circle, on either
+    # side by platform (1 - 4.4e-11 with threaded BLAS on one machine, 1 + 1e-12 single-threaded
+    # there, 1 - 8.6e-13 on an AMD EPYC one): so no verdict of "stable" by more than that.
+    assert abs(cl.spectral_radius - 1) < 1e-10
+    assert cl.margin < 1e-10
+    if cl.stability == "undecided":  # within the eigenvalue round-off of this float64 matrix
+        assert "undecided" in repr(cl) and abs(cl.spectral_radius - 1) < cl.roundoff
     assert cl.slow_modes[0].dominant_block == "controller: G_bp estimate"
+
+
+def test_the_consistent_design_is_stable_by_far_more_than_round_off(plant, model, compliance):
+    cl = wb.close_loop(plant, wb.design_lqg(model, compliance))
+    # slowest mode 1 - 2.5e-9 (the W_r estimate); round-off moves it by 5e-14 at most
+    assert cl.stable and cl.stability == "stable"
+    assert cl.roundoff < 1e-12
+    assert cl.margin == pytest.approx(2.5e-9, rel=1e-2)
+
+
+@pytest.mark.parametrize("lam, verdict", [
+    (0.99, "stable"), (1 - 1e-13, "stable"), (1 - 2e-16, "undecided"), (1.0, "undecided"),
+    (1 + 2e-16, "undecided"), (1 + 1e-13, "unstable"), (-1.01, "unstable")])
+def test_stability_verdict_on_a_known_spectrum(lam, verdict):
+    from workbench.closed_loop import ClosedLoop
+
+    # A normal matrix (κ = 1): δ = n ε ‖A‖₂ exactly.
+    A = np.diag([lam, 0.5, -0.25])
+    Q = np.linalg.qr(np.random.default_rng(0).standard_normal((3, 3)))[0]
+    sys = control.ss(Q @ A @ Q.T, np.zeros((3, 1)), np.zeros((1, 3)), 0, 1.0)
+    cl = ClosedLoop(sys, sys, sys, max(abs(lam), 0.5), [], {})
+    assert cl.stability == verdict
+    assert cl.roundoff == pytest.approx(3 * np.finfo(float).eps * abs(lam), rel=1e-6)

@@ -55,8 +55,11 @@ def test_h2_lmi_matches_extended_precision(paper_design):
     cert = certify_h2(sys, digits=30)  # the 30-digit doubling, evaluated once, is cert.extended
     exact = cert.extended
     # measured: LMI 6e-13 (one BLAS thread) to 1.6e-12 (threaded); Lyapunov 4.8e-7 to 1.1e-6
+    # on one x86_64 machine and 3.6e-5 on an AMD EPYC one (OpenBLAS picks other kernels): the
+    # Stein solution's error is round-off amplified by the loop's conditioning, so its bound
+    # covers the platforms seen, not one of them
     assert cert.lmi == pytest.approx(exact, rel=1e-10)
-    assert cert.lyapunov == pytest.approx(exact, rel=1e-5)
+    assert cert.lyapunov == pytest.approx(exact, rel=1e-4)
     assert cert.python_control == np.inf  # control.norm refuses poles within 1e-5 of |z| = 1
 
 
@@ -88,20 +91,29 @@ def test_a_peers_error_never_vetoes_the_h2_certificate(paper_design, monkeypatch
     monkeypatch.setattr(stability.control, "dlyap", lambda A, Q: 1.5 * real_dlyap(A, Q))
     cert = certify_h2(sys)
     assert cert.certified and cert.value == honest.value
-    # reported only: sqrt(1.5) - 1 = 0.2247, less dlyap's own 0.1-0.2 % error
-    assert cert.peer_rel_error == pytest.approx(np.sqrt(1.5) - 1, rel=2e-2)
+    # reported only: the peer's value is sqrt(1.5) times its honest one (whose own error, 0.1 %
+    # to 2 % by platform, is the peer's), and its error is measured against the verdict's value
+    # (to 1e-8: the trace of C X Cᵀ cancels, so the rounding of 1.5·X shows at 5e-10)
+    assert cert.python_control_dlyap == pytest.approx(np.sqrt(1.5) * honest.python_control_dlyap,
+                                                      rel=1e-8)
+    assert cert.peer_rel_error == pytest.approx(
+        abs(cert.python_control_dlyap / cert.value - 1), rel=1e-12)
+    assert cert.peer_rel_error > 0.2
     assert abs(cert.lmi / h2_extended(sys, 40) - 1) < 1e-9
 
 
 def test_the_arbiter_decides_when_the_own_methods_disagree(paper_design, monkeypatch):
+    honest = certify_h2(design_closed_loop(paper_design), sdp=False)
     _lyapunov_off_by(monkeypatch, 2e-5)  # Lyapunov value 1e-5 off, the LMI right
     cert = certify_h2(design_closed_loop(paper_design))
     assert cert.certified
     assert "LMI" in cert.basis and "40-digit" in cert.basis and "Lyapunov" not in cert.basis
     assert cert.value == cert.extended
     assert abs(cert.lmi / cert.extended - 1) < 1e-9
-    # 1e-5 injected, plus or minus the Lyapunov equation's own 0.5e-6 to 1.1e-6
-    assert 8e-6 < abs(cert.lyapunov / cert.extended - 1) < 1.2e-5
+    # 1e-5 injected on top of the Lyapunov equation's own error (0.5e-6 to 3.6e-5 by platform):
+    # the injected part is the ratio to the honest value (to 1e-8: the trace of C X Cᵀ cancels,
+    # so the rounding of (1 + 2e-5)·X shows at 4e-10)
+    assert cert.lyapunov / honest.lyapunov - 1 == pytest.approx(np.sqrt(1 + 2e-5) - 1, abs=1e-8)
 
 
 def test_h2_without_the_lmi_is_checked_not_skipped(paper_design, monkeypatch):
@@ -145,6 +157,42 @@ def test_quadratic_stability_fails_at_ten_percent_for_the_plant_itself(plant):
     assert not cert.certified
     assert cert.margin < 0
     assert all(r < 1 for r in cert.spectral_radii)  # every vertex is stable on its own
+
+
+def _solver_returns(monkeypatch, make_x):
+    """certify_stability's SDP 'solves' to the X that make_x(n) gives (status inaccurate)."""
+    from workbench import stability
+
+    def fake(prob, solver, **kw):
+        X = next(v for v in prob.variables() if v.ndim == 2)
+        t = next(v for v in prob.variables() if v.ndim == 0)
+        X.value, t.value = make_x(X.shape[0]), 0.5
+        return "optimal_inaccurate", 0.0
+
+    monkeypatch.setattr(stability, "solve_problem", fake)
+
+
+def test_a_wrong_sdp_x_falls_back_to_the_nominal_lyapunov_solution(monkeypatch):
+    # A stable A, and a solver 'answer' X = diag(1, -1): not positive definite. The nominal
+    # Lyapunov solution (X = I in the whitened basis) certifies A alone; the verdict says so.
+    A = np.array([[0.9, 0.3], [0.0, 0.5]])
+    _solver_returns(monkeypatch, lambda n: np.diag([1.0] + [-1.0] * (n - 1)))
+    cert = certify_stability(A)
+    assert cert.certified, cert.verdict
+    assert "fails the independent check" in cert.verdict
+    assert "nominal Lyapunov solution passes it instead" in cert.verdict
+    assert cert.min_eig_X == pytest.approx(1.0) and cert.min_eig_decrease > 0
+
+
+def test_a_wrong_sdp_x_is_not_rescued_where_the_nominal_solution_fails(monkeypatch):
+    # Two vertices with no common quadratic Lyapunov function through the nominal one: the
+    # nominal solution does not decrease along the second vertex, so the verdict is rejected.
+    A = np.array([[0.5, 0.0], [0.0, 0.5]])
+    V = np.array([[0.5, 4.0], [0.0, 0.5]])  # stable (ρ = 0.5) but ‖V‖ > 1 in the nominal norm
+    _solver_returns(monkeypatch, lambda n: np.diag([1.0] + [-1.0] * (n - 1)))
+    cert = certify_stability(A, [V])
+    assert not cert.certified
+    assert "does not pass it either" in cert.verdict
 
 
 def test_unstable_nominal_is_rejected():

@@ -12,6 +12,7 @@ filter G_bp and the controller G_c, with state ``x_cl = [x; x_c; x_bp]`` (4.2). 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import control
 import numpy as np
@@ -19,6 +20,7 @@ import numpy as np
 from ._results import Result
 from .errors import InputError
 from .filters import dc_gain
+from .lyapunov import eigenvalue_roundoff
 from .plant import Plant
 from .synthesis import ControllerDesign, LQGDesign
 
@@ -54,6 +56,11 @@ class ClosedLoop(Result):
         (4.7) and (4.8).
     spectral_radius : float
         Of A_cl.
+    stability, margin, roundoff : str, float, float
+        How far round-off can have moved the modes nearest the unit circle
+        (:func:`~workbench.lyapunov.eigenvalue_roundoff`): ``stable`` asks for
+        ``|λ| + δ < 1`` of every mode, so a loop that the last digits of its matrix decide is
+        not called stable.
     slow_modes : list of SlowMode
         The slowest modes, slowest first.
     blocks : dict
@@ -68,13 +75,41 @@ class ClosedLoop(Result):
     blocks: dict
     settings: dict = field(default_factory=dict)
 
+    @cached_property
+    def _modes(self) -> tuple[np.ndarray, np.ndarray]:
+        return eigenvalue_roundoff(self.A_cl)
+
+    @property
+    def margin(self) -> float:
+        """``1 − max(|λᵢ| + δᵢ)``: positive when every mode is inside the unit circle by more
+        than round-off can move it."""
+        lam, delta = self._modes
+        return float(1.0 - np.max(np.abs(lam) + delta)) if lam.size else 1.0
+
+    @property
+    def roundoff(self) -> float:
+        """δ of the mode nearest to deciding the verdict (largest ``|λ| + δ``)."""
+        lam, delta = self._modes
+        return float(delta[np.argmax(np.abs(lam) + delta)]) if lam.size else 0.0
+
+    @property
+    def stability(self) -> str:
+        """``"stable"``; ``"unstable"`` (a mode outside the unit circle by more than its δ);
+        or ``"undecided"``: a mode within round-off of the unit circle, where the float64
+        matrix cannot say which side it is on."""
+        lam, delta = self._modes
+        if self.margin > 0:
+            return "stable"
+        return "unstable" if np.any(np.abs(lam) - delta >= 1.0) else "undecided"
+
     @property
     def A_cl(self) -> np.ndarray:
         return np.asarray(self.system.A)
 
     @property
     def stable(self) -> bool:
-        return bool(self.spectral_radius < 1.0)
+        """Every mode is inside the unit circle by more than round-off can move it."""
+        return self.stability == "stable"
 
     def sensitivity_dc_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """``G_sens,r(1)`` and ``G_sens,v(1)`` (Proposition 2.1 says the latter is 0)."""
@@ -89,6 +124,8 @@ class ClosedLoop(Result):
         slow = self.slow_modes[0] if self.slow_modes else None
         s = (f"ClosedLoop(states={self.A_cl.shape[0]}, "
              f"spectral_radius={self.spectral_radius:.12f}, stable={self.stable}")
+        if self.stability == "undecided":
+            s += f" (undecided: a mode within round-off δ = {self.roundoff:.1e} of |z| = 1)"
         if slow is not None:
             s += (f",\n  slowest mode {slow.eigenvalue:.12f} (tau={slow.time_constant_s:.3g} s) "
                   f"lives in {slow.dominant_block!r} ({slow.shares[slow.dominant_block]:.0%})")

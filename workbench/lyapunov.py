@@ -15,7 +15,7 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-__all__ = ["solve_stein", "stein_residual", "balancing_scales_of"]
+__all__ = ["solve_stein", "stein_residual", "balancing_scales_of", "eigenvalue_roundoff"]
 
 
 def balancing_scales_of(A) -> np.ndarray:
@@ -29,6 +29,39 @@ def balancing_scales_of(A) -> np.ndarray:
         _, (d, _) = scipy.linalg.matrix_balance(np.asarray(A, dtype=float), permute=False,
                                                 separate=True)
     return d
+
+
+def eigenvalue_roundoff(A) -> tuple[np.ndarray, np.ndarray]:
+    """The eigenvalues of A and, for each, how far round-off can have moved it.
+
+    First-order bound of a backward-stable eigensolver run on the exactly balanced matrix
+    ``Â = D⁻¹ A D`` (:func:`balancing_scales_of`): ``δᵢ = n·ε·κᵢ·‖Â‖₂``, with ``κᵢ`` the
+    eigenvalue's condition number ``‖yᵢ‖‖xᵢ‖ / |yᵢᴴxᵢ|`` (left and right eigenvectors) and ε
+    the float64 unit round-off.  A closed loop whose slowest mode lies within ``δ`` of the unit
+    circle is not decided by its float64 matrix: another BLAS, CPU or summation order puts the
+    mode on the other side (the paper's printed-ε loop: 1 − 8.6e-13 against δ = 2.6e-11).
+
+    Returns
+    -------
+    eigenvalues : (n,) complex ndarray
+    delta : (n,) ndarray
+        ``inf`` for an eigenvalue whose left and right eigenvectors are orthogonal to round-off
+        (a defective eigenvalue: first-order bounds do not hold).
+    """
+    A = np.asarray(A, dtype=float)
+    n = A.shape[0]
+    if n == 0:
+        return np.zeros(0, complex), np.zeros(0)
+    d = balancing_scales_of(A)
+    Ab = A * d[None, :] / d[:, None]  # exact: d holds powers of two
+    lam, vl, vr = scipy.linalg.eig(Ab, left=True, right=True)
+    dots = np.abs(np.sum(vl.conj() * vr, axis=0))
+    norms = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0)
+    with np.errstate(divide="ignore"):
+        kappa = np.where(dots > norms * np.finfo(float).eps, norms / np.maximum(dots, 1e-300),
+                         np.inf)
+    delta = n * np.finfo(float).eps * kappa * np.linalg.norm(Ab, 2)
+    return lam, delta
 
 
 def stein_residual(A, Q, X) -> float:

@@ -97,6 +97,15 @@ def _whitening(X0):
     return U / np.sqrt(w), U * np.sqrt(w)  # T, T^{-T}: x = T ξ
 
 
+def _lyapunov_check(X, mats) -> tuple[float, float]:
+    """λmin(X) and min over `mats` of λmin(X − MᵀXM), both relative to ‖X‖₂ (numpy)."""
+    X = (np.asarray(X) + np.asarray(X).T) / 2
+    scale = np.linalg.norm(X, 2)
+    decreases = [X - M.T @ X @ M for M in mats]
+    return (float(np.linalg.eigvalsh(X)[0] / scale),
+            float(min(np.linalg.eigvalsh((D + D.T) / 2)[0] for D in decreases) / scale))
+
+
 def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
                       margin_shape: str = "nominal") -> LyapunovCertificate:
     """Certify that A is Schur stable, and that every matrix in `vertices` shares a quadratic
@@ -148,7 +157,7 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
     Ti = Tinv_T.T
     eq_ok = bool(np.linalg.eigvalsh(X0)[0] > 0 and eq_res < 1e-12)
     margin = min_x = min_dec = float("nan")
-    status, t_sdp = "not run", 0.0
+    status, t_sdp, note = "not run", 0.0, ""
     failures = [] if eq_ok else [f"the nominal Lyapunov equation certificate failed (residual "
                                  f"{eq_res:.1e})"]
     if sdp:
@@ -167,23 +176,32 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
         prob = cp.Problem(cp.Maximize(t), cons)
         status, t_sdp = solve_problem(prob, "CLARABEL", tol_gap_abs=tol, tol_gap_rel=tol,
                                       tol_feas=tol, max_iter=400)
+        sdp_failure = None
         if X.value is None:
-            failures.append(f"the LMI returned no solution ({status})")
+            sdp_failure = f"the LMI returned no solution ({status})"
         else:
-            Xv = (X.value + X.value.T) / 2
             margin = float(t.value)  # type: ignore[arg-type]  # set: X.value is not None
-            scale = np.linalg.norm(Xv, 2)
-            min_x = float(np.linalg.eigvalsh(Xv)[0] / scale)
-            decreases = [Xv - M.T @ Xv @ M for M in Ah]
-            min_dec = float(min(np.linalg.eigvalsh((D + D.T) / 2)[0] for D in decreases)
-                            / scale)
+            min_x, min_dec = _lyapunov_check(X.value, Ah)
             if not (min_x > 0 and min_dec > 0):
-                failures.append(f"the LMI's X fails the independent check (λmin(X) = "
-                                f"{min_x:.2e}, λmin(X − AᵀXA) = {min_dec:.2e}, relative; solver "
-                                f"status {status!r})")
+                sdp_failure = (f"the LMI's X fails the independent check (λmin(X) = "
+                               f"{min_x:.2e}, λmin(X − AᵀXA) = {min_dec:.2e}, relative; solver "
+                               f"status {status!r})")
+        if sdp_failure is not None:
+            # The nominal Lyapunov solution is X = I in this basis; when it decreases along
+            # every vertex it is a certificate by itself, whatever the solver returned (an
+            # 'optimal_inaccurate' X that misses by 1e-9 is the solver's failure, not the loop's).
+            nominal_x, nominal_dec = _lyapunov_check(np.eye(n), Ah)
+            if nominal_x > 0 and nominal_dec > 0:
+                min_x, min_dec = nominal_x, nominal_dec
+                note = f"{sdp_failure}; the nominal Lyapunov solution passes it instead"
+            else:
+                failures.append(f"{sdp_failure}; the nominal Lyapunov solution does not pass "
+                                f"it either (λmin(X − AᵀXA) = {nominal_dec:.2e})")
     elif len(mats) > 1:
         failures.append("quadratic stability of a polytope needs the LMI (sdp=True)")
     verdict = "certified" if not failures else "rejected: " + "; ".join(failures)
+    if not failures and note:
+        verdict += f" ({note})"
     return LyapunovCertificate(not failures, verdict, len(mats), eq_ok, eq_res, margin, min_x,
                                min_dec, status, t_sdp, radii)
 

@@ -134,6 +134,22 @@ EQUIVALENCE_RULES = (
 )
 
 
+#: Single survivors judged equivalent one by one: the exact line before and after, and why the
+#: change cannot alter a result. A change of the line (or another mutant on it) is not covered.
+EQUIVALENT_CHANGES = {
+    ("r = int(np.sum(s > rtol * ref)) if ref > 0 else 0",
+     "r = int(np.sum(s > rtol * ref)) if ref >= 0 else 0"):
+        "ref is the norm of the matrix whose singular values s are: ref = 0 only when every s "
+        "is 0, and both branches then give r = 0",
+    ("prob = cp.Problem(cp.Maximize(cp.trace(P)), [(M + M.T) / 2 >> 0])",
+     "prob = cp.Problem(cp.Maximize(cp.trace(P)), [(M + M.T) * 2 >> 0])"):
+        "the semidefinite cone is invariant under a positive scaling (M/2 ⪰ 0 ⟺ 2M ⪰ 0), and "
+        "the SDP's P is checked independently of the solver",
+    ('sign = 1.0 if sense == "<=" else -1.0', 'sign = 1.0 if sense == "<=" else -2.0'):
+        "a '>=' row multiplied by -2 instead of -1 is the same half-space of the QP",
+}
+
+
 def changed_lines(diff: str) -> tuple[list[str], list[str]]:
     body = [ln for ln in diff.splitlines() if not ln.startswith(("---", "+++"))]
     return ([ln[1:] for ln in body if ln.startswith("-")],
@@ -149,13 +165,7 @@ def equivalence_reason(diff: str) -> str | None:
     for _, normalize, marker, reason in EQUIVALENCE_RULES:
         if marker in removed[0] and normalize(removed[0]) == normalize(added[0]):
             return reason
-    return None
-    for _, before, after, reason in EQUIVALENCE_RULES:
-        if re.search(before, removed[0]) and re.search(after, added[0]) and \
-                re.sub(before, "", removed[0]).replace(" ", "") == \
-                re.sub(after, "", added[0]).replace(" ", ""):
-            return reason
-    return None
+    return EQUIVALENT_CHANGES.get((removed[0].strip(), added[0].strip()))
 
 
 _ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",

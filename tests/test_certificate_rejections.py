@@ -104,3 +104,70 @@ def test_a_slightly_wrong_P_fails_the_duality_gap(equation):
     assert not cert.certified
     assert "duality gap" in cert.verdict
     assert cert.relative_gap > certificates.TOLERANCES["gap"]
+
+
+def _failing_attempts(monkeypatch, n):
+    """sdp_dare's 'auto' plan with every attempt failing: which attempts, in which order."""
+    calls = []
+
+    def single(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, max_iter,
+               verbose):
+        calls.append((formulation, floor, prescale))
+        return certificates.SdpResult(P=None, status="solver_error (injected)", solver=solver,
+                                      solve_time_s=0.0, wall_time_s=0.0, iterations=None,
+                                      formulation=formulation, reduced_states=0)
+
+    monkeypatch.setattr(certificates, "_sdp_single", single)
+    A = 0.5 * np.eye(n)
+    res = certificates.sdp_dare(A, np.ones((n, 1)), np.eye(n), np.eye(1), P_ref=np.eye(n))
+    return calls, res
+
+
+def test_the_auto_plan_falls_back_through_every_formulation(monkeypatch):
+    # Small problems: whitened, the same Jacobi-scaled, a lower floor, structured (scaled),
+    # then the centered one; large ones: structured first. When none reports "optimal" the
+    # plan runs once more after balancing, and every attempt is listed.
+    plan = [("whitened", 1e-9, False), ("whitened", 1e-9, True), ("whitened", 1e-12, False),
+            ("structured", 1e-9, True), ("centered", 1e-9, False)]
+    calls, res = _failing_attempts(monkeypatch, 3)
+    assert calls == plan + plan
+    assert res.status.startswith("solver_error") and res.formulation == "balanced, whitened"
+    assert res.attempts == tuple(f"{f}: solver_error (injected)" for f, _, _ in plan) + tuple(
+        f"balanced, {f}: solver_error (injected)" for f, _, _ in plan)
+    calls, _ = _failing_attempts(monkeypatch, certificates.AUTO_WHITENED_MAX_STATES + 1)
+    big = [("structured", 1e-9, True), ("whitened", 1e-9, False), ("centered", 1e-9, False)]
+    assert calls == big + big
+
+
+def test_the_jacobi_scaled_attempt_is_labelled_so(equation):
+    A, B, Q, R, S, P = equation
+    plain = certificates._sdp_single(A, B, Q, R, S, P, "whitened", "CLARABEL", 1e-10, 1e-9,
+                                     False, 400, False)
+    scaled = certificates._sdp_single(A, B, Q, R, S, P, "whitened", "CLARABEL", 1e-10, 1e-9,
+                                      True, 400, False)
+    assert plain.formulation == "whitened (floor 1e-09)"
+    assert scaled.formulation == "whitened (floor 1e-09, Jacobi-scaled)"
+    with pytest.raises(wb.InputError, match=r"formulation should be one of .*; got 'qr'"):
+        certificates._sdp_single(A, B, Q, R, S, P, "qr", "CLARABEL", 1e-10, 1e-9, False, 400,
+                                 False)
+
+
+def test_solve_problem_keeps_cvxpy_s_inaccuracy_warning_out_of_the_users_way():
+    # The status records an inaccurate solution and every answer is checked independently,
+    # so cvxpy's "Solution may be inaccurate" warning is not passed on; other warnings are.
+    import warnings
+
+    class Problem:
+        status = "optimal_inaccurate"
+
+        def solve(self, **kw):
+            warnings.warn("Solution may be inaccurate. Try another solver, adjusting the solver "
+                          "settings, or solve with verbose=True for more information.",
+                          UserWarning, stacklevel=2)
+            warnings.warn("another warning", UserWarning, stacklevel=2)
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        status, _ = certificates.solve_problem(Problem(), "SCS")
+    assert status == "optimal_inaccurate"
+    assert [str(w.message) for w in seen] == ["another warning"]

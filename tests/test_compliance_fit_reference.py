@@ -172,3 +172,23 @@ def test_casadi_fit_bad_options(kwargs, match):
     model, F, G = _problem()
     with pytest.raises(wb.InputError, match=match):
         casadi_fit(model, F, G, **kwargs)
+
+
+@pytest.mark.parametrize("E, e, rank, resid", [
+    (np.zeros((1, 3)), np.zeros(1), 0, 0.0),          # a zero row constrains nothing
+    (np.zeros((1, 3)), np.array([2.0]), 0, 1.0),      # 0 = 2: inconsistent, residual |e|/|e|
+    (np.array([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]), np.array([1.0, 2.0]), 1, 0.0),  # dependent
+    (np.array([[1.0, 1.0, 0.0], [0.0, 0.0, 3.0]]), np.array([2.0, 3.0]), 2, 0.0),
+])
+def test_eliminate_known_answers(E, e, rank, resid):
+    from workbench.compliance_fit import _eliminate
+
+    y_p, N, res, r = _eliminate(E, e)
+    assert r == rank and N.shape == (3, 3 - rank)
+    assert res == pytest.approx(resid, abs=1e-15)
+    assert np.all(np.isfinite(y_p))
+    np.testing.assert_allclose(E @ N, 0, atol=1e-15)  # N spans the null space
+    np.testing.assert_allclose(N.T @ N, np.eye(3 - rank), atol=1e-15)
+    if resid == 0:
+        np.testing.assert_allclose(E @ y_p, e, atol=1e-15)
+        assert np.linalg.norm(y_p) == pytest.approx(np.linalg.norm(np.linalg.pinv(E) @ e))

@@ -36,6 +36,10 @@ def small_model():
     return wb.identify_inertance(d.u, d.y_acc, PLANT.ts, 4, block_rows=10)
 
 
+_rng = np.random.default_rng(4)
+_NOISE_U, _NOISE_Y = _rng.standard_normal((5000, 1)), _rng.standard_normal((5000, 3))
+
+
 def _ident(**kw):
     def call():  # a fresh dict on every call: a case may run more than once in one process
         args = dict(u=U, y_acc=Y, ts=PLANT.ts, order=4, block_rows=10)
@@ -94,6 +98,11 @@ CASES = [
     ("block rows one", _ident(block_rows=1), wb.InputError, "block_rows"),
     ("order above the data rank", _ident(order=18, block_rows=10), wb.NumericalError,
      "support fewer"),
+    # white noise in, unrelated white noise out: no system in the record; at order 6 the
+    # subspace step returns ρ(A) = 1.016, whose free response over 5000 samples overflowed the
+    # output least squares into numpy's LinAlgError on other seeds
+    ("record with no system in it", _ident(u=_NOISE_U, y_acc=_NOISE_Y, order=6, block_rows=7),
+     wb.AssumptionError, "free response grows by"),
     # --- compliance ------------------------------------------------------------------------
     ("unknown compliance method",
      lambda: wb.compliance_from_inertance(PLANT, method="magic"), wb.InputError,

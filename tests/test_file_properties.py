@@ -176,3 +176,35 @@ def test_mutated_design_files_are_refused_or_identical(tmp_path_factory, small_f
     for key in ("K", "L", "P", "Y"):
         np.testing.assert_array_equal(getattr(design, key), getattr(original, key))
     np.testing.assert_array_equal(design.A_c, original.A_c)
+
+
+def test_a_design_with_its_own_eps_and_force_noise_round_trips(tmp_path):
+    # Every design setting is used when the file is rebuilt: a design with a non-default ε and
+    # force noise reads back with the same controller (a setting dropped on load would give
+    # another controller and the file would be refused as edited).
+    plant = wb.chain_plant([1.0, 2.0], [3.0, 1.0], [0.3, 0.2], ts=0.01)
+    d = wb.simulate_experiment(plant, duration=20.0, seed=2)
+    model = wb.identify_inertance(d.u, d.y_acc, plant.ts, 4)
+    comp = wb.compliance_from_inertance(model)
+    design = wb.design_lqg(model, comp, eps=0.05, force_noise=0.3, E_u=1e-5)
+    path = files.save_design(tmp_path / "d.npz", design, model, comp)
+    back = files.load_design(path)[0]
+    assert back.settings["eps"] == 0.05 and back.settings["force_noise"] == 0.3
+    for k in "ABCD":
+        np.testing.assert_array_equal(getattr(back.controller, k), getattr(design.controller, k))
+
+
+def test_a_model_file_whose_compliance_has_no_fit_residual_reads_as_nan(tmp_path, small_files):
+    # fit_residual is null for a compliance that fits nothing (JSON has no NaN): it reads as NaN.
+    import json
+
+    mf, _ = small_files
+    with np.load(mf) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays.pop("__meta__")))
+    meta["compliance"]["fit_residual"] = None
+    meta["content_sha256"] = files.content_hash(arrays, meta)
+    np.savez(tmp_path / "m.npz", __meta__=np.array(json.dumps(meta)), **arrays)
+    model, comp, _ = files.load_model(tmp_path / "m.npz")
+    assert comp is not None and np.isnan(comp.fit_residual)
+    np.testing.assert_array_equal(comp.C_pos, files.load_model(mf)[1].C_pos)

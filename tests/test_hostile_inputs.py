@@ -443,6 +443,10 @@ case("model is a CSV record", E_IN, "holds a record, expected a model")(
     lambda t, g: design(t, _copy(g.record, t / "m.npz")))
 case("model is a CSV of something else", E_IN, "not an .npz archive: the file is text")(
     lambda t, g: design(t, _bytes(t / "m.npz", b"name,value\nx,1\n")))
+case("model is binary data", E_IN, "not an .npz archive: the file is binary data of another")(
+    lambda t, g: design(t, _bytes(t / "m.npz", b"\x7fELF\x02\x01\x01\x00" * 64)))
+case("model is UTF-16 text", E_IN, "not an .npz archive: the file is UTF-16 text")(
+    lambda t, g: design(t, _bytes(t / "m.npz", "name,value\n".encode("utf-16"))))
 case("model is a .npy", E_IN, "a single .npy array")(
     lambda t, g: design(t, _npy_file(t / "m.npz", np.eye(3))))
 case("model truncated", E_IN, "truncated or corrupted")(
@@ -700,6 +704,9 @@ case("design unknown variant", E_IN, "'variant' should be one of")(
     lambda t, g: certify(t, forged(g, t, lambda a, m: m.__setitem__("variant", "x"))))
 case("design E_u a string", E_IN, "'E_u' should be")(
     lambda t, g: certify(t, forged(g, t, lambda a, m: m["settings"].__setitem__("E_u", "1"))))
+case("design E_u matrix with an infinite entry", E_IN, "'E_u' should be a number >= 0, a list")(
+    lambda t, g: certify(t, forged(g, t, lambda a, m: m["settings"].__setitem__(
+        "E_u", [[1e-6, float("inf")], [0.0, 1e-6]]))))
 case("design eps negative", E_IN, "'eps' should be a number >= 0")(
     lambda t, g: certify(t, forged(g, t, lambda a, m: m["settings"].__setitem__("eps", -1))))
 case("design setting missing", E_IN, "design settings has no 'n_c'")(

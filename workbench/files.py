@@ -388,7 +388,7 @@ def save_design(path, design, model: InertanceModel, compliance: ComplianceModel
 
 
 _DESIGN_SETTINGS = {
-    "E_u": (_numbers, True, "a number >= 0 or a list of them"),
+    "E_u": (_numbers, True, "a number >= 0, a list of them or a finite matrix"),
     "eps": (_nonneg, True, "a number >= 0"),
     "variant": (lambda x: x in VARIANTS, True, f"one of {list(VARIANTS)}"),
     "force_noise": (_nonneg, True, "a number >= 0"),

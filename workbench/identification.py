@@ -32,7 +32,7 @@ import scipy.linalg
 
 from ._results import Result
 from ._validation import as_int, as_positive_scalar, as_record
-from .errors import InputError, NumericalError
+from .errors import AssumptionError, InputError, NumericalError
 from .resources import check_memory
 
 __all__ = ["InertanceModel", "identify_inertance", "hankel_singular_values", "markov_parameters",
@@ -554,6 +554,20 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
     A, res, rank, _ = np.linalg.lstsq(Gamma[:-p, :], Gamma[p:, :], rcond=None)
     if rank < order:
         raise NumericalError(f"shift-invariance step is rank-deficient (rank {rank} < {order}).")
+    rho = float(np.max(np.abs(np.linalg.eigvals(A)))) if np.all(np.isfinite(A)) else np.inf
+    growth = n_samples * np.log10(rho) if rho > 0 else -np.inf  # decades over the record
+    if not growth <= MAX_FREE_RESPONSE_GROWTH:
+        # The output least squares simulates A's free response over the whole record: growing
+        # by more than 10⁶ its regressors are meaningless (and overflow further on). A model
+        # just outside the unit circle (noise on a lightly damped mode) is left to the checks
+        # downstream; one that explodes over the record is no model of a stable plant.
+        raise AssumptionError(
+            "stable plant",
+            f"the identified A of order {order} has spectral radius {rho:.6g}: its free "
+            f"response grows by 10^{growth:.3g} over the {n_samples} samples, and the method "
+            "assumes a stable plant. The record is not the response of one (no system in it, "
+            "a drifting or saturated sensor) or the order is too high for it. Lower the order "
+            "(suggest_order) or check the record.")
 
     fit_out = fit_output_parameters(A, C, u, y, estimate_bias=estimate_bias)
     bad = [k for k, val in (("A", A), ("C_acc", C), *fit_out.items())
@@ -576,6 +590,11 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
             settings["noise_model"] = {"none": str(err)}
     return InertanceModel(A=A, C_acc=C, ts=ts, singular_values=sv, settings=settings,
                           elapsed_s=time.perf_counter() - start, K=K, **fit_out)
+
+
+#: Largest growth (decades) of the identified A's free response over the record that the
+#: output least squares accepts (see identify_inertance).
+MAX_FREE_RESPONSE_GROWTH = 6.0
 
 
 def _check_identification_memory(n_samples, m, p, s, order):

@@ -201,7 +201,7 @@ def _scan_text(path) -> tuple[list[str], int]:
             try:
                 text = decoder.decode(chunk, final=not chunk)
             except UnicodeDecodeError as err:
-                bad = err.object[err.start:err.start + 1] or b"?"
+                bad = err.object[err.start:err.start + 1]  # a decode error has a byte
                 where = offset + err.start if chunk else "the end"
                 raise FileFormatError(f"{path}: not UTF-8 text (byte 0x{bad[0]:02x} at offset "
                                       f"{where}).") from None
@@ -355,7 +355,7 @@ def _read_csv_record(path, ts, time, inputs, outputs) -> Record:
         raise InputError(f"{path}: no data rows after the header.")
     _check_values(path, data, [names[i] for i in usecols], index)
     k = 0
-    file_ts, ts_source = None, "ts argument"
+    file_ts = None
     if tcol is not None:
         printed = _printed_resolution(head[index + 1:], delim, tcol) * tscale
         file_ts = _time_step(path, data[:, 0] * tscale, names[tcol], index, printed)

@@ -195,10 +195,11 @@ def _generate() -> None:
 
 
 def sample_names(names: list[str], size: int, seed: int) -> list[str]:
-    """A uniform random sample of `size` mutants, reproducible from `seed`."""
+    """A uniform random sample of `size` mutants, reproducible from `seed`, in random order:
+    the mutants a run finishes before it is cut short are a uniform sample too."""
     import random
 
-    return sorted(random.Random(seed).sample(sorted(names), min(size, len(names))))
+    return random.Random(seed).sample(sorted(names), min(size, len(names)))
 
 
 def run_named(names: list[str], jobs: int) -> dict[str, str]:
@@ -310,9 +311,9 @@ def render(s: dict, equivalent: dict[str, str], diffs: dict[str, str]) -> tuple[
                  "the score is an estimate of the whole run's, with the 95 % Wilson interval "
                  "below; the per-module rows are the sample's.")
         if smp["run"] < smp["size"]:
-            scope += (f" The run was cut short after {smp['run']} of them (the first in the "
-                      "sample's sorted order, so not a uniform sample of the modules: the "
-                      "interval understates the uncertainty).")
+            scope += (f" The run was cut short after {smp['run']} of them; the sample runs "
+                      "in its own random order, so the mutants run are still a uniform sample "
+                      "(of that size).")
     else:
         scope = "Every mutant was run."
     lo, hi = s["score_interval_95"]

@@ -106,3 +106,25 @@ def test_continuous_rejects_non_mechanical_structure():
                                  ts=0.1)
     with pytest.raises(wb.AssumptionError, match="C_pos B_ct = 0"):
         wb.compliance_from_inertance(sysc, method="continuous")
+
+
+def test_every_casadi_option_reaches_the_fit(monkeypatch, model):
+    # compliance_from_inertance passes each of its CasADi options on unchanged; the answer is
+    # the fit's.
+    from workbench import compliance_fit
+
+    seen = {}
+    real = compliance_fit.casadi_fit
+
+    def spy(model, F, G, **kw):
+        seen.update(kw)
+        return real(model, F, G, **kw)
+
+    monkeypatch.setattr(compliance_fit, "casadi_fit", spy)
+    options = dict(exact_markov=1, continuous="weighted", continuous_weight=30.0,
+                   weights=np.linspace(2.0, 1.0, 5), linear_constraints=(), qp_solver="qpoases")
+    comp = wb.compliance_from_inertance(model, method="casadi", horizon=5, **options)
+    assert set(seen) == set(options)
+    for key, value in options.items():
+        assert np.array_equal(seen[key], value) if key == "weights" else seen[key] == value
+    assert comp.settings["continuous"] == "weighted" and comp.settings["exact_markov"] == 1

@@ -104,30 +104,37 @@ def _noisy_chain_record(masses, forces, noise, seed, n_samples=3000):
     return plant, data
 
 
-@pytest.mark.parametrize("lagged", [False, True], ids=["hankel product", "lagged products"])
-def test_gram_factor_is_the_qr_factor(monkeypatch, lagged):
+@pytest.mark.parametrize("small", [True, False], ids=["first row by one product",
+                                                     "first row lag by lag"])
+def test_gram_factor_is_the_qr_factor(monkeypatch, small):
     from workbench import identification as ident
 
     _, data = _noisy_chain_record([1.0, 2.0, 0.5], [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]],
                                   0.05, seed=3)
-    sizes = {}
-    if lagged:  # the route of large records, forced on this small one
-        real = ident._lagged_gram
-
-        def spy(z, rows, cols):
-            sizes["called"] = True
-            return real(z, rows, cols)
-
-        monkeypatch.setattr(ident, "_lagged_gram", spy)
+    if not small:  # the route of large records, forced on this small one
         monkeypatch.setattr(ident, "SMALL_HANKEL", 0)
     R_gram = ident._gram_factor(data.u, data.y_acc, 12)
     R_qr = ident._qr_factor(data.u, data.y_acc, 12)
     assert R_gram is not None
-    if lagged:
-        assert sizes == {"called": True}
     # Rows of a triangular factor are fixed up to sign; measured 1e-14 relative.
     signs = np.sign(np.diag(R_gram)) * np.sign(np.diag(R_qr))
     assert_allclose(R_gram * signs[:, None], R_qr, rtol=0, atol=1e-11 * np.abs(R_qr).max())
+
+
+@pytest.mark.parametrize("n_samples, c, rows", [(300, 1, 2), (700, 2, 40), (400, 5, 14)])
+@pytest.mark.parametrize("small", [True, False])
+def test_lagged_gram_is_the_centered_hankel_product(monkeypatch, n_samples, c, rows, small):
+    from workbench import identification as ident
+
+    if not small:
+        monkeypatch.setattr(ident, "SMALL_HANKEL", 0)
+    z = np.random.default_rng(c).standard_normal((n_samples, c)) + 3.0  # off-centre windows
+    cols = n_samples - rows + 1
+    H = np.vstack([z[i:i + cols].T for i in range(rows)])  # block row i: z(i .. i + cols - 1)ᵀ
+    H = H - H.mean(axis=1, keepdims=True)
+    # measured 4e-16 to 1.4e-15 relative (N up to 20000, c up to 30)
+    assert_allclose(ident._lagged_gram(z, rows, cols), H @ H.T, rtol=0,
+                    atol=1e-13 * np.abs(H @ H.T).max())
 
 
 def test_gram_route_is_refused_on_noise_free_records(id_data):
@@ -179,3 +186,29 @@ def test_more_outputs_than_states_uses_the_factor_of_C(monkeypatch, normal):
     fit = ident.fit_statistics(y, ident.simulate_output(model.A, model.B, model.C_acc,
                                                         model.D_acc, model.v, model.x0, data.u))
     assert_allclose(fit["fit_percent"], model.fit_percent, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("duration, block_rows", [(2.0, 20), (30.0, 8)],
+                         ids=["Gram matrix dominates", "regressors dominate"])
+def test_memory_estimate_is_the_real_peak_within_a_small_factor(monkeypatch, duration,
+                                                                block_rows):
+    # identify_inertance refuses, before allocating, what would not fit in memory: its
+    # estimate must be near the real peak (traced by tracemalloc, numpy's allocations):
+    # measured 1.13x (Gram) and 1.84x (regressors) of it.
+    import tracemalloc
+
+    from workbench import identification as ident
+
+    plant = wb.chain_plant([1.0, 2.0, 0.5], [2.0, 3.0, 4.0], [0.1, 0.2, 0.3],
+                           [[1.0], [0.0], [0.0]], ts=0.01)
+    data = wb.simulate_experiment(plant, duration=duration, seed=1, noise_std=0.05)
+    estimate = {}
+    monkeypatch.setattr(ident, "check_memory",
+                        lambda nbytes, what, advice: estimate.setdefault("bytes", nbytes))
+    tracemalloc.start()
+    try:
+        wb.identify_inertance(data.u, data.y_acc, plant.ts, 6, block_rows=block_rows)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert 0.8 * peak <= estimate["bytes"] <= 3.0 * peak

@@ -153,3 +153,16 @@ def test_c_export_refuses_fixed_point_and_bad_names(paper, tmp_path):
         codegen.export_c(d, tmp_path, dtype="fixed16")
     with pytest.raises(InputError, match="C identifier"):
         codegen.export_c(d, tmp_path, name="1 bad")
+
+
+@pytest.mark.parametrize("value, word, stored, frac", [
+    (1 - 2**-20, 8, 127 / 128, 7),      # rounds up to 2^(W-1): saturates at the largest word
+    (-(1 - 2**-20), 8, -1.0, 7),        # rounds to -2^(W-1): the most negative word, kept
+    (-1.0, 8, -1.0, 6),                 # |M| = 1 is not < 2^0: one integer bit (rule above)
+    (0.3, 16, round(0.3 * 2**15) / 2**15, 15),
+    (5.0, 8, 5.0, 4),                   # |M| < 2^3: three integer bits, four fraction bits
+])
+def test_fixed_point_quantization_known_answers(value, word, stored, frac):
+    q, f = rz.quantize(np.array([[value, 0.0]]), f"fixed{word}")
+    assert f == frac and q[0, 0] == stored and q[0, 1] == 0.0
+    assert -(2 ** (word - 1)) <= q[0, 0] * 2**f <= 2 ** (word - 1) - 1

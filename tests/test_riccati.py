@@ -87,3 +87,20 @@ def test_estimator_by_duality_on_the_paper_problem(paper_design):
     assert_allclose(paper_design.L, L, rtol=1e-9, atol=1e-9 * np.abs(L).max())
     assert est.relative_residual < 1e-13
     assert est.name == "estimator"
+
+
+def test_dare_reference_uses_the_cross_term():
+    # One refinement step from solve_dare's solution: with S in the equation the reference is
+    # that solution to round-off; started from the solution without S it would still be far.
+    rng = np.random.default_rng(5)
+    n, m = 4, 2
+    A = rng.standard_normal((n, n)) * 0.4
+    B = rng.standard_normal((n, m))
+    Q, R = np.eye(n) * 2.0, np.eye(m)
+    S = 0.5 * rng.standard_normal((n, m))
+    from workbench.riccati import dare_reference
+
+    X, _ = dare_reference(A, B, Q, R, S, steps=1)
+    ref = wb.solve_dare(A, B, Q, R, S).X
+    assert_allclose(X, ref, rtol=1e-10, atol=0)
+    assert not np.allclose(wb.solve_dare(A, B, Q, R).X, ref, rtol=1e-3)

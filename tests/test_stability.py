@@ -212,3 +212,9 @@ def test_h2_bad_input(sys, match):
 def test_polytope_needs_nominal_plant(paper_design):
     with pytest.raises(wb.InputError, match="nominal plant"):
         certify_design(paper_design, None, sdp=False, polytope=plant_polytope(0.01))
+
+
+def test_design_certificate_summary_carries_every_part(design_cert):
+    s = design_cert.summary()
+    assert s["certified"] is design_cert.certified and s["scope"] == design_cert.scope
+    assert s["checks"] == design_cert.checks

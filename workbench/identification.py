@@ -135,8 +135,8 @@ def _projected_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray:
     return L[i2:, i1:i2]
 
 
-#: Hankel matrices up to this many entries are built for the Gram matrix (one product);
-#: larger ones are not, the Gram matrix comes from lagged products (:func:`_lagged_gram`).
+#: Hankel matrices up to this many entries are built for the first block row of the Gram
+#: matrix (one product); larger ones are not (:func:`_lagged_gram`).
 SMALL_HANKEL = 1 << 21
 
 #: Output least squares with up to this many regressor entries are solved whole (as they
@@ -163,12 +163,7 @@ def _gram_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray | None:
     z = np.hstack([u, y])
     z = z - z.mean(axis=0)  # the Hankel rows are centered anyway; this keeps the sums small
     rows, cols = 2 * s, z.shape[0] - 2 * s + 1
-    if rows * z.shape[1] * cols <= SMALL_HANKEL:  # a small Hankel matrix: one product
-        hankel = np.lib.stride_tricks.sliding_window_view(z, cols, axis=0).reshape(-1, cols)
-        mu = hankel.mean(axis=1)
-        gram = hankel @ hankel.T - cols * np.outer(mu, mu)
-    else:
-        gram = _lagged_gram(z, rows, cols)
+    gram = _lagged_gram(z, rows, cols)
     order = _hankel_order(u.shape[1], y.shape[1], s)
     gram = gram[np.ix_(order, order)] / cols
     R, info = scipy.linalg.lapack.dpotrf(gram, lower=0, clean=1)
@@ -183,30 +178,32 @@ def _gram_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray | None:
 def _lagged_gram(z: np.ndarray, rows: int, cols: int) -> np.ndarray:
     """``H Hᵀ`` of the centered `rows`-block Hankel matrix of z, from its lagged products.
 
-    O(N c² rows) operations and no Hankel matrix; block (i, j) is in rows i·c … of the result.
+    O(N c² rows) operations: the first block row ``G[0, d] = Σ_{t<cols} z(t) z(t + d)ᵀ`` (one
+    product with the Hankel matrix when it is small, one per lag otherwise, so that a long
+    record never builds it), then along each block diagonal the window slides by one sample,
+    ``G[i, j] = G[i − 1, j − 1] + z(i − 1 + cols) z(j − 1 + cols)ᵀ − z(i − 1) z(j − 1)ᵀ``:
+    one slice update per block row.  Block (i, j) is in rows i·c … of the result.
     """
     c = z.shape[1]
-    G = np.empty((rows, rows, c, c))
-    # First block row: G[0, d] = Σ_t z(t) z(t + d)ᵀ over the window t < cols.
-    head = z[:cols].T
-    for d in range(rows):
-        G[0, d] = head @ z[d:d + cols]
-    # Along each diagonal the window slides by one sample:
-    # G[i + 1, i + 1 + d] = G[i, i + d] + z(i + cols) z(i + d + cols)ᵀ − z(i) z(i + d)ᵀ,
-    # so G[i, i + d] = G[0, d] + Σ_{l<i} (those updates): one cumulative sum for all d.
-    pad = np.vstack([z, np.zeros((rows, c))])  # entries past the end meet only unused (l, d)
-    lag = np.arange(rows - 1)[:, None] + np.arange(rows)[None, :]  # l + d
-    steps = (pad[cols:cols + rows - 1, None, :, None] * pad[cols + lag][:, :, None, :]
-             - z[:rows - 1, None, :, None] * pad[lag][:, :, None, :])
-    sums = np.cumsum(steps, axis=0)  # [i - 1, d]
-    ii, dd = np.nonzero(np.add.outer(np.arange(1, rows), np.arange(rows)) < rows)
-    G[ii + 1, ii + 1 + dd] = G[0, dd] + sums[ii, dd]
-    upper = (np.arange(rows)[:, None] <= np.arange(rows))[:, :, None, None]
-    G = np.where(upper, G, G.transpose(1, 0, 3, 2))
+    n = rows * c
+    G = np.empty((n, n))
+    if n * cols <= SMALL_HANKEL:
+        W = np.lib.stride_tricks.sliding_window_view(z, cols, axis=0).reshape(n, cols)
+        G[:c] = W[:c] @ W.T
+    else:
+        head = z[:cols].T
+        for d in range(rows):
+            G[:c, d * c:(d + 1) * c] = head @ z[d:d + cols]
+    a, b = z[cols:cols + rows - 1].ravel(), z[:rows - 1].ravel()
+    P = np.outer(a, a) - np.outer(b, b)  # block (l, k): z(l + cols) z(k + cols)ᵀ − z(l) z(k)ᵀ
+    for i in range(1, rows):  # the upper block triangle, one block row at a time
+        r, q = i * c, (i - 1) * c
+        G[r:r + c, r:] = G[q:r, q:n - c] + P[q:r, q:]
+    G = np.triu(G) + np.triu(G, 1).T
     # Center every Hankel row: subtract the product of the window means.
     csum = np.vstack([np.zeros(c), np.cumsum(z, axis=0)])
     mu = ((csum[cols:cols + rows] - csum[:rows]) / cols).reshape(-1)  # window means
-    return G.transpose(0, 2, 1, 3).reshape(rows * c, rows * c) - cols * np.outer(mu, mu)
+    return G - cols * np.outer(mu, mu)
 
 
 def _qr_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray:

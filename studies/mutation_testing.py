@@ -147,6 +147,22 @@ EQUIVALENT_CHANGES = {
         "the SDP's P is checked independently of the solver",
     ('sign = 1.0 if sense == "<=" else -1.0', 'sign = 1.0 if sense == "<=" else -2.0'):
         "a '>=' row multiplied by -2 instead of -1 is the same half-space of the QP",
+    ("if w[0] <= 0:", "if w[0] < 0:"):
+        "w are the eigenvalues of the Gramian on the reachable subspace (the unreachable part "
+        "is removed first): an eigenvalue of exactly 0.0, the only case where the two differ, "
+        "does not occur there",
+    ("elif total > 0:  # a mode no stored coefficient moves sets no bound",
+     "elif total >= 0:  # a mode no stored coefficient moves sets no bound"):
+        "total = 0 with a positive slack gives slack / 0 = inf, which leaves the minimum as it "
+        "is",
+    ("if p > n:  # C = Q_c R_c: the rows Q_cᵀ y(k) carry everything x0 and B explain",
+     "if p >= n:  # C = Q_c R_c: the rows Q_cᵀ y(k) carry everything x0 and B explain"):
+        "with p = n the QR of the square C rotates the outputs by an orthogonal Q_c: the same "
+        "least squares, the same solution to round-off",
+    ("tol_feas=tol, max_iter=400)", "tol_feas=tol, max_iter=401)"):
+        "the solver's iteration cap moved by one: the two differ only for a solve that "
+        "converges at exactly its 401st iteration, and the answer is checked independently "
+        "either way",
 }
 
 

@@ -130,6 +130,13 @@ CASES = [
          C_acc=np.ones((2, 4)), D_acc=np.zeros((2, 2)), v=np.zeros(2), x0=np.zeros(4),
          ts=1e-3, singular_values=np.zeros(0)), np.ones((2, 4))), wb.AssumptionError,
      "stabilizable"),
+    # a "model" whose force also reaches position directly (C_pos B_ct ≠ 0): no mass system
+    ("continuous compliance of a model that is no mass system",
+     lambda: wb.compliance_from_inertance(wb.InertanceModel(
+         A=np.array([[0.9, 0.1], [-0.1, 0.8]]), B=np.array([[1.0], [0.5]]),
+         C_acc=np.array([[1.0, 2.0]]), D_acc=np.array([[0.3]]), v=np.zeros(1), x0=np.zeros(2),
+         ts=0.01, singular_values=np.zeros(0)), method="continuous"), wb.AssumptionError,
+     "C_pos B_ct = 0 fails"),
     # --- Riccati and certificates ----------------------------------------------------------
     ("DARE not stabilizable",
      lambda: wb.solve_dare(np.diag([1.5, 0.5]), np.array([[0.0], [1.0]]), np.eye(2),
@@ -202,7 +209,10 @@ def test_bad_input(name, call, exc, fragment):
     with pytest.raises(exc) as info:
         call()
     assert fragment in str(info.value), str(info.value)
-    check_message(MESSAGES, name, str(info.value))
+    text = str(info.value)
+    if isinstance(info.value, wb.AssumptionError):  # the failed assumption's name too
+        text = f"[{info.value.assumption}] {text}"
+    check_message(MESSAGES, name, text)
 
 
 MESSAGES = Path(__file__).with_name("golden") / "api_messages.json"

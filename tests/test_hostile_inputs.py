@@ -453,6 +453,8 @@ case("model truncated", E_IN, "truncated or corrupted")(
     lambda t, g: design(t, _truncate(_copy(g.model, t / "m.npz"), 0.6)))
 case("model corrupted bytes", E_IN, "")(
     lambda t, g: design(t, _flip(_copy(g.model, t / "m.npz"), 600)))
+case("model with a duplicate member", E_IN, "duplicate member(s) ['A']")(
+    lambda t, g: design(t, _duplicate_member(g.model, t / "m.npz", "A.npy")))
 case("model without metadata", E_IN, "missing member(s) ['__meta__']")(
     lambda t, g: design(t, _edit_raw(g.model, t / "m.npz", lambda a: a.pop("__meta__"))))
 case("model metadata not JSON", E_IN, "metadata (__meta__) is not valid JSON")(
@@ -922,6 +924,20 @@ def _edit_raw(src, dst, edit):
         arrays = {k: z[k] for k in z.files}
     edit(arrays)
     np.savez(dst, **arrays)
+    return dst
+
+
+def _duplicate_member(src, dst, name):
+    """The file with a second archive member called `name` (zipfile warns, and writes it)."""
+    import warnings
+
+    _copy(src, dst)
+    with zipfile.ZipFile(src) as zin:
+        data = zin.read(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with zipfile.ZipFile(dst, "a") as zf:
+            zf.writestr(name, data)
     return dst
 
 

@@ -272,3 +272,16 @@ def test_certify_design_checks_an_lmi_designs_claims(one_mass, one_mass_design):
 def test_hostile_arguments_get_workbench_errors(one_mass, one_mass_design, call, match):
     with pytest.raises(InputError, match=match):
         call(one_mass, one_mass_design)
+
+
+def test_default_cost_scale_is_the_lqg_optimum_with_its_direct_term():
+    # z is scaled by the LQG optimum, D11's share ‖D11‖²_F included (a strictly proper
+    # controller cannot change it); with the direct term the synthesis still reaches it.
+    rng = np.random.default_rng(6)
+    A, B1, B2, C1, C2, D12, D21 = _random_plant(rng, 4, 1.0)
+    D11 = 0.3 * rng.standard_normal((3, 3))
+    r = synthesize(A, B1, B2, C1, C2, D11, D12, D21, np.zeros((2, 2)), 1.0, margin=0.0)
+    h_loop = h2_norm(*_loop(A, B1, B2, C1, C2, D12, D21, *_lqg(A, B1, B2, C1, C2, D12, D21)))
+    h_lqg = float(np.sqrt(h_loop**2 + np.sum(D11**2)))
+    assert r["cost_scale"] == pytest.approx(h_lqg, rel=1e-9)
+    assert abs(r["h2_bound"] / h_lqg - 1) < H2_AGREEMENT

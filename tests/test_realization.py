@@ -166,3 +166,27 @@ def test_fixed_point_quantization_known_answers(value, word, stored, frac):
     q, f = rz.quantize(np.array([[value, 0.0]]), f"fixed{word}")
     assert f == frac and q[0, 0] == stored and q[0, 1] == 0.0
     assert -(2 ** (word - 1)) <= q[0, 0] * 2**f <= 2 ** (word - 1) - 1
+
+
+def test_balanced_basis_equalizes_and_diagonalizes_the_gramians():
+    from workbench.errors import AssumptionError
+    from workbench.lyapunov import solve_stein
+
+    rng = np.random.default_rng(3)
+    A = rng.standard_normal((4, 4))
+    A *= 0.9 / max(abs(np.linalg.eigvals(A)))
+    B, C = rng.standard_normal((4, 2)), rng.standard_normal((1, 4))
+    T = rz._balanced_basis(A, B, C)
+    Ti = np.linalg.inv(T)
+    Ab, Bb, Cb = Ti @ A @ T, Ti @ B, C @ T
+    Wc, Wo = solve_stein(Ab, Bb @ Bb.T), solve_stein(Ab.T, Cb.T @ Cb)
+    hsv = np.sqrt(np.linalg.eigvals(solve_stein(A, B @ B.T) @ solve_stein(A.T, C.T @ C)).real)
+    np.testing.assert_allclose(Wc, Wo, atol=1e-10 * np.abs(Wc).max())
+    np.testing.assert_allclose(np.diag(Wc), np.sort(hsv)[::-1], rtol=1e-9)
+    np.testing.assert_allclose(Wc - np.diag(np.diag(Wc)), 0, atol=1e-10 * np.abs(Wc).max())
+    with pytest.raises(AssumptionError, match="needs a stable controller") as err:
+        rz._balanced_basis(1.1 * A / 0.9, B, C)
+    assert err.value.assumption == "stable controller"
+    with pytest.raises(AssumptionError, match="minimal controller") as err:
+        rz._balanced_basis(np.diag([0.5, 0.2]), np.array([[1.0], [0.0]]), np.ones((1, 2)))
+    assert err.value.assumption == "minimal controller"

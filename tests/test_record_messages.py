@@ -79,3 +79,18 @@ def test_explicit_columns_as_a_comma_string_or_a_list(tmp_path):
         with pytest.raises(wb.InputError, match=r"^column names should be a non-empty list; "
                                                 r"got "):
             read_record(path, time="t", inputs=bad, outputs="c,d")
+
+
+@pytest.mark.parametrize("delim, gap", [(" ", "   "), (",", ", ")])
+def test_bad_value_after_a_run_of_spaces_is_located(tmp_path, delim, gap):
+    # Columns aligned with several spaces (or ", " after each comma): the spaces after a
+    # delimiter start no field of their own, so the bad value is found, not a field count.
+    rows = [gap.join(r.split(delim)) for r in _rows(delim=delim)]
+    fields = rows[20].split(gap)
+    fields[2] = '"abc"'
+    rows[20] = gap.join(fields)
+    header = gap.join(["t", "u1", "u2", "y1", "y2"])
+    path = _write(tmp_path, "\n".join([header] + rows) + "\n")
+    with pytest.raises(wb.InputError, match=rf"^{path}: line 22, column 'u2': 'abc' is not a "
+                                            rf"real number\.$"):
+        read_record(path)

@@ -104,3 +104,16 @@ def test_dare_reference_uses_the_cross_term():
     ref = wb.solve_dare(A, B, Q, R, S).X
     assert_allclose(X, ref, rtol=1e-10, atol=0)
     assert not np.allclose(wb.solve_dare(A, B, Q, R).X, ref, rtol=1e-3)
+
+
+def test_the_method_says_warned_only_when_slicot_warned(monkeypatch):
+    # A benign equation solved by SLICOT alone: it does not warn, so its label is plain.
+    from workbench import riccati
+
+    monkeypatch.setattr(riccati, "_SOLVERS", tuple(s for s in riccati._SOLVERS
+                                                   if s[0].startswith("slycot")))
+    rng = np.random.default_rng(2)
+    A = 0.5 * rng.standard_normal((3, 3))
+    B = rng.standard_normal((3, 1))
+    sol = wb.solve_dare(A, B, np.eye(3), np.eye(1))
+    assert sol.method == "slycot SG02AD (scaled)", sol.method

@@ -182,6 +182,7 @@ def test_a_wrong_sdp_x_falls_back_to_the_nominal_lyapunov_solution(monkeypatch):
     assert "fails the independent check" in cert.verdict
     assert "nominal Lyapunov solution passes it instead" in cert.verdict
     assert cert.min_eig_X == pytest.approx(1.0) and cert.min_eig_decrease > 0
+    assert np.isnan(cert.margin)  # the solver's t = 0.5 came with the X that failed
 
 
 def test_a_wrong_sdp_x_is_not_rescued_where_the_nominal_solution_fails(monkeypatch):

@@ -289,8 +289,11 @@ def stability_margin(plant, impl: Implementation, *, seed: int = 0, trials: int 
         sB = d * np.abs(np.outer(wc, C_p @ vp + D_p @ (Ck @ vc))) * np.abs(Bk[:, :impl.n_y])
         sC = np.abs(np.outer(wp @ B_p + wc @ Bky @ D_p, vc)) * np.abs(Ck)
         total = sA.sum() + sB.sum() + sC.sum()
-        if total > 0:
-            best = min(best, (1.0 - abs(lam[k])) / total)
+        slack = 1.0 - abs(lam[k])
+        if slack <= 0:  # unstable as stored: no perturbation is tolerated
+            best = 0.0
+        elif total > 0:  # a mode no stored coefficient moves sets no bound
+            best = min(best, slack / total)
     margin = float(max(best, 0.0))
     rng = np.random.default_rng(seed)
 

@@ -448,7 +448,7 @@ def _printed_resolution(lines, delim, col) -> float:
     return 0.0 if decimals < 0 else 0.5 * 10.0 ** (-decimals)
 
 
-def _time_step(path, t, name, index, printed: float = 0.0) -> float:
+def _time_step(path, t, name, index, printed: float) -> float:
     if t.size < 2:
         raise InputError(f"{path}: one sample; a record needs at least two.")
     dt = np.diff(t)

@@ -11,7 +11,10 @@ matrix ``N = TᵀT`` is explicit and the LMI asks for a fraction of it:
 
 ``t > 0`` with a positive definite X is a common quadratic Lyapunov function.  The solver's answer
 is then checked in numpy: the eigenvalues of X and of every ``X − AᵢᵀXAᵢ`` (Sylvester's law of
-inertia makes the check basis-independent), never the solver status.
+inertia makes the check basis-independent), never the solver status.  When the solver's X fails
+that check, the nominal Lyapunov solution (X = I in this basis) is checked the same way and, if
+it passes, is the certificate (an 'optimal_inaccurate' X that misses by 1e-9 on one CPU is the
+solver's failure, not the loop's).
 """
 
 from __future__ import annotations
@@ -193,6 +196,7 @@ def certify_stability(A, vertices=None, *, sdp: bool = True, tol: float = 1e-10,
             nominal_x, nominal_dec = _lyapunov_check(np.eye(n), Ah)
             if nominal_x > 0 and nominal_dec > 0:
                 min_x, min_dec = nominal_x, nominal_dec
+                margin = float("nan")  # the solver's t belongs to the X that failed
                 note = f"{sdp_failure}; the nominal Lyapunov solution passes it instead"
             else:
                 failures.append(f"{sdp_failure}; the nominal Lyapunov solution does not pass "

@@ -171,3 +171,48 @@ def test_solve_problem_keeps_cvxpy_s_inaccuracy_warning_out_of_the_users_way():
         status, _ = certificates.solve_problem(Problem(), "SCS")
     assert status == "optimal_inaccurate"
     assert [str(w.message) for w in seen] == ["another warning"]
+
+
+@pytest.mark.parametrize("formulation, solver, options", [
+    ("whitened", "CLARABEL", dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10,
+                                  tol_ktratio=1e-8, max_iter=400)),
+    ("structured", "SCS", dict(eps_abs=1e-10, eps_rel=1e-10, max_iters=20_000)),
+    ("naive", "CLARABEL", {}), ("naive", "SCS", {}),  # the baseline: the solver's defaults
+])
+def test_solver_options_per_formulation(formulation, solver, options):
+    assert certificates._solver_options(formulation, solver, 1e-10, 400) == options
+
+
+def test_solve_problem_passes_the_time_left_to_clarabel():
+    seen = {}
+
+    class Problem:
+        status = "optimal"
+
+        def solve(self, **kw):
+            seen.update(kw)
+
+    with certificates.time_limit(30.0):
+        certificates.solve_problem(Problem(), "CLARABEL", max_iter=10)
+    assert seen["solver"] == "CLARABEL" and seen["max_iter"] == 10
+    assert 0 < seen["time_limit"] <= 30.0
+    seen.clear()
+    certificates.solve_problem(Problem(), "CLARABEL")  # no deadline: no limit passed
+    assert "time_limit" not in seen
+
+
+def test_a_failed_plan_keeps_the_first_answer_with_every_attempt(monkeypatch):
+    # Every attempt returns a P but none reports "optimal": the user's-basis answer is kept
+    # (its P is checked independently later) and the attempts of both passes are listed.
+    def single(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, max_iter,
+               verbose):
+        return certificates.SdpResult(P=np.eye(A.shape[0]), status="optimal_inaccurate",
+                                      solver=solver, solve_time_s=0.0, wall_time_s=0.0,
+                                      iterations=None, formulation=formulation,
+                                      reduced_states=0)
+
+    monkeypatch.setattr(certificates, "_sdp_single", single)
+    res = certificates.sdp_dare(0.5 * np.eye(3), np.ones((3, 1)), np.eye(3), np.eye(1),
+                                P_ref=np.eye(3))
+    assert res.formulation == "whitened" and res.status == "optimal_inaccurate"
+    assert len(res.attempts) == 10 and res.attempts[5].startswith("balanced, whitened")

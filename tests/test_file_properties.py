@@ -208,3 +208,39 @@ def test_a_model_file_whose_compliance_has_no_fit_residual_reads_as_nan(tmp_path
     model, comp, _ = files.load_model(tmp_path / "m.npz")
     assert comp is not None and np.isnan(comp.fit_residual)
     np.testing.assert_array_equal(comp.C_pos, files.load_model(mf)[1].C_pos)
+
+
+def test_a_file_of_the_other_kind_is_named_with_what_to_pass(small_files):
+    mf, df = small_files
+    with pytest.raises(wb.FileFormatError) as err:
+        files.load_model(df)
+    assert str(err.value) == (f"{df}: holds a design, expected a model (design takes the model "
+                              "file written by identify).")
+    with pytest.raises(wb.FileFormatError) as err:
+        files.load_design(mf)
+    assert str(err.value) == (f"{mf}: holds a model, expected a design (certify and simulate "
+                              "take the design file written by design).")
+
+
+def test_record_memory_estimate_is_the_real_peak_within_a_small_factor(tmp_path, monkeypatch):
+    # read_record refuses, before parsing, a record that would not fit: its estimate must be
+    # near the traced peak of the parse (measured: 0.87 of it; the bound allows 0.5 to 8).
+    import tracemalloc
+
+    from workbench import records
+
+    rng = np.random.default_rng(0)
+    data = np.column_stack([np.arange(20000) * 1e-3, rng.standard_normal((20000, 6))])
+    path = tmp_path / "r.csv"
+    np.savetxt(path, data, delimiter=",", header="t,u1,u2,y1,y2,y3,y4", comments="",
+               fmt="%.6g")
+    estimate = {}
+    monkeypatch.setattr(records, "check_memory",
+                        lambda nbytes, what, advice: estimate.setdefault("bytes", nbytes))
+    tracemalloc.start()
+    try:
+        records.read_record(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert 0.5 * peak <= estimate["bytes"] <= 8.0 * peak

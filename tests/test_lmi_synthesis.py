@@ -257,6 +257,25 @@ def test_certify_design_checks_an_lmi_designs_claims(one_mass, one_mass_design):
     assert cert.certified
 
 
+def test_an_lmi_design_without_a_region_has_no_region_to_miss(one_mass, one_mass_design):
+    import dataclasses
+
+    # The same controller, claimed without a pole region: nothing to check, so it holds.
+    free = dataclasses.replace(one_mass_design, region_radius=None)
+    cert = wb.certify_design(free, one_mass, sdp=False)
+    assert cert.checks["region"] is True and cert.checks["stability"] is True
+
+
+def _with_direct_term(design):
+    import dataclasses
+
+    import control
+
+    c = design.controller
+    return dataclasses.replace(design, controller=control.ss(
+        c.A, c.B, c.C, np.full(np.shape(c.D), 1e-3), c.dt))
+
+
 @pytest.mark.parametrize("call, match", [
     (lambda m, d: design_lmi(m, tau_max="ten"), "tau_max"),
     (lambda m, d: design_lmi(m, tau_max=float("nan")), "tau_max"),
@@ -268,6 +287,10 @@ def test_certify_design_checks_an_lmi_designs_claims(one_mass, one_mass_design):
     (lambda m, d: certify_robust_stability([np.eye(2), np.eye(3)]), "vertex loop 1"),
     (lambda m, d: wb.realization.implement("design.npz"), "LQGDesign or an LMIDesign"),
     (lambda m, d: wb.export_c(42, "out"), "LQGDesign or an LMIDesign"),
+    (lambda m, d: grid_stability(d, m, 0.1, points=1001),
+     r"^1001\^2 grid points are too many \(at most 10⁶\)\.$"),
+    (lambda m, d: wb.realization.implementation_system(_with_direct_term(d)),
+     r"^the controller should be strictly proper \(D_c = 0\), as \(4\.1\)\.$"),
 ])
 def test_hostile_arguments_get_workbench_errors(one_mass, one_mass_design, call, match):
     with pytest.raises(InputError, match=match):

@@ -181,10 +181,8 @@ def _read_npz(path, kind: str, schema: dict):
     if not isinstance(meta, dict):
         raise FileFormatError(f"{path}: its metadata should be a JSON object; got "
                               f"{type(meta).__name__}.")
-    if meta.get("kind") != kind:
-        raise FileFormatError(f"{path}: holds a {meta.get('kind')!r}, expected a {kind!r}"
-                              + (" (the design command takes the model file written by "
-                                 "identify)" if meta.get("kind") == "design" else "") + ".")
+    if meta.get("kind") != kind:  # file_kind could not tell: the metadata say it
+        raise FileFormatError(f"{path}: holds a {meta.get('kind')!r}, expected a {kind!r}.")
     version = meta.get("format_version")
     if version != FORMAT_VERSION:
         raise FileFormatError(f"{path}: format version {version!r}; this workbench reads "

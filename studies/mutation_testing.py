@@ -166,6 +166,10 @@ EQUIVALENT_CHANGES = {
         "the text reaches the user only in the fallback after _locate_bad_value, which finds "
         "and reports every value np.loadtxt refuses first (the fallback is marked 'pragma: no "
         "cover')",
+    ("if rho < 1 and rel <= 1e-13:", "if rho <= 1 and rel <= 1e-13:"):
+        "differs only for a closed-loop spectral radius of exactly 1.0 in floating point: a "
+        "mode on the unit circle that the gain cannot move (uncontrollable), where no "
+        "stabilizing solution exists and the same error is raised either way",
     ("tol_feas=tol, max_iter=400)", "tol_feas=tol, max_iter=401)"):
         "the solver's iteration cap moved by one: the two differ only for a solve that "
         "converges at exactly its 401st iteration, and the answer is checked independently "
@@ -264,6 +268,41 @@ def run_named(names: list[str], jobs: int) -> dict[str, str]:
     return done
 
 
+def rerun_survivors(named: dict[str, str], jobs: int) -> dict[str, str]:
+    """Run the sample's survivors again against the tests as they are now.
+
+    The current ``tests/`` is copied into ``mutants/`` (the mutants themselves are those of the
+    run: the package is not copied again), and each survivor runs the whole test files that
+    hold the tests mutmut's statistics map to its function (new tests in those files count),
+    or every selected file when none is mapped; ``-x``, fresh process, as :func:`run_named`.
+    """
+    import shutil
+    from concurrent.futures import ThreadPoolExecutor
+
+    shutil.copytree(REPO_ROOT / "tests", MUTANTS / "tests", dirs_exist_ok=True)
+    stats = json.loads((MUTANTS / "mutmut-stats.json").read_text())
+    tests_by = stats["tests_by_mangled_function_name"]
+    selection = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["tool"]["mutmut"][
+        "pytest_add_cli_args_test_selection"]
+
+    def one(name: str) -> tuple[str, str]:
+        mapped = tests_by.get(name.rsplit("__mutmut_", 1)[0], ())
+        files = sorted({t.split("::")[0] for t in mapped}) or list(selection)
+        try:
+            out = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p",
+                                  "no:cacheprovider", "-p", "no:randomly", *files],
+                                 cwd=MUTANTS, env={**_ENV, "MUTANT_UNDER_TEST": name},
+                                 capture_output=True, text=True, timeout=900)
+        except subprocess.TimeoutExpired:
+            return name, "timeout"
+        return name, status_by_exit_code[out.returncode]
+
+    survivors = [n for n, st in named.items() if st in NOT_KILLED]
+    with ThreadPoolExecutor(jobs) as pool:
+        again = dict(pool.map(one, survivors))
+    return {**named, **again}
+
+
 def run_mutmut(max_children: int) -> float:
     """Run mutmut's own runner on every mutant."""
     t0 = time.perf_counter()
@@ -339,6 +378,17 @@ def render(s: dict, equivalent: dict[str, str], diffs: dict[str, str]) -> tuple[
                       "(of that size).")
     else:
         scope = "Every mutant was run."
+    if s.get("first_pass"):
+        fp = s["first_pass"]
+        flo, fhi = fp["score_interval_95"]
+        scope += (f"\n\n**Two passes.** The first pass, on the tests as they were when the "
+                  f"mutants were generated, scored {100 * fp['score']:.1f} % ({fp['killed']} of "
+                  f"{fp['scored']}; 95 % interval {100 * flo:.1f}–{100 * fhi:.1f} %): that is "
+                  "the unbiased estimate of the whole population's score. Tests were then "
+                  "written against its survivors and the survivors run again "
+                  f"(`--rerun-survivors`, {fp['rerun_s'] / 60:.0f} min): the score below is "
+                  "that second pass, biased upward as an estimate for the population (the new "
+                  "tests were aimed at these mutants).")
     lo, hi = s["score_interval_95"]
     report = TEMPLATE.substitute(
         scope=scope, ci=f"{100 * lo:.1f}–{100 * hi:.1f} %", mutmut_version=s["mutmut_version"],
@@ -425,10 +475,22 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the sample")
     ap.add_argument("--no-replant", action="store_true",
                     help="skip re-planting the six bugs of issue 15 (a quick look at a report)")
+    ap.add_argument("--rerun-survivors", action="store_true",
+                    help="run the last sample's survivors again against the current tests "
+                         "(after tests were written against them) and report both passes")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     sample_file = MUTANTS / "sample.json"
-    if not args.report_only:
+    first_pass = MUTANTS / "sample_results.first.json"
+    if args.rerun_survivors:
+        named = json.loads((MUTANTS / "sample_results.json").read_text())
+        if not first_pass.exists():
+            first_pass.write_text(json.dumps(named))
+        t0 = time.perf_counter()
+        (MUTANTS / "sample_results.json").write_text(
+            json.dumps(rerun_survivors(json.loads(first_pass.read_text()), args.max_children)))
+        (MUTANTS / "rerun_s.json").write_text(json.dumps(time.perf_counter() - t0))
+    elif not args.report_only:
         names = None
         if args.sample:
             every = all_mutant_names()
@@ -472,6 +534,12 @@ def main(argv=None) -> int:
     equivalent = {name: r for name, d in diffs.items() if (r := equivalence_reason(d))}
     s = summarize(results, equivalent, wall_s=wall, max_children=args.max_children,
                   sample=sample)
+    if sample and first_pass.exists():  # the score before the tests written against them
+        first = json.loads(first_pass.read_text())
+        k1, n1 = score(first, equivalent)
+        s["first_pass"] = {"killed": k1, "scored": n1, "score": k1 / n1 if n1 else 1.0,
+                           "score_interval_95": wilson_interval(k1, n1),
+                           "rerun_s": json.loads((MUTANTS / "rerun_s.json").read_text())}
     s["planted"] = [] if args.no_replant else replant()
     out = args.out or report_dir("mutation")
     report, survivors = render(s, equivalent, diffs)

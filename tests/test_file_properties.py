@@ -190,6 +190,9 @@ def test_a_design_with_its_own_eps_and_force_noise_round_trips(tmp_path):
     path = files.save_design(tmp_path / "d.npz", design, model, comp)
     back = files.load_design(path)[0]
     assert back.settings["eps"] == 0.05 and back.settings["force_noise"] == 0.3
+    # the compliance check is done again on load, with the tolerance the design used
+    assert back.settings["compliance_check"] == design.settings["compliance_check"]
+    assert back.settings["compliance_check"]["enforced"]
     for k in "ABCD":
         np.testing.assert_array_equal(getattr(back.controller, k), getattr(design.controller, k))
 
@@ -244,3 +247,13 @@ def test_record_memory_estimate_is_the_real_peak_within_a_small_factor(tmp_path,
     finally:
         tracemalloc.stop()
     assert 0.5 * peak <= estimate["bytes"] <= 8.0 * peak
+
+
+def test_content_hash_is_of_the_values_not_their_byte_order_or_width():
+    # A file rewritten big-endian (or an integer member) holds the same numbers: same hash.
+    A = np.arange(6.0).reshape(2, 3)
+    meta = {"kind": "model", "ts": 0.01}
+    h = files.content_hash({"A": A}, meta)
+    assert files.content_hash({"A": A.astype(">f8")}, meta) == h
+    assert files.content_hash({"A": A.astype(np.int64)}, meta) == h
+    assert files.content_hash({"A": A + 1e-12}, meta) != h

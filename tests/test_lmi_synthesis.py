@@ -308,3 +308,12 @@ def test_default_cost_scale_is_the_lqg_optimum_with_its_direct_term():
     h_lqg = float(np.sqrt(h_loop**2 + np.sum(D11**2)))
     assert r["cost_scale"] == pytest.approx(h_lqg, rel=1e-9)
     assert abs(r["h2_bound"] / h_lqg - 1) < H2_AGREEMENT
+
+
+def test_robust_certificate_margin_does_not_depend_on_the_dimension():
+    # G is normalized by tr(G + Gᵀ) = 2n: copies of the same vertex loops in a larger block
+    # diagonal give the same margin (measured 0.72482 for 0.5 I, n = 2 and 4).
+    small = certify_robust_stability([0.5 * np.eye(2), 0.45 * np.eye(2)])
+    large = certify_robust_stability([0.5 * np.eye(4), 0.45 * np.eye(4)])
+    assert small.certified and large.certified
+    assert large.margin == pytest.approx(small.margin, rel=1e-5)

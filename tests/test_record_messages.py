@@ -94,3 +94,17 @@ def test_bad_value_after_a_run_of_spaces_is_located(tmp_path, delim, gap):
     with pytest.raises(wb.InputError, match=rf"^{path}: line 22, column 'u2': 'abc' is not a "
                                             rf"real number\.$"):
         read_record(path)
+
+
+def test_the_first_nul_byte_is_the_one_reported(tmp_path):
+    # past the first 4 KiB (which the file-type sniffing reads), two NUL bytes: the first one
+    # is named, by its offset in the file
+    head = "t,u1,y1\n" + "".join(f"{k * 1e-3:.3f},1,2\n" for k in range(800))
+    body = head.encode() + b"0.800,\x003,4\n0.801,5,\x00\n"
+    path = tmp_path / "r.csv"
+    path.write_bytes(body)
+    first = body.index(b"\x00")
+    assert first > 4096
+    with pytest.raises(wb.InputError, match=rf"^{path}: NUL byte at offset {first}; a record is "
+                                            r"UTF-8 text\.$"):
+        read_record(path)

@@ -108,3 +108,17 @@ def test_the_first_nul_byte_is_the_one_reported(tmp_path):
     with pytest.raises(wb.InputError, match=rf"^{path}: NUL byte at offset {first}; a record is "
                                             r"UTF-8 text\.$"):
         read_record(path)
+
+
+def test_a_drifting_clock_is_located_by_file_line(tmp_path):
+    # Steps 0.5 % longer from row 150 on: no single step is off by the 2 % a jump needs, but
+    # the time drifts from equal steps, most at the kink (row 150, file line 152).
+    k = np.arange(300)
+    t = 1e-3 * (k + 0.005 * np.maximum(k - 150, 0))
+    rng = np.random.default_rng(0)
+    rows = [f"{t[i]:.9g},{rng.standard_normal():.6g},{rng.standard_normal():.6g}"
+            for i in range(300)]
+    path = _write(tmp_path, "\n".join(["t,u1,y1"] + rows) + "\n")
+    with pytest.raises(wb.InputError, match=rf"^{path}: the time column 't' should increase in "
+                                            r"equal steps; at line 152 it is "):
+        read_record(path)

@@ -117,3 +117,30 @@ def test_the_method_says_warned_only_when_slicot_warned(monkeypatch):
     B = rng.standard_normal((3, 1))
     sol = wb.solve_dare(A, B, np.eye(3), np.eye(1))
     assert sol.method == "slycot SG02AD (scaled)", sol.method
+
+
+def test_a_solver_that_is_not_installed_is_skipped_not_the_end(monkeypatch):
+    from workbench import riccati
+
+    def missing(*args):
+        raise ImportError("no module named 'slycot'")
+
+    monkeypatch.setattr(riccati, "_SOLVERS", (("missing solver", "none", missing),)
+                        + riccati._SOLVERS)
+    rng = np.random.default_rng(2)
+    A, B = 0.5 * rng.standard_normal((3, 3)), rng.standard_normal((3, 1))
+    sol = wb.solve_dare(A, B, np.eye(3), np.eye(1))
+    assert sol.attempts[0] == "missing solver: not installed"
+    assert sol.relative_residual < 1e-13 and not sol.method.startswith("missing")
+
+
+def test_unrefined_solution_reports_the_residual_of_its_own_equation():
+    # refine=False: the reported residual is the equation's with its cross term S.
+    rng = np.random.default_rng(4)
+    n, m = 4, 2
+    A, B = 0.6 * rng.standard_normal((n, n)), rng.standard_normal((n, m))
+    Q, R, S = np.eye(n), np.eye(m), 0.3 * rng.standard_normal((n, m))
+    sol = wb.solve_dare(A, B, Q, R, S, refine=False)
+    assert sol.refinement_steps == 0
+    assert sol.relative_residual == dare_residual(A, B, Q, R, S, sol.X)[1]
+    assert sol.relative_residual < 1e-12

@@ -219,3 +219,10 @@ def test_design_certificate_summary_carries_every_part(design_cert):
     s = design_cert.summary()
     assert s["certified"] is design_cert.certified and s["scope"] == design_cert.scope
     assert s["checks"] == design_cert.checks
+
+
+def test_lyapunov_certificate_times_its_sdp():
+    cert = certify_stability(np.array([[0.9, 0.3], [0.0, 0.5]]))
+    assert cert.certified and cert.sdp_status == "optimal"
+    assert isinstance(cert.sdp_time_s, float) and 0.0 < cert.sdp_time_s < 60.0
+    assert certify_stability(np.array([[0.9]]), sdp=False).sdp_time_s == 0.0

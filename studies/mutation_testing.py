@@ -170,6 +170,10 @@ EQUIVALENT_CHANGES = {
         "differs only for a closed-loop spectral radius of exactly 1.0 in floating point: a "
         "mode on the unit circle that the gain cannot move (uncontrollable), where no "
         "stabilizing solution exists and the same error is raised either way",
+    ("U, sv, _ = np.linalg.svd(L32, full_matrices=False)",
+     "U, sv, _ = np.linalg.svd(L32, full_matrices=True)"):
+        "only the first `order` left singular vectors are used, and the full and the thin SVD "
+        "compute the same ones (to round-off)",
     ("tol_feas=tol, max_iter=400)", "tol_feas=tol, max_iter=401)"):
         "the solver's iteration cap moved by one: the two differ only for a solve that "
         "converges at exactly its 401st iteration, and the answer is checked independently "

@@ -216,3 +216,16 @@ def test_a_failed_plan_keeps_the_first_answer_with_every_attempt(monkeypatch):
                                 P_ref=np.eye(3))
     assert res.formulation == "whitened" and res.status == "optimal_inaccurate"
     assert len(res.attempts) == 10 and res.attempts[5].startswith("balanced, whitened")
+
+
+def test_every_failed_check_is_listed_in_the_verdict(equation, monkeypatch):
+    # A P too large (M(P) not PSD) with a wrong dual: both reasons, in order, "; "-separated.
+    A, B, Q, R, S, P = equation
+    real = certificates.solve_stein
+    monkeypatch.setattr(certificates, "solve_stein", lambda Acl, Qs: 1.01 * real(Acl, Qs))
+    cert = certify_dare(A, B, Q, R, S, P=P * (1 + 1e-3), sdp=False)
+    assert cert.verdict.startswith("rejected: ")
+    reasons = cert.verdict.removeprefix("rejected: ").split("; ")
+    assert len(reasons) >= 2
+    assert any("M(P) is not positive semidefinite" in r for r in reasons)
+    assert any("the dual certificate is not accurate" in r for r in reasons)

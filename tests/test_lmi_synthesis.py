@@ -152,6 +152,8 @@ def test_hinf_bound_is_met_when_asked(one_mass, one_mass_design):
                    hinf={"bound": 0.7 * free, "inputs": ["w_d"], "outputs": ["z_pos"]})
     assert d.hinf <= 0.7 * free * (1 + 1e-6)
     assert d.h2_bound >= d0.h2_bound * (1 - 1e-6)  # a constraint cannot lower the H2 bound
+    # the constraint is part of the design's settings (a design file re-checks it on load)
+    assert d.settings["hinf"] == {"bound": 0.7 * free, "inputs": ["w_d"], "outputs": ["z_pos"]}
 
 
 def test_parameter_dependent_certificate_is_not_fooled_by_stable_vertices():

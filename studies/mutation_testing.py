@@ -174,6 +174,10 @@ EQUIVALENT_CHANGES = {
      "U, sv, _ = np.linalg.svd(L32, full_matrices=True)"):
         "only the first `order` left singular vectors are used, and the full and the thin SVD "
         "compute the same ones (to round-off)",
+    ("scale = max(abs(ev).max(initial=0.0), 1e-300)",
+     "scale = max(abs(ev).max(initial=None), 1e-300)"):
+        "the initial value matters only for an empty matrix (no eigenvalues), and every "
+        "matrix a certificate checks has at least one row",
     ("tol_feas=tol, max_iter=400)", "tol_feas=tol, max_iter=401)"):
         "the solver's iteration cap moved by one: the two differ only for a solve that "
         "converges at exactly its 401st iteration, and the answer is checked independently "
@@ -487,8 +491,15 @@ def main(argv=None) -> int:
     sample_file = MUTANTS / "sample.json"
     first_pass = MUTANTS / "sample_results.first.json"
     if args.rerun_survivors:
-        named = json.loads((MUTANTS / "sample_results.json").read_text())
         if not first_pass.exists():
+            final = MUTANTS / "sample_results.json"
+            if final.exists():
+                named = json.loads(final.read_text())
+            else:  # a run cut short: the mutants it finished (a uniform sample of that size)
+                named = dict(json.loads(line) for line in
+                             (MUTANTS / "sample_results.partial.jsonl").read_text().splitlines())
+                smp = json.loads(sample_file.read_text())
+                sample_file.write_text(json.dumps({**smp, "run": len(named)}))
             first_pass.write_text(json.dumps(named))
         t0 = time.perf_counter()
         (MUTANTS / "sample_results.json").write_text(

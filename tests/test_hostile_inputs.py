@@ -711,6 +711,8 @@ case("design E_u matrix with an infinite entry", E_IN, "'E_u' should be a number
         "E_u", [[1e-6, float("inf")], [0.0, 1e-6]]))))
 case("design eps negative", E_IN, "'eps' should be a number >= 0")(
     lambda t, g: certify(t, forged(g, t, lambda a, m: m["settings"].__setitem__("eps", -1))))
+case("design without a variant", E_IN, "metadata has no 'variant'")(
+    lambda t, g: certify(t, forged(g, t, lambda a, m: m.pop("variant"))))
 case("design setting missing", E_IN, "design settings has no 'n_c'")(
     lambda t, g: certify(t, forged(g, t, lambda a, m: m["settings"].pop("n_c"))))
 case("design unknown setting", E_IN, "unknown design settings key(s) ['gain']")(

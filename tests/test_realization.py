@@ -161,6 +161,7 @@ def test_c_export_refuses_fixed_point_and_bad_names(paper, tmp_path):
     (-1.0, 8, -1.0, 6),                 # |M| = 1 is not < 2^0: one integer bit (rule above)
     (0.3, 16, round(0.3 * 2**15) / 2**15, 15),
     (5.0, 8, 5.0, 4),                   # |M| < 2^3: three integer bits, four fraction bits
+    (0.0, 8, 0.0, 7),                   # a zero matrix: no integer bit, all fraction bits
 ])
 def test_fixed_point_quantization_known_answers(value, word, stored, frac):
     q, f = rz.quantize(np.array([[value, 0.0]]), f"fixed{word}")

@@ -302,10 +302,13 @@ def rerun_survivors(named: dict[str, str], jobs: int) -> dict[str, str]:
                                  cwd=MUTANTS, env={**_ENV, "MUTANT_UNDER_TEST": name},
                                  capture_output=True, text=True, timeout=900)
         except subprocess.TimeoutExpired:
-            return name, "timeout"
+            # Whole files under mutmut's trampolines can be slow (the LMI tests take minutes):
+            # a timeout here says nothing about the mutant, so it stays not killed.
+            return name, named[name]
         return name, status_by_exit_code[out.returncode]
 
-    survivors = [n for n, st in named.items() if st in NOT_KILLED]
+    survivors = [n for n, st in named.items()  # equivalent ones are not scored: not run
+                 if st in NOT_KILLED and not equivalence_reason(mutant_diff(n))]
     with ThreadPoolExecutor(jobs) as pool:
         again = dict(pool.map(one, survivors))
     return {**named, **again}
@@ -365,6 +368,11 @@ def render(s: dict, equivalent: dict[str, str], diffs: dict[str, str]) -> tuple[
                             "no tests", "score"], rows)
     met = s["score"] >= s["target"]
     verdict = ("The target is met." if met else "**The target is not met.**")
+    if s.get("first_pass"):
+        verdict = ("The target is met by both passes." if s["first_pass"]["score"] >= s["target"]
+                   else "**The target is not met**: the second pass reaches it, but it is "
+                        "biased by the tests written against these mutants; the first "
+                        f"pass, the unbiased estimate, is {100 * s['first_pass']['score']:.1f} %.")
     n_surv, n_expl = len(s["survivors"]), len(s["explained"])
     survivor_summary = (f"{n_surv} mutants are not killed: {n_expl} are recorded as equivalent "
                         f"(reason beside each in `survivors.md`), {len(s['unexplained'])} are "
@@ -502,9 +510,13 @@ def main(argv=None) -> int:
                 sample_file.write_text(json.dumps({**smp, "run": len(named)}))
             first_pass.write_text(json.dumps(named))
         t0 = time.perf_counter()
+        current = MUTANTS / "sample_results.json"
+        now = json.loads((current if current.exists() else first_pass).read_text())
         (MUTANTS / "sample_results.json").write_text(
-            json.dumps(rerun_survivors(json.loads(first_pass.read_text()), args.max_children)))
-        (MUTANTS / "rerun_s.json").write_text(json.dumps(time.perf_counter() - t0))
+            json.dumps(rerun_survivors(now, args.max_children)))  # the survivors so far only
+        rerun = MUTANTS / "rerun_s.json"
+        before = json.loads(rerun.read_text()) if rerun.exists() else 0.0
+        rerun.write_text(json.dumps(before + time.perf_counter() - t0))
     elif not args.report_only:
         names = None
         if args.sample:

@@ -226,6 +226,7 @@ def test_every_failed_check_is_listed_in_the_verdict(equation, monkeypatch):
     cert = certify_dare(A, B, Q, R, S, P=P * (1 + 1e-3), sdp=False)
     assert cert.verdict.startswith("rejected: ")
     reasons = cert.verdict.removeprefix("rejected: ").split("; ")
-    assert len(reasons) >= 2
-    assert any("M(P) is not positive semidefinite" in r for r in reasons)
-    assert any("the dual certificate is not accurate" in r for r in reasons)
+    # measured: M(P) not PSD, the duality gap, the dual's accuracy, in that order
+    assert [r.split(" (")[0].split(" = ")[0] for r in reasons] == [
+        "M(P) is not positive semidefinite", "duality gap tr(W Res)/tr(P)",
+        "the dual certificate is not accurate"]

@@ -567,7 +567,11 @@ def main(argv=None) -> int:
         s["first_pass"] = {"killed": k1, "scored": n1, "score": k1 / n1 if n1 else 1.0,
                            "score_interval_95": wilson_interval(k1, n1),
                            "rerun_s": json.loads((MUTANTS / "rerun_s.json").read_text())}
-    s["planted"] = [] if args.no_replant else replant()
+    previous = (args.out or report_dir("mutation")) / "summary.json"
+    if args.no_replant and previous.exists():  # keep the last run's planted-bug table
+        s["planted"] = json.loads(previous.read_text()).get("planted", [])
+    else:
+        s["planted"] = [] if args.no_replant else replant()
     out = args.out or report_dir("mutation")
     report, survivors = render(s, equivalent, diffs)
     write_outputs(out, s, report)

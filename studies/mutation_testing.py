@@ -369,10 +369,15 @@ def render(s: dict, equivalent: dict[str, str], diffs: dict[str, str]) -> tuple[
     met = s["score"] >= s["target"]
     verdict = ("The target is met." if met else "**The target is not met.**")
     if s.get("first_pass"):
-        verdict = ("The target is met by both passes." if s["first_pass"]["score"] >= s["target"]
-                   else "**The target is not met**: the second pass reaches it, but it is "
-                        "biased by the tests written against these mutants; the first "
-                        f"pass, the unbiased estimate, is {100 * s['first_pass']['score']:.1f} %.")
+        first = 100 * s["first_pass"]["score"]
+        if s["first_pass"]["score"] >= s["target"]:
+            verdict = "The target is met by the first pass (and so by the second)."
+        elif met:
+            verdict = ("**The target is not met**: the second pass reaches it, but it is biased "
+                       "by the tests written against these mutants; the first pass, the "
+                       f"unbiased estimate, is {first:.1f} %.")
+        else:
+            verdict = f"**The target is not met** by either pass (first pass {first:.1f} %)."
     n_surv, n_expl = len(s["survivors"]), len(s["explained"])
     survivor_summary = (f"{n_surv} mutants are not killed: {n_expl} are recorded as equivalent "
                         f"(reason beside each in `survivors.md`), {len(s['unexplained'])} are "

@@ -237,6 +237,19 @@ def sample_names(names: list[str], size: int, seed: int) -> list[str]:
     return random.Random(seed).sample(sorted(names), min(size, len(names)))
 
 
+def _pytest_mutant(name: str, tests, timeout: float) -> str | None:
+    """One mutant's status from a fresh pytest process on `tests` (``-x``, with
+    ``MUTANT_UNDER_TEST`` set), or None if it ran out of `timeout` seconds."""
+    try:
+        out = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p",
+                              "no:cacheprovider", "-p", "no:randomly", *tests],
+                             cwd=MUTANTS, env={**_ENV, "MUTANT_UNDER_TEST": name},
+                             capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return None
+    return status_by_exit_code[out.returncode]
+
+
 def run_named(names: list[str], jobs: int) -> dict[str, str]:
     """Run the named mutants one by one, as mutmut does (``MUTANT_UNDER_TEST`` set, the tests
     that call the mutated function, fastest first, ``-x``), each in a fresh pytest process.
@@ -256,14 +269,7 @@ def run_named(names: list[str], jobs: int) -> dict[str, str]:
         if not tests:
             return name, "no tests"
         budget = 60.0 + 10.0 * sum(durations.get(t, 0.0) for t in tests)
-        try:
-            out = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p",
-                                  "no:cacheprovider", "-p", "no:randomly", *tests],
-                                 cwd=MUTANTS, env={**_ENV, "MUTANT_UNDER_TEST": name},
-                                 capture_output=True, text=True, timeout=budget)
-        except subprocess.TimeoutExpired:
-            return name, "timeout"
-        return name, status_by_exit_code[out.returncode]
+        return name, _pytest_mutant(name, tests, budget) or "timeout"
 
     done: dict[str, str] = {}
     partial = MUTANTS / "sample_results.partial.jsonl"  # kept up to date: a cut run still counts
@@ -296,16 +302,9 @@ def rerun_survivors(named: dict[str, str], jobs: int) -> dict[str, str]:
     def one(name: str) -> tuple[str, str]:
         mapped = tests_by.get(name.rsplit("__mutmut_", 1)[0], ())
         files = sorted({t.split("::")[0] for t in mapped}) or list(selection)
-        try:
-            out = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p",
-                                  "no:cacheprovider", "-p", "no:randomly", *files],
-                                 cwd=MUTANTS, env={**_ENV, "MUTANT_UNDER_TEST": name},
-                                 capture_output=True, text=True, timeout=900)
-        except subprocess.TimeoutExpired:
-            # Whole files under mutmut's trampolines can be slow (the LMI tests take minutes):
-            # a timeout here says nothing about the mutant, so it stays not killed.
-            return name, named[name]
-        return name, status_by_exit_code[out.returncode]
+        # Whole files under mutmut's trampolines can be slow (the LMI tests take minutes): a
+        # timeout here says nothing about the mutant, so it stays not killed.
+        return name, _pytest_mutant(name, files, 900.0) or named[name]
 
     survivors = [n for n, st in named.items()  # equivalent ones are not scored: not run
                  if st in NOT_KILLED and not equivalence_reason(mutant_diff(n))]

@@ -64,6 +64,12 @@ CASES = [
     ("mechanical F wrong rows",
      lambda: wb.mechanical_plant(np.eye(2), np.eye(2), np.eye(2), np.eye(3), 1e-3),
      wb.InputError, "F"),
+    ("mechanical plant without degrees of freedom",
+     lambda: wb.mechanical_plant(*[np.zeros((0, 0))] * 3, np.zeros((0, 1)), 1e-3),
+     wb.InputError, "at least one degree of freedom"),
+    ("mechanical plant without forces",
+     lambda: wb.mechanical_plant(np.eye(2), 0.1 * np.eye(2), np.eye(2), np.zeros((2, 0)), 1e-3),
+     wb.InputError, "F of shape (2, 0)"),
     # --- experiment ------------------------------------------------------------------------
     ("duration zero", lambda: wb.simulate_experiment(PLANT, duration=0.0), wb.InputError,
      "duration"),
@@ -87,6 +93,8 @@ CASES = [
     ("y Inf", _ident(y_acc=_inf(Y)), wb.InputError, "NaN or Inf"),
     ("length mismatch", _ident(y_acc=Y[:-5]), wb.InputError, "same number of samples"),
     ("u 3-D", _ident(u=U[:, :, None]), wb.InputError, "(N, channels)"),
+    ("y without channels", _ident(y_acc=Y[:, :0]), wb.InputError, "y_acc has no channels"),
+    ("u without channels", _ident(u=U[:, :0]), wb.InputError, "u has no channels"),
     ("u strings", _ident(u=[["a", "b"]] * 10), wb.InputError, "numeric"),
     ("ts zero in identify", _ident(ts=0.0), wb.InputError, "ts"),
     ("order zero", _ident(order=0), wb.InputError, "order"),
@@ -104,6 +112,14 @@ CASES = [
     ("record with no system in it", _ident(u=_NOISE_U, y_acc=_NOISE_Y, order=6, block_rows=7),
      wb.AssumptionError, "free response grows by"),
     # --- compliance ------------------------------------------------------------------------
+    ("compliance of a system without outputs",
+     lambda: wb.compliance_from_inertance(__import__("control").ss(
+         np.diag([0.5, 0.6]), np.eye(2), np.zeros((0, 2)), np.zeros((0, 2)), 1e-3)),
+     wb.InputError, "0 acceleration output(s)"),
+    ("compliance of a system without inputs",
+     lambda: wb.compliance_from_inertance(__import__("control").ss(
+         np.diag([0.5, 0.6]), np.zeros((2, 0)), np.eye(2), np.zeros((2, 0)), 1e-3)),
+     wb.InputError, "0 force input(s)"),
     ("unknown compliance method",
      lambda: wb.compliance_from_inertance(PLANT, method="magic"), wb.InputError,
      "method should be one of"),

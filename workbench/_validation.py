@@ -113,6 +113,9 @@ def as_signal(value, name: str, *, channels: int | None = None,
         arr = arr[:, None]
     if arr.ndim != 2:
         raise InputError(f"{name} should have shape (N, channels); got shape {arr.shape}.")
+    if arr.shape[1] == 0:
+        raise InputError(f"{name} has no channels (shape {arr.shape}); a signal needs at least "
+                         "one column, samples along the first axis.")
     if not np.all(np.isfinite(arr)):
         bad = int(np.count_nonzero(~np.isfinite(arr)))
         raise InputError(f"{name} contains {bad} NaN or Inf sample(s); clean the data first.")

@@ -625,6 +625,7 @@ def as_inertance_model(model) -> InertanceModel:
         With zero bias and initial state when built from a system.
     """
     if isinstance(model, InertanceModel):
+        _check_channels(model.B.shape[1], model.C_acc.shape[0])
         return model
     if isinstance(model, control.StateSpace):
         if not model.isdtime(strict=True):
@@ -636,8 +637,15 @@ def as_inertance_model(model) -> InertanceModel:
     else:
         raise InputError("expected an InertanceModel, a Plant or a discrete-time "
                          f"control.StateSpace; got {type(model).__name__}.")
+    _check_channels(np.shape(B)[1], np.shape(C)[0])
     return InertanceModel(A=A, B=B, C_acc=C, D_acc=D, v=np.zeros(C.shape[0]),
                           x0=np.zeros(A.shape[0]), ts=ts, singular_values=np.zeros(0))
+
+
+def _check_channels(m: int, p: int) -> None:
+    if m == 0 or p == 0:
+        raise InputError(f"the inertance has {m} force input(s) and {p} acceleration output(s); "
+                         "the method needs at least one of each.")
 
 
 def markov_parameters(system, n: int) -> np.ndarray:

@@ -25,7 +25,7 @@ import scipy.signal
 
 from ._results import Result
 from ._validation import as_matrix, as_positive_scalar
-from .errors import AssumptionError
+from .errors import AssumptionError, InputError
 
 __all__ = ["Plant", "mechanical_plant", "two_mass_plant", "chain_plant", "perturbed_plant"]
 
@@ -173,6 +173,9 @@ def mechanical_plant(M, C, K, F, ts: float, *, parameters: dict | None = None) -
     C = as_matrix(C, "C", shape=(q, q))
     K = as_matrix(K, "K", shape=(q, q))
     F = as_matrix(F, "F", shape=(q, None))
+    if q == 0 or F.shape[1] == 0:
+        raise InputError(f"a mechanical plant needs at least one degree of freedom and one force; "
+                         f"got M of shape {M.shape} and F of shape {F.shape}.")
     ts = as_positive_scalar(ts, "ts")
     if not np.allclose(M, M.T, rtol=1e-12, atol=0.0):
         raise AssumptionError("M symmetric", "Mass matrix M should be symmetric.")

@@ -103,6 +103,9 @@ CASES = [
      "block_rows"),
     ("too few samples", _ident(u=U[:50], y_acc=Y[:50]), wb.InputError, "too few"),
     ("constant input", _ident(u=np.ones_like(U)), wb.InputError, "constant channel"),
+    # std of 0.1 repeated is 2.8e-17, not 0: the check compares the samples themselves
+    ("constant input of 0.1", _ident(u=np.column_stack([U[:, 0], np.full(len(U), 0.1)])),
+     wb.InputError, "u[:, 1] = 0.1 throughout"),
     ("block rows one", _ident(block_rows=1), wb.InputError, "block_rows"),
     ("order above the data rank", _ident(order=18, block_rows=10), wb.NumericalError,
      "support fewer"),

@@ -122,12 +122,18 @@ def test_gram_factor_is_the_qr_factor(monkeypatch, small):
 
 
 @pytest.mark.parametrize("n_samples, c, rows", [(300, 1, 2), (700, 2, 40), (400, 5, 14)])
-@pytest.mark.parametrize("small", [True, False])
-def test_lagged_gram_is_the_centered_hankel_product(monkeypatch, n_samples, c, rows, small):
+@pytest.mark.parametrize("small", [True, False], ids=["first row by one product",
+                                                     "first row lag by lag"])
+@pytest.mark.parametrize("small_gram", [True, False], ids=["diagonal sums at once",
+                                                           "block row by block row"])
+def test_lagged_gram_is_the_centered_hankel_product(monkeypatch, n_samples, c, rows, small,
+                                                    small_gram):
     from workbench import identification as ident
 
     if not small:
         monkeypatch.setattr(ident, "SMALL_HANKEL", 0)
+    if not small_gram:
+        monkeypatch.setattr(ident, "SMALL_GRAM", 0)
     z = np.random.default_rng(c).standard_normal((n_samples, c)) + 3.0  # off-centre windows
     cols = n_samples - rows + 1
     H = np.vstack([z[i:i + cols].T for i in range(rows)])  # block row i: z(i .. i + cols - 1)ᵀ
@@ -135,6 +141,12 @@ def test_lagged_gram_is_the_centered_hankel_product(monkeypatch, n_samples, c, r
     # measured 4e-16 to 1.4e-15 relative (N up to 20000, c up to 30)
     assert_allclose(ident._lagged_gram(z, rows, cols), H @ H.T, rtol=0,
                     atol=1e-13 * np.abs(H @ H.T).max())
+    if c > 1:  # rows in the Hankel order [U_f; U_p; Y_p; Y_f], the first c // 2 channels forces
+        order = ident._hankel_order(c // 2, c - c // 2, rows // 2)
+        assert sorted(order) == list(range(rows * c)) and order[0] == (rows // 2) * c
+        assert_allclose(ident._lagged_gram(z, rows, cols, inputs=c // 2),
+                        (H @ H.T)[np.ix_(order, order)], rtol=0,
+                        atol=1e-13 * np.abs(H @ H.T).max())
 
 
 def test_gram_route_is_refused_on_noise_free_records(id_data):

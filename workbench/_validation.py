@@ -59,8 +59,9 @@ def as_real_array(value, name: str, what: str = "a numeric array") -> np.ndarray
         raise InputError(f"{name} should be {what}; got {type(value).__name__} of dtype "
                          f"{raw.dtype}.")
     arr = raw.astype(float, copy=False)
-    finite = np.isfinite(arr)
-    big = np.abs(arr[finite])
+    if not arr.size or np.max(np.abs(arr)) <= MAX_ABS:  # False with a NaN: then look closer
+        return arr
+    big = np.abs(arr[np.isfinite(arr)])
     if big.size and big.max() > MAX_ABS:
         raise InputError(f"{name} has entries of magnitude up to {big.max():.3g}; expected at "
                          f"most {MAX_ABS:g} (their squares would overflow). Rescale the units.")

@@ -22,6 +22,7 @@ doi:10.1016/0005-1098(94)90229-1
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -163,9 +164,7 @@ def _gram_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray | None:
     z = np.hstack([u, y])
     z = z - z.mean(axis=0)  # the Hankel rows are centered anyway; this keeps the sums small
     rows, cols = 2 * s, z.shape[0] - 2 * s + 1
-    gram = _lagged_gram(z, rows, cols)
-    order = _hankel_order(u.shape[1], y.shape[1], s)
-    gram = gram[np.ix_(order, order)] / cols
+    gram = _lagged_gram(z, rows, cols, inputs=u.shape[1]) / cols
     R, info = scipy.linalg.lapack.dpotrf(gram, lower=0, clean=1)
     if info != 0:  # not numerically positive definite
         return None
@@ -175,35 +174,82 @@ def _gram_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray | None:
     return R
 
 
-def _lagged_gram(z: np.ndarray, rows: int, cols: int) -> np.ndarray:
+def _lagged_gram(z: np.ndarray, rows: int, cols: int, *, inputs: int | None = None) -> np.ndarray:
     """``H Hᵀ`` of the centered `rows`-block Hankel matrix of z, from its lagged products.
 
     O(N c² rows) operations: the first block row ``G[0, d] = Σ_{t<cols} z(t) z(t + d)ᵀ`` (one
     product with the Hankel matrix when it is small, one per lag otherwise, so that a long
     record never builds it), then along each block diagonal the window slides by one sample,
-    ``G[i, j] = G[i − 1, j − 1] + z(i − 1 + cols) z(j − 1 + cols)ᵀ − z(i − 1) z(j − 1)ᵀ``:
-    one slice update per block row.  Block (i, j) is in rows i·c … of the result.
+    ``G[i, i + d] = G[i − 1, i − 1 + d] + P[i − 1, i − 1 + d]`` with
+    ``P[l, k] = z(l + cols) z(k + cols)ᵀ − z(l) z(k)ᵀ``.  A small Gram matrix (at most
+    :data:`SMALL_GRAM` rows) takes those sums as one cumulative sum over the block diagonals
+    (gathered and scattered with cached indices, :func:`_diagonal_indices`); a larger one one
+    slice update per block row.  Block (i, j) is in rows i·c … of the result; with `inputs`
+    (the first `inputs` columns of z are forces), the rows are in the order
+    [U_f; U_p; Y_p; Y_f] of :func:`_hankel_order` instead.
     """
     c = z.shape[1]
     n = rows * c
-    G = np.empty((n, n))
     if n * cols <= SMALL_HANKEL:
         W = np.lib.stride_tricks.sliding_window_view(z, cols, axis=0).reshape(n, cols)
-        G[:c] = W[:c] @ W.T
+        first = W[:c] @ W.T
     else:
         head = z[:cols].T
-        for d in range(rows):
-            G[:c, d * c:(d + 1) * c] = head @ z[d:d + cols]
+        first = np.hstack([head @ z[d:d + cols] for d in range(rows)])
     a, b = z[cols:cols + rows - 1].ravel(), z[:rows - 1].ravel()
     P = np.outer(a, a) - np.outer(b, b)  # block (l, k): z(l + cols) z(k + cols)ᵀ − z(l) z(k)ᵀ
-    for i in range(1, rows):  # the upper block triangle, one block row at a time
-        r, q = i * c, (i - 1) * c
-        G[r:r + c, r:] = G[q:r, q:n - c] + P[q:r, q:]
-    G = np.triu(G) + np.triu(G, 1).T
+    order = None if inputs is None else _hankel_order(inputs, c - inputs, rows // 2)
+    if n <= SMALL_GRAM:
+        skew, full = _diagonal_indices(rows, c, inputs)
+        V = np.empty((rows, rows * c * c))  # V[i, (d, α, β)] = G[i, i + d][α, β]
+        V[0] = first.reshape(c, rows, c).transpose(1, 0, 2).ravel()
+        np.cumsum(np.append(P.ravel(), 0.0).take(skew), axis=0, out=V[1:])
+        V[1:] += V[0]
+        G = V.ravel().take(full)
+    else:
+        G = np.empty((n, n))
+        G[:c] = first
+        for i in range(1, rows):  # the upper block triangle, one block row at a time
+            r, q = i * c, (i - 1) * c
+            G[r:r + c, r:] = G[q:r, q:n - c] + P[q:r, q:]
+        G = np.triu(G) + np.triu(G, 1).T
+        if order is not None:
+            G = G[np.ix_(order, order)]
     # Center every Hankel row: subtract the product of the window means.
     csum = np.vstack([np.zeros(c), np.cumsum(z, axis=0)])
     mu = ((csum[cols:cols + rows] - csum[:rows]) / cols).reshape(-1)  # window means
+    if order is not None:
+        mu = mu[order]
     return G - cols * np.outer(mu, mu)
+
+
+#: Gram matrices of at most this many rows are summed along their block diagonals at once
+#: (:func:`_lagged_gram`); the cached indices take 16 n² bytes.
+SMALL_GRAM = 400
+
+
+@functools.lru_cache(maxsize=8)
+def _diagonal_indices(rows: int, c: int, inputs: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices for :func:`_lagged_gram`'s small route.
+
+    ``skew`` gathers P's block (k, k + d) into row k, column (d, α, β) of a (rows − 1, rows c²)
+    array, pointing past P's end (at an appended zero) where k + d > rows − 2; ``full`` gathers
+    the symmetric Gram matrix from ``V[i, (d, α, β)] = G[i, i + d][α, β]``, block (j, i) below
+    the diagonal being block (i, j) transposed; its rows and columns in the Hankel order of
+    :func:`_hankel_order` when `inputs` is given.
+    """
+    r1 = rows - 1
+    k, d, al, be = np.ogrid[:r1, :rows, :c, :c]
+    skew = np.where(k + d < r1, (k * c + al) * (r1 * c) + (k + d) * c + be, (r1 * c) ** 2)
+    i, al, j, be = np.ogrid[:rows, :c, :rows, :c]
+    upper = i <= j
+    full = ((np.minimum(i, j) * rows + np.abs(j - i)) * c + np.where(upper, al, be)) * c \
+        + np.where(upper, be, al)
+    full = full.reshape(rows * c, rows * c)
+    if inputs is not None:
+        order = _hankel_order(inputs, c - inputs, rows // 2)
+        full = full[np.ix_(order, order)]
+    return skew.reshape(r1, rows * c * c), full
 
 
 def _qr_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray:
@@ -535,9 +581,11 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
         raise InputError(f"order {order} needs block_rows * p > order; got block_rows={s}, p={p}. "
                          f"Increase block_rows to at least {order // p + 1}.")
     _check_record_length(u, y, s)
-    if np.any(np.std(u, axis=0) == 0):
-        raise InputError("u has a constant channel; the input must excite the system "
-                         "(white noise, as in Sec. 5).")
+    constant = np.flatnonzero(np.all(u == u[0], axis=0))  # (std == 0 misses 0.1, 0.1, …)
+    if constant.size:
+        held = ", ".join(f"u[:, {j}] = {u[0, j]:.6g}" for j in constant)
+        raise InputError(f"u has a constant channel ({held} throughout); the input must excite "
+                         "the system (white noise, as in Sec. 5).")
 
     _check_identification_memory(n_samples, m, p, s, order)
     L32 = _projected_factor(u, y, s)
@@ -567,9 +615,11 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
             "(suggest_order) or check the record.")
 
     fit_out = fit_output_parameters(A, C, u, y, estimate_bias=estimate_bias)
-    bad = [k for k, val in (("A", A), ("C_acc", C), *fit_out.items())
-           if isinstance(val, np.ndarray) and not np.all(np.isfinite(val))]
-    if bad:
+    arrays = [(k, val) for k, val in (("A", A), ("C_acc", C), *fit_out.items())
+              if isinstance(val, np.ndarray)]
+    finite = np.isfinite(np.concatenate([val.ravel() for _, val in arrays]))
+    if not finite.all():
+        bad = [k for k, val in arrays if not np.all(np.isfinite(val))]
         raise NumericalError(f"the identified model has non-finite entries in {bad}: the data "
                              "overflow double precision or do not determine the model; rescale "
                              "the units or check the record.")

@@ -209,11 +209,36 @@ _ENV = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
 
 def all_mutant_names() -> list[str]:
     """Every mutant's name, from the generated mutants' ``*.meta`` files.  When there are none
-    yet, a run whose only mutant pattern matches nothing makes mutmut generate them (it then
-    stops on "nothing matches"; its test statistics are collected again by the real run)."""
-    if not list(MUTANTS.glob("workbench/**/*.py.meta")):
-        _generate()
+    yet, or they were generated from other sources or tests than the ones in the repository
+    now (:func:`fingerprint`), ``mutants/`` is removed and a run whose only mutant pattern
+    matches nothing makes mutmut generate them again (it then stops on "nothing matches"; its
+    test statistics are collected again by the real run)."""
+    import shutil
+
+    stamp = MUTANTS / "fingerprint.json"
+    if (list(MUTANTS.glob("workbench/**/*.py.meta")) and stamp.exists()
+            and json.loads(stamp.read_text()) == fingerprint()):
+        return sorted(name for st in read_results().values() for name in st)
+    if MUTANTS.exists():  # stale: mutants of other code, or statistics of other tests
+        shutil.rmtree(MUTANTS)
+    _generate()
+    stamp.write_text(json.dumps(fingerprint()))
     return sorted(name for st in read_results().values() for name in st)
+
+
+def fingerprint() -> dict[str, str]:
+    """SHA-256 of every file the mutants and their test statistics depend on: the mutated
+    modules, everything under ``tests/`` (golden files too) and the ``[tool.mutmut]``
+    configuration."""
+    import hashlib
+
+    cfg = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]
+    tests = (str(p.relative_to(REPO_ROOT)) for p in (REPO_ROOT / "tests").rglob("*")
+             if p.is_file() and "__pycache__" not in p.parts)
+    paths = sorted({*cfg["only_mutate"], *tests})
+    out = {p: hashlib.sha256((REPO_ROOT / p).read_bytes()).hexdigest() for p in paths}
+    out["[tool.mutmut]"] = hashlib.sha256(json.dumps(cfg, sort_keys=True).encode()).hexdigest()
+    return out
 
 
 def _generate_stats() -> None:

@@ -3,6 +3,7 @@
 import ctypes
 import shutil
 import subprocess
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -31,6 +32,62 @@ def test_float32_breaks_the_shift_form_and_not_the_delta_form(paper):
     delta32 = rz.loop_radius(plant, rz.implement(d, "delta", "float32"))
     assert shift32 > 1.0  # measured 1 + 9.6e-9: float32 rounds the slow poles onto z = 1
     assert delta32 < 1.0 and delta32 == pytest.approx(exact, abs=1e-9)
+
+
+@pytest.mark.parametrize("form", ["observer", "observer-delta"])
+def test_observer_forms_are_the_same_controller(paper, form):
+    plant, d = paper
+    impl = rz.implement(d, form, "float64")
+    assert impl.feedback and impl.n_y == 2 and impl.n_r == 2
+    assert impl.B.shape == (impl.n_states, 2 + 2 + 2)  # [y; r; u fed back]
+    # the estimator-regulator structure before the change of basis: A + B_u C is the collapsed
+    # controller (with G_bp) of implementation_system, exactly up to round-off
+    A, B, C = rz._observer_form(d)
+    sys = rz.implementation_system(d)
+    np.testing.assert_allclose(A + B[:, 4:] @ C, sys.A, rtol=0, atol=1e-12 * np.abs(sys.A).max())
+    np.testing.assert_allclose(B[:, :4], sys.B, rtol=0, atol=0)
+    # after the balancing basis: same transfer function (Markov parameters, measured 4.4e-11
+    # of the largest: the basis has condition number ~3e3 and the poles sit at 1 − 2.5e-9)
+    Ak, Bk, Ck = impl.shift_matrices()
+    M_impl = [Ck @ np.linalg.matrix_power(Ak, k) @ Bk for k in range(40)]
+    M_sys = [sys.C @ np.linalg.matrix_power(sys.A, k) @ sys.B for k in range(40)]
+    scale = max(np.abs(M).max() for M in M_sys)
+    assert max(np.abs(a - b).max() for a, b in zip(M_impl, M_sys, strict=True)) < 1e-9 * scale
+    assert rz.loop_radius(plant, impl) == pytest.approx(
+        rz.loop_radius(plant, rz.implement(d, "as-designed", "float64")), abs=1e-12)
+
+
+def test_observer_delta_form_tracks_in_float32_where_the_collapsed_forms_drift():
+    # the paper's design on the identified model (the study's): 5 s of its commands, float32
+    # against the float64 ideal. Measured: observer-delta 1.2e-5 m and 0.17 N at most;
+    # delta (collapsed A_c, modal basis) 1.9e-2 m and 4.2 N; observer (shift) unstable.
+    plant = wb.two_mass_plant()
+    data = wb.simulate_experiment(plant, duration=20.0, seed=1)
+    model = wb.identify_inertance(data.u, data.y_acc, plant.ts, 4)
+    d = wb.design_lqg(model, wb.compliance_from_inertance(model))
+    n = 5000
+    t = np.arange(n) * plant.ts
+    r = wb.simulation.command_signal(wb.PAPER_COMMANDS, t)
+    v = np.tile(wb.PAPER_BIAS, (n, 1))
+    ideal = rz.simulate_implementation(plant, rz.implement(d, "as-designed", "float64"), r, v,
+                                       exact_order=False)
+    dev = {}
+    for form in ("observer-delta", "delta"):
+        run = rz.simulate_implementation(plant, rz.implement(d, form, "float32"), r, v,
+                                         exact_order=False)
+        dev[form] = (np.abs(run["y_pos"] - ideal["y_pos"]).max(),
+                     np.abs(run["u"] - ideal["u"]).max())
+    assert dev["observer-delta"][0] < 1e-4 and dev["observer-delta"][1] < 1.0
+    assert dev["delta"][0] > 300 * dev["observer-delta"][0]
+    assert rz.loop_radius(plant, rz.implement(d, "observer", "float32")) > 1.0
+    assert rz.loop_radius(plant, rz.implement(d, "observer-delta", "float32")) < 1.0
+
+
+def test_observer_forms_need_an_lqg_design():
+    plant = wb.two_mass_plant()
+    d = wb.design_lqg(plant)
+    with pytest.raises(wb.InputError, match="the observer forms need an LQG design"):
+        rz._observer_form(SimpleNamespace(problem=d.problem, K=d.K, L=d.L, G_bp=d.G_bp))
 
 
 def test_implementation_keeps_the_controller_and_gbp(paper):
@@ -93,7 +150,8 @@ def _c_step(lib, ctype, p, m, name="wb_controller"):
 @pytest.mark.parametrize("form, dtype, ctype", [
     ("delta", "float64", ctypes.c_double), ("delta", "float32", ctypes.c_float),
     ("as-designed", "float32", ctypes.c_float),
-    ("delta-compensated", "float32", ctypes.c_float)])
+    ("delta-compensated", "float32", ctypes.c_float),
+    ("observer-delta", "float32", ctypes.c_float), ("observer", "float64", ctypes.c_double)])
 def test_generated_c_equals_the_python_implementation(paper, tmp_path, form, dtype, ctype):
     plant, d = paper
     res = codegen.export_c(d, tmp_path, form=form, dtype=dtype, provenance="test")

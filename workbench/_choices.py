@@ -20,4 +20,5 @@ DEFAULT_ORDER = 4
 DEFAULT_COMPLIANCE_TOL = 0.1
 
 #: Controller realizations of workbench.realization (and ``workbench export-c --form``).
-FORMS = ("as-designed", "balanced", "modal", "delta", "delta-compensated")
+FORMS = ("as-designed", "balanced", "modal", "delta", "delta-compensated", "observer",
+         "observer-delta")

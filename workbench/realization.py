@@ -25,6 +25,13 @@ strictly proper like (4.1).  Forms (:data:`FORMS`):
   drops).  At t_s = 1 ms the increment Δ(…) is 1e-3 to 1e-9 of x, so a float32 addition keeps
   only the first few bits of it: the coefficients are right, but the slow modes integrate the
   dropped bits.  Compensation costs four operations and one word per state.
+- ``"observer"`` and ``"observer-delta"`` (LQG designs): the estimator–regulator structure the
+  design was built in, kept instead of being collapsed into A_c: ``u = K x_c`` is computed
+  first and fed back, ``x_c⁺ = (𝒜 − L𝒞) x_c + (ℬ − L𝒟) u + L [ỹ; r]`` (shift, or delta on
+  the same basis).  The collapsed ``A_c = 𝒜 + ℬK − L(𝒞 + 𝒟K)`` of a high-gain design sums
+  large terms (``ℬK``) into entries whose rounding then moves the model's slow dynamics;
+  kept apart, ``𝒜 − L𝒞`` carries the model and the gain K multiplies the state separately.
+  Costs 2 n m operations per step (the products with u).
 
 At t_s = 1 ms every pole of the controller is within 1e-2 of z = 1: in the shift form those
 poles are carried by the last digits of entries close to 1 (a float32 coefficient keeps 24
@@ -84,14 +91,26 @@ def _modal_basis(A) -> np.ndarray:
     return T * balancing_scales_of(Ab)[None, :]
 
 
-def _balanced_basis(A, B, C) -> np.ndarray:
+#: Relative floor (of each Gramian's mean eigenvalue) added to the Gramians that choose the
+#: observer forms' basis: a non-minimal controller's are singular, and with modes at 1 − 1e-9
+#: they are computed only to about 1e-9 of their trace; floored, they give a well-conditioned
+#: basis in which the states' sizes match their effect on u (the realization is the same
+#: controller whatever the floor: a similarity).
+OBSERVER_GRAMIAN_FLOOR = 1e-6
+
+
+def _balanced_basis(A, B, C, *, floor: float = 0.0, form: str = "balanced") -> np.ndarray:
     if not max(abs(np.linalg.eigvals(A))) < 1:
-        raise AssumptionError("stable controller", "the balanced form needs a stable "
+        raise AssumptionError("stable controller", f"the {form} form needs a stable "
                               "controller (its Gramians); use another form.")
     Wc, Wo = solve_stein(A, B @ B.T), solve_stein(A.T, C.T @ C)
+    Wc, Wo = (Wc + Wc.T) / 2, (Wo + Wo.T) / 2
+    n = A.shape[0]
+    if floor:
+        Wc, Wo = (W + floor * np.trace(W) / n * np.eye(n) for W in (Wc, Wo))
     try:
-        Lc = np.linalg.cholesky((Wc + Wc.T) / 2)
-        Lo = np.linalg.cholesky((Wo + Wo.T) / 2)
+        Lc = np.linalg.cholesky(Wc)
+        Lo = np.linalg.cholesky(Wo)
     except np.linalg.LinAlgError:
         raise AssumptionError("minimal controller", "the controller's Gramians are not "
                               "positive definite (a mode is uncontrollable or unobservable); "
@@ -148,6 +167,10 @@ class Implementation(Result):
     ts : float
     n_y, n_r : int
         Accelerometer and command inputs.
+    feedback : bool
+        The observer forms: B's last ``C.shape[0]`` columns multiply the controller's own
+        output ``u = C x`` of the current state (computed before the update, in the order of
+        the output), after the ``n_y + n_r`` input columns.
     """
 
     form: str
@@ -160,6 +183,7 @@ class Implementation(Result):
     n_y: int
     n_r: int
     frac_bits: dict = field(default_factory=dict)
+    feedback: bool = False
 
     @property
     def n_states(self) -> int:
@@ -168,11 +192,16 @@ class Implementation(Result):
     def shift_matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C) of the shift form that the stored coefficients represent exactly
         (``I + Δ A_δ``, ``Δ B_δ`` for the delta form, evaluated in float64: Δ is a power of
-        two, so ``Δ A_δ`` is exact and only the sum with I rounds, at 1e-16)."""
+        two, so ``Δ A_δ`` is exact and only the sum with I rounds, at 1e-16; with the output
+        fed back, ``A + B_u C`` in float64)."""
+        A, B = self.A, self.B
+        if self.feedback:  # u = C x fed back: A + B_u C, and B without the u columns
+            n_in = self.n_y + self.n_r
+            A, B = A + B[:, n_in:] @ self.C, B[:, :n_in]
         if self.delta is None:
-            return self.A, self.B, self.C
+            return A, B, self.C
         n = self.n_states
-        return np.eye(n) + self.delta * self.A, self.delta * self.B, self.C
+        return np.eye(n) + self.delta * A, self.delta * B, self.C
 
     @property
     def compensated(self) -> bool:
@@ -218,25 +247,52 @@ def implement(design, form: str = "as-designed", dtype: str = "float64") -> Impl
     A, B, C = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C))
     ts = float(sys.dt)
     p = design.G_bp.ninputs
-    if form == "balanced":
+    feedback = form in ("observer", "observer-delta")
+    if feedback:
+        A, B, C = _observer_form(design)
+        n_in = B.shape[1] - C.shape[0]
+        T = _balanced_basis(A + B[:, n_in:] @ C, B[:, :n_in], C,
+                            floor=OBSERVER_GRAMIAN_FLOOR, form=form)
+    elif form == "balanced":
         T = _balanced_basis(A, B, C)
     elif form in ("modal", "delta", "delta-compensated"):
         T = _modal_basis(A)
     else:
         T = np.eye(A.shape[0])
-    if form != "as-designed":
-        A, B, C = np.linalg.solve(T, A @ T), np.linalg.solve(T, B), C @ T
     delta = None
-    if form in ("delta", "delta-compensated"):
+    if form in ("delta", "delta-compensated", "observer-delta"):
+        # A − I in the design's basis, before the change of basis: its entries near 1 subtract
+        # exactly there, while T⁻¹AT − I would keep only the digits of T⁻¹AT beyond 1
         delta = float(2.0 ** np.round(np.log2(ts)))
         A, B = (A - np.eye(A.shape[0])) / delta, B / delta
+    if form != "as-designed":
+        A, B, C = np.linalg.solve(T, A @ T), np.linalg.solve(T, B), C @ T
     mats, frac = {}, {}
     for name, M in (("A", A), ("B", B), ("C", C)):
         mats[name], f = quantize(M, dtype)
         if f is not None:
             frac[name] = f
-    return Implementation(form, dtype, mats["A"], mats["B"], mats["C"], delta, ts, p,
-                          B.shape[1] - p, frac)
+    n_r = B.shape[1] - p - (C.shape[0] if feedback else 0)
+    return Implementation(form, dtype, mats["A"], mats["B"], mats["C"], delta, ts, p, n_r, frac,
+                          feedback)
+
+
+def _observer_form(design) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, [B_in, B_u], C) of the observer forms: G_bp, then ``x_c⁺ = (𝒜 − L𝒞) x_c +
+    (ℬ − L𝒟) u + L [ỹ; r]``, ``u = K x_c``; A + B_u C is :func:`implementation_system`'s A."""
+    from .synthesis import LQGDesign
+
+    if not isinstance(design, LQGDesign):
+        raise InputError(f"the observer forms need an LQG design (its gains K and L); got "
+                         f"{type(design).__name__}. Use another form.")
+    prob, K, L, g = design.problem, design.K, design.L, design.G_bp
+    Ab, Bb, Cb, Db = (np.asarray(M, dtype=float) for M in (g.A, g.B, g.C, g.D))
+    p, nb, nc, m = Bb.shape[1], Ab.shape[0], prob.A.shape[0], K.shape[0]
+    Ly, Lr = L[:, :p], L[:, p:]
+    A = np.block([[Ab, np.zeros((nb, nc))], [Ly @ Cb, prob.A - L @ prob.C]])
+    B = np.block([[Bb, np.zeros((nb, Lr.shape[1])), np.zeros((nb, m))],
+                  [Ly @ Db, Lr, prob.B - L @ prob.D]])
+    return A, B, np.hstack([np.zeros((m, nb)), K])
 
 
 def loop_matrix(plant, impl: Implementation) -> np.ndarray:
@@ -279,16 +335,20 @@ def stability_margin(plant, impl: Implementation, *, seed: int = 0, trials: int 
     Ak, Bk, Ck = impl.A, impl.B, impl.C
     d = 1.0 if impl.delta is None else impl.delta  # effective A, B_y = I + d A_δ, d B_δ
     Bky = d * Bk[:, :impl.n_y]
+    n_in = impl.n_y + impl.n_r
+    # the fed-back output's columns (observer forms), else zero
+    Bku = d * Bk[:, n_in:] if impl.feedback else np.zeros((Ak.shape[0], Ck.shape[0]))
     B_p, C_p, D_p = plant.B, plant.C_acc, plant.D_acc
     best = np.inf
     for k in range(lam.size):
         w, v = W[k, :], V[:, k]
         wp, wc, vp, vc = w[:n_p], w[n_p:], v[:n_p], v[n_p:]
-        # dλ = w dA_cl v, with A_cl = [[A_p, B_p C], [B_y C_p, A + B_y D_p C]]
+        # dλ = w dA_cl v, with A_cl = [[A_p, B_p C], [B_y C_p, A + B_u C + B_y D_p C]]
         sA = d * np.abs(np.outer(wc, vc)) * np.abs(Ak)
         sB = d * np.abs(np.outer(wc, C_p @ vp + D_p @ (Ck @ vc))) * np.abs(Bk[:, :impl.n_y])
-        sC = np.abs(np.outer(wp @ B_p + wc @ Bky @ D_p, vc)) * np.abs(Ck)
-        total = sA.sum() + sB.sum() + sC.sum()
+        sBu = np.abs(np.outer(wc, Ck @ vc)) * np.abs(Bku)
+        sC = np.abs(np.outer(wp @ B_p + wc @ (Bky @ D_p + Bku), vc)) * np.abs(Ck)
+        total = sA.sum() + sB.sum() + sBu.sum() + sC.sum()
         slack = 1.0 - abs(lam[k])
         if slack <= 0:  # unstable as stored: no perturbation is tolerated
             best = 0.0
@@ -303,7 +363,7 @@ def stability_margin(plant, impl: Implementation, *, seed: int = 0, trials: int 
             sA, sB, sC = (rng.choice([-1.0, 1.0], size=M.shape) for M in (Ak, Bk, Ck))
             q = Implementation(impl.form, "float64", Ak * (1 + scale * sA),
                                Bk * (1 + scale * sB), Ck * (1 + scale * sC), impl.delta,
-                               impl.ts, impl.n_y, impl.n_r)
+                               impl.ts, impl.n_y, impl.n_r, feedback=impl.feedback)
             radii.append(loop_radius(plant, q))
         return max(radii)
 
@@ -330,6 +390,7 @@ class _Stepper:
         self.x: np.ndarray = np.zeros(impl.n_states, dtype=t)
         self.c: np.ndarray = np.zeros(impl.n_states, dtype=t)  # Kahan (delta-compensated)
         self.compensated = impl.compensated
+        self.feedback = impl.feedback
         self.zero_x: np.ndarray = np.zeros(impl.n_states, dtype=t)
         self.zero_u: np.ndarray = np.zeros(self.C.shape[0], dtype=t)
 
@@ -341,6 +402,8 @@ class _Stepper:
 
     def update(self, inp) -> None:
         inp = np.asarray(inp).astype(self.t)
+        if self.feedback:  # u = C x of the current state, summed as the output is
+            inp = np.concatenate([inp, self.output()])
         acc = self.zero_x.copy()
         for j in range(self.x.size):
             acc = acc + self.A[:, j] * self.x[j]
@@ -349,7 +412,10 @@ class _Stepper:
         self._add(acc)
 
     def update_fast(self, inp) -> None:
-        self._add(np.dot(self.A, self.x) + np.dot(self.B, np.asarray(inp).astype(self.t)))
+        inp = np.asarray(inp).astype(self.t)
+        if self.feedback:
+            inp = np.concatenate([inp, np.dot(self.C, self.x)])
+        self._add(np.dot(self.A, self.x) + np.dot(self.B, inp))
 
     def _add(self, acc) -> None:
         if self.delta is None:

@@ -33,6 +33,7 @@ import numpy as np  # noqa: E402
 
 import workbench as wb  # noqa: E402
 from workbench import codegen  # noqa: E402
+from workbench import fixed_point as fx  # noqa: E402
 from workbench import realization as rz  # noqa: E402
 from workbench.reporting import environment, markdown_table, save_figure  # noqa: E402
 
@@ -54,12 +55,20 @@ class Scenario:
     lmi: bool = True
     timing_steps: int = 2_000_000
     agreement_steps: int = 1_000_000  # delta form; the other forms 20 000
+    fixed_s: float = 60.0  # integer-emulated runs (numpy int64; about 6 s per simulated minute)
+    fixed_words: tuple = (16, 20, 24, 28)
+    fixed_forms: tuple = ("delta", "delta-compensated", "observer-delta")
 
 
 QUICK = dict(long_s=20.0, steady_window_s=5.0, word_lengths=(16, 24, 32, 48), lmi=False,
-             timing_steps=100_000, agreement_steps=20_000)
+             timing_steps=100_000, agreement_steps=20_000, fixed_s=5.0, fixed_words=(20, 28),
+             fixed_forms=("delta", "observer-delta"))
 
 NUMBER_FORMATS = ("float64", "float32")
+#: Forms run for one hour (the paper design); balanced is not available for it.
+LONG_RUN_FORMS = ("as-designed", "modal", "delta", "delta-compensated", "observer-delta")
+#: The issue's bound on the float32 tracking RMS against the float64 ideal (points).
+TRACKING_TOLERANCE_POINTS = 0.05
 
 
 def _designs(sc, model, comp, ts):
@@ -107,8 +116,9 @@ def _long_run(sc, plant, d, form, dtype):
     win = t >= t[-1] + ts - sc.steady_window_s - 1e-12
     err = run["y_pos"][win] - r[win]
     amp = np.array([c.amplitude for c in wb.PAPER_COMMANDS])
-    return {"y_pos": run["y_pos"], "rms_relative": (np.sqrt(np.mean(err ** 2, axis=0)) / amp)
-            .tolist(), "run_s": time.perf_counter() - t0}
+    return {"y_pos": run["y_pos"], "u": run["u"],
+            "rms_relative": (np.sqrt(np.mean(err ** 2, axis=0)) / amp).tolist(),
+            "run_s": time.perf_counter() - t0}
 
 
 HARNESS = """#define _POSIX_C_SOURCE 199309L
@@ -214,11 +224,12 @@ def run(sc: Scenario) -> dict:
     d = ds["paper"][1]
     long = {}
     ideal = _long_run(sc, plant, d, "as-designed", "float64")
-    for form in ("as-designed", "modal", "delta", "delta-compensated"):
+    for form in LONG_RUN_FORMS:
         for fmt_ in NUMBER_FORMATS:
             lr = ideal if (form, fmt_) == ("as-designed", "float64") else _long_run(
                 sc, plant, d, form, fmt_)
             dev = np.abs(lr["y_pos"] - ideal["y_pos"]).max(axis=1)
+            du = lr["u"] - ideal["u"]
             q = max(1, dev.size // 10)
             long[f"{form}/{fmt_}"] = {
                 "rms_relative": lr["rms_relative"],
@@ -226,17 +237,53 @@ def run(sc: Scenario) -> dict:
                     lr["rms_relative"], ideal["rms_relative"], strict=True))),
                 "max_deviation_m": float(dev.max()),
                 "deviation_first_tenth_m": float(dev[:q].max()),
-                "deviation_last_tenth_m": float(dev[-q:].max()), "run_s": lr["run_s"]}
+                "deviation_last_tenth_m": float(dev[-q:].max()),
+                "max_force_deviation_N": float(np.abs(du).max()),
+                "force_deviation_rms_N": float(np.sqrt(np.mean(du ** 2))), "run_s": lr["run_s"]}
+            del lr, dev, du
+    fixed = _fixed_runs(sc, plant, d)
     timing, agreement = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
-        for form in ("as-designed", "delta", "delta-compensated"):
+        for form in ("as-designed", "delta", "delta-compensated", "observer-delta"):
             for fmt_ in NUMBER_FORMATS:
                 wd = Path(tmp) / f"{form}_{fmt_}"
                 timing[f"{form}/{fmt_}"] = _c_timing(sc, d, form, fmt_, wd)
                 agreement[f"{form}/{fmt_}"] = _c_agreement(
-                    plant, d, form, fmt_, wd, n=sc.agreement_steps if form == "delta" else 20_000)
-    return {"scenario": asdict(sc), "designs": rows, "long_runs": long, "c_timing": timing,
-            "c_agreement": agreement, "environment": environment()}
+                    plant, d, form, fmt_, wd, n=sc.agreement_steps
+                    if form in ("delta", "observer-delta") else 20_000)
+    return {"scenario": asdict(sc), "designs": rows, "long_runs": long, "fixed_runs": fixed,
+            "c_timing": timing, "c_agreement": agreement, "environment": environment()}
+
+
+def _fixed_runs(sc, plant, d) -> dict:
+    """The paper design computing in W-bit integers (workbench.fixed_point) for fixed_s
+    seconds of the paper's commands, against the float64 ideal."""
+    ts = plant.ts
+    n = int(round(sc.fixed_s / ts))
+    t = np.arange(n) * ts
+    r = wb.simulation.command_signal(wb.PAPER_COMMANDS, t)
+    v = np.tile(wb.PAPER_BIAS, (n, 1))
+    amp = np.array([c.amplitude for c in wb.PAPER_COMMANDS])
+    ideal = rz.simulate_implementation(plant, rz.implement(d, "as-designed", "float64"), r, v,
+                                       exact_order=False)
+    out = {}
+    for form in sc.fixed_forms:
+        for w in sc.fixed_words:
+            key = f"{form}/fixed{w}"
+            try:
+                fpc = fx.fixed_point_controller(d, form, w, plant, r, v)
+            except wb.WorkbenchError as err:
+                out[key] = {"error": str(err)}
+                continue
+            run = fx.simulate_fixed_point(plant, fpc, r, v)
+            dev = run["y_pos"] - ideal["y_pos"]
+            out[key] = {
+                "radius": rz.loop_radius(plant, fpc.implementation),
+                "frac_bits": fpc.frac, "saturations": run["saturations"],
+                "max_deviation_m": float(np.abs(dev).max()),
+                "rms_deviation_points": (100 * np.sqrt(np.mean(dev ** 2, axis=0)) / amp).tolist(),
+                "max_force_deviation_N": float(np.abs(run["u"] - ideal["u"]).max())}
+    return out
 
 
 def _figures(out, sc, s):
@@ -269,7 +316,11 @@ Generated by `studies/implementation.py`; every number is in `summary.json`. Des
 model identified from the paper's record (seed $id_seed, order $order), closed around the true
 two-mass plant. The controller includes G_bp and takes the raw accelerometer samples. Forms:
 as designed; balanced (Gramians: needs a stable, minimal controller); modal (real block
-diagonal, SLICOT MB03RD); delta (x ← x + Δ(A_δ x + B_δ y) on the modal basis, Δ = 2⁻¹⁰ s).
+diagonal, SLICOT MB03RD); delta (x ← x + Δ(A_δ x + B_δ y) on the modal basis, Δ = 2⁻¹⁰ s);
+delta-compensated (the same, state update summed by Kahan's method); observer and
+observer-delta (LQG designs only: the estimator–regulator structure kept, u = K x computed
+first and fed back, x ← (𝒜 − L𝒞) x + (ℬ − L𝒟) u + L [ỹ; r], on the basis that balances the
+loop's Gramians floored at $floor of their mean eigenvalue).
 Fixed point: one signed word per coefficient, fraction bits chosen per matrix from its largest
 entry, round to nearest, saturate (coefficients only: the arithmetic is not emulated).
 
@@ -297,6 +348,18 @@ $long_table
 Tracking RMS over the last $window s of $hours h of the paper's commands with biases [5, 3],
 the controller computing in its own type (numpy operations in that type), the float64
 as-designed loop as the ideal.
+
+## Fixed-point arithmetic, paper design
+
+$fixed_table
+
+$fixed_s s of the paper's commands with the controller computing in W-bit integers
+(`workbench.fixed_point`, numpy int64, exact): states, inputs and outputs scaled by powers of
+two from a float64 run (one bit of headroom above their peaks), coefficients rounded per row
+(each state's and output's accumulator has its own format; the table above rounds per matrix,
+unscaled), products summed exactly and rounded once per state, saturating; the delta-compensated
+form carries the bits that rounding drops into the next step (error feedback). The loop radius
+is that of the rounded coefficients; deviations are from the float64 ideal.
 
 ## Generated C
 
@@ -334,10 +397,12 @@ def _report(sc, s) -> str:
                          else f"> {max(sc.word_lengths)}", str(e["operations_per_step"]),
                          "/".join(str(v) for v in e["state_bytes"].values())])
     lhead = ["form / type", "tracking RMS m1 / m2", "difference (points)",
-             "max deviation from ideal (m)", "first / last tenth (m)"]
+             "max deviation from ideal (m)", "first / last tenth (m)",
+             "force deviation RMS / max (N)"]
     lrows = [[k, " / ".join(f"{100 * x:.4f} %" for x in v["rms_relative"]),
               f"{v['rms_difference_points']:.2e}", f"{v['max_deviation_m']:.3g}",
-              f"{v['deviation_first_tenth_m']:.3g} / {v['deviation_last_tenth_m']:.3g}"]
+              f"{v['deviation_first_tenth_m']:.3g} / {v['deviation_last_tenth_m']:.3g}",
+              f"{v['force_deviation_rms_N']:.3g} / {v['max_force_deviation_N']:.3g}"]
              for k, v in s["long_runs"].items()]
     chead = ["form / type", "C step (ns, net of an empty loop)", "loop with C vs numpy: max "
              "relative difference of u"]
@@ -372,19 +437,69 @@ def _report(sc, s) -> str:
             for f, w in words.items() if w) + " (rounding the slowest poles of the shift and "
         "modal forms moves them away from z = 1: another controller, which this table does not "
         "score).",
-        "One hour in float32, delta form: tracking RMS differs from the float64 ideal by "
-        f"{lr['delta/float32']['rms_difference_points']:.2e} percentage points; with "
-        "compensated summation of the state update "
-        f"{lr['delta-compensated/float32']['rms_difference_points']:.2e}.",
+        f"One hour in float32 against the float64 ideal (bound: {TRACKING_TOLERANCE_POINTS} "
+        "percentage points of tracking RMS): " + "; ".join(
+            f"{k.split('/')[0]} {v['rms_difference_points']:.2g} points, force deviation "
+            f"{v['force_deviation_rms_N']:.2g} N RMS"
+            + (" (within)" if v["rms_difference_points"] <= TRACKING_TOLERANCE_POINTS
+               else " (outside)")
+            for k, v in lr.items() if k.endswith("/float32")) + ". "
+        + _float32_verdict(lr),
+        _fixed_verdict(s["fixed_runs"], sc),
     ]
+    fhead = ["form / word", "loop radius", "fraction bits per row A / B / C", "saturations",
+             "max deviation (m)", "RMS deviation m1 / m2 (points)", "max force deviation (N)"]
+    frows = []
+    for k, e in s["fixed_runs"].items():
+        if "error" in e:
+            frows.append([k, "not available: " + e["error"][:80], "", "", "", "", ""])
+            continue
+        fb = e["frac_bits"]
+        frows.append([k, f"{e['radius']:.10f}" + ("" if e["radius"] < 1 else " **unstable**"),
+                      " / ".join(f"{min(fb[k])}–{max(fb[k])}" for k in "ABC"),
+                      str(e["saturations"]),
+                      f"{e['max_deviation_m']:.3g}",
+                      " / ".join(f"{x:.3g}" for x in e["rms_deviation_points"]),
+                      f"{e['max_force_deviation_N']:.3g}"])
     env = s["environment"]
     return TEMPLATE.substitute(
+        fixed_table=markdown_table(fhead, frows), fixed_s=f"{sc.fixed_s:g}",
         id_seed=sc.id_seed, order=sc.order, radius_table=markdown_table(head, rows),
+        floor=f"{rz.OBSERVER_GRAMIAN_FLOOR:g}",
         long_table=markdown_table(lhead, lrows), window=f"{sc.steady_window_s:g}",
         hours=f"{sc.long_s / 3600:g}", c_table=markdown_table(chead, crows), c_text=c_text,
         conclusion="\n\n".join(parts),
         env=f"Python {env['python']} ({env['machine']}); "
             + ", ".join(f"{k} {v}" for k, v in env["packages"].items()) + ".")
+
+
+def _fixed_verdict(fr, sc) -> str:
+    good = {}
+    for k, e in fr.items():
+        form, word = k.split("/fixed")
+        if "error" not in e and e["radius"] < 1 and e["saturations"] == 0 and max(
+                e["rms_deviation_points"]) <= TRACKING_TOLERANCE_POINTS:
+            good.setdefault(form, []).append(int(word))
+    tried = ", ".join(str(w) for w in sc.fixed_words)
+    if not good:
+        return (f"In integer arithmetic ({sc.fixed_s:g} s, words {tried} bits) no form is "
+                f"stable, free of saturation and within {TRACKING_TOLERANCE_POINTS} points "
+                "of the ideal.")
+    return (f"In integer arithmetic ({sc.fixed_s:g} s, words {tried} bits), stable, free of "
+            f"saturation and within {TRACKING_TOLERANCE_POINTS} points of the ideal: "
+            + "; ".join(f"{f} from {min(w)} bits" for f, w in good.items()) + ".")
+
+
+def _float32_verdict(lr) -> str:
+    ok = [k.split("/")[0] for k, v in lr.items()
+          if k.endswith("/float32") and v["rms_difference_points"] <= TRACKING_TOLERANCE_POINTS]
+    if not ok:
+        return "No form meets the bound in float32."
+    return (f"Meeting the bound: {', '.join(ok)}. The collapsed forms (A_c = 𝒜 + ℬK − L(𝒞 + "
+            "𝒟K) in any basis) carry the high-gain product ℬK inside entries whose float32 "
+            "rounding moves the model's dynamics; the observer structure keeps the model and "
+            "the gain apart, and its balanced basis makes the states' sizes match their effect "
+            "on u.")
 
 
 def main(argv=None) -> int:

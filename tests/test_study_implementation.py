@@ -31,3 +31,15 @@ def test_compiled_step_agrees_and_is_timed(summary):
     for key, ag in summary["c_agreement"].items():
         assert ag["max_abs_difference"] == 0.0, key
         assert summary["c_timing"][key]["step_ns"] > 0
+
+
+def test_observer_delta_form_meets_the_float32_bound_in_the_quick_run(summary):
+    # quick mode: 20 s instead of one hour; the full study measures the hour
+    lr = summary["long_runs"]
+    assert lr["observer-delta/float32"]["rms_difference_points"] <= \
+        implementation.TRACKING_TOLERANCE_POINTS
+    assert lr["delta/float32"]["rms_difference_points"] > \
+        implementation.TRACKING_TOLERANCE_POINTS
+    assert "Meeting the bound: observer-delta" in summary["report"]
+    # the observer forms are refused for the LMI design (no K, L), available for the LQGs
+    assert "error" not in summary["designs"]["paper"]["forms"]["observer-delta"]

@@ -430,14 +430,14 @@ class _Stepper:
 
 
 def simulate_implementation(plant, impl: Implementation, r, v, *, x0=None,
-                            step=None, exact_order: bool = True) -> dict:
+                            step=None, exact_order: bool = True, peaks: bool = False) -> dict:
     """Run the loop with the controller computing in its own arithmetic.
 
     The plant is simulated in float64; the controller's state, coefficients and operations are
     in ``impl.dtype`` (numpy float32 operations for ``"float32"``; float64 for ``"float64"``;
-    fixed point runs with float64 arithmetic on the quantized coefficients, which is not an
-    integer emulation).  The accelerometer samples ``y_acc + v`` are rounded to the controller's
-    type before use, as an ADC would deliver them.
+    fixed point is refused here: :mod:`workbench.fixed_point` emulates its integer
+    arithmetic).  The accelerometer samples ``y_acc + v`` are rounded to the controller's type
+    before use, as an ADC would deliver them.
 
     Parameters
     ----------
@@ -453,11 +453,21 @@ def simulate_implementation(plant, impl: Implementation, r, v, *, x0=None,
         numpy's matrix–vector products in the same type (BLAS sums in its own order; about
         ten times faster, for hour-long runs).
 
+    peaks : bool
+        Also return the largest magnitude of every controller state (``x_peak``), input
+        (``in_peak``: accelerometer samples, then commands) and output (``u_peak``): the
+        ranges :func:`workbench.fixed_point.fixed_point_controller` scales from.
+
     Returns
     -------
     dict
-        ``y_pos``, ``u`` (N × p and N × m, float64).
+        ``y_pos``, ``u`` (N × p and N × m, float64), and the peaks if asked.
     """
+    if impl.dtype.startswith("fixed"):
+        raise InputError("a fixed-point implementation has no state scaling to compute in: "
+                         "build it with workbench.fixed_point.fixed_point_controller and run "
+                         "simulate_fixed_point (implement(..., 'fixedW') rounds the "
+                         "coefficients only, for the eigenvalue analysis).")
     r = np.asarray(r, dtype=float)
     v = np.asarray(v, dtype=float)
     n_steps, p = r.shape
@@ -468,6 +478,8 @@ def simulate_implementation(plant, impl: Implementation, r, v, *, x0=None,
     y_pos = np.empty((n_steps, p))
     u_out = np.empty((n_steps, Bp.shape[1]))
     uf = ctrl.output().astype(np.float64)  # u(0) = C x(0)
+    x_peak = np.zeros(impl.n_states)
+    in_peak = np.zeros(impl.n_y + impl.n_r)
     for k in range(n_steps):
         # u(k) comes from the controller's state only (strictly proper); y_acc(k) sees it
         y_acc = Ca @ xp + Da @ uf + v[k]
@@ -483,7 +495,13 @@ def simulate_implementation(plant, impl: Implementation, r, v, *, x0=None,
             u_next = np.asarray(step(y_acc.astype(t), r[k].astype(t)), dtype=np.float64)
         xp = Ap @ xp + Bp @ uf
         uf = u_next
-    return {"y_pos": y_pos, "u": u_out}
+        if peaks:
+            np.maximum(x_peak, np.abs(ctrl.x), out=x_peak)
+            np.maximum(in_peak, np.abs(np.concatenate([y_acc, r[k]])), out=in_peak)
+    out = {"y_pos": y_pos, "u": u_out}
+    if peaks:
+        out.update(x_peak=x_peak, in_peak=in_peak, u_peak=np.abs(u_out).max(axis=0))
+    return out
 
 
 def run_controller(impl: Implementation, y_acc, r) -> np.ndarray:

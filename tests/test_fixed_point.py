@@ -1,0 +1,89 @@
+"""Integer-emulated fixed-point controllers (workbench.fixed_point)."""
+
+import numpy as np
+import pytest
+
+import workbench as wb
+from workbench import fixed_point as fx
+from workbench import realization as rz
+
+
+@pytest.fixture(scope="module")
+def loop():
+    # a well-conditioned design (force disturbance, heavier E_u) on the true plant
+    plant = wb.two_mass_plant()
+    d = wb.design_lqg(plant, E_u=1e-4, force_noise=1.0)
+    n = 3000
+    t = np.arange(n) * plant.ts
+    r = wb.simulation.command_signal(wb.PAPER_COMMANDS, t)
+    v = np.tile(wb.PAPER_BIAS, (n, 1))
+    ideal = rz.simulate_implementation(plant, rz.implement(d, "as-designed", "float64"), r, v,
+                                       exact_order=False)
+    return plant, d, r, v, ideal
+
+
+@pytest.mark.parametrize("a, s, expected", [
+    (5, 1, 3), (-5, 1, -2), (4, 1, 2), (6, 2, 2), (-6, 2, -1), (7, 0, 7), (3, -2, 12)])
+def test_rounding_shift_is_round_to_nearest_ties_up(a, s, expected):
+    # 5/2 = 2.5 -> 3, -5/2 = -2.5 -> -2, 6/4 = 1.5 -> 2, -6/4 = -1.5 -> -1; s < 0 shifts left
+    assert int(fx._rshift(np.array([a], dtype=np.int64), s)[0]) == expected
+
+
+def test_scaling_is_an_exact_power_of_two_similarity(loop):
+    plant, d, r, v, _ = loop
+    fpc = fx.fixed_point_controller(d, "delta", 28, plant, r, v)
+    ideal = rz.implement(d, "delta", "float64")
+    S = 2.0 ** -fpc.x_exp
+    assert np.all(np.log2(S) == np.round(np.log2(S)))
+    # the represented A in the controller's units: the integers, unscaled exactly
+    fA = np.array(fpc.frac["A"])[:, None]  # one fraction per row
+    scaled = fpc.qA * 2.0 ** -fA
+    assert np.array_equal(scaled / S[:, None] * S[None, :], fpc.implementation.A)
+    # and the scaled ideal rounded to half a unit of A's last fraction bit (unless saturated)
+    assert np.all(np.abs(scaled - ideal.A * S[:, None] / S[None, :]) <= 0.5 * 2.0 ** -fA)
+    assert np.abs(fpc.qA).max() <= 2 ** 27
+    # the loop the analysis sees is the ideal one to within the rounding (measured 3e-9)
+    assert abs(rz.loop_radius(plant, fpc.implementation) - rz.loop_radius(plant, ideal)) < 1e-6
+
+
+def test_emulated_controller_approaches_float64_as_the_word_grows(loop):
+    plant, d, r, v, ideal = loop
+    dev = {}
+    for w in (16, 22, 28):
+        fpc = fx.fixed_point_controller(d, "delta", w, plant, r, v)
+        run = fx.simulate_fixed_point(plant, fpc, r, v)
+        dev[w] = np.abs(run["y_pos"] - ideal["y_pos"]).max()
+        if w == 28:
+            assert run["saturations"] == 0
+    # measured 0.71, 5.9e-3, 5.7e-5 m: about 100x per 6 bits
+    assert dev[28] < 3e-4 and dev[22] < 3e-2
+    assert dev[16] > 10 * dev[22] > 100 * dev[28]
+
+
+def test_integer_step_is_the_rounded_float_step(loop):
+    # one step by hand from a nonzero state: the emulation's new state is round(Δ acc) added
+    plant, d, r, v, _ = loop
+    fpc = fx.fixed_point_controller(d, "delta", 24, plant, r, v)
+    rng = np.random.default_rng(0)
+    w = fpc.word
+    X = rng.integers(-(1 << 20), 1 << 20, fpc.qA.shape[0]).astype(np.int64)
+    IN = rng.integers(-(1 << 20), 1 << 20, fpc.qB.shape[1]).astype(np.int64)
+    fA, fB = np.array(fpc.frac["A"]), np.array(fpc.frac["B"])
+    k = int(round(-np.log2(fpc.implementation.delta)))
+    exact = (fpc.qA @ X) * 2.0 ** -fA + (fpc.qB @ IN) * 2.0 ** -fB  # in units of 2^-(w-1)
+    fmin = np.minimum(fA, fB)
+    acc = fx._rshift(fpc.qA @ X, fA - fmin) + fx._rshift(fpc.qB @ IN, fB - fmin)
+    inc = fx._rshift(acc, fmin + k)
+    # two roundings (alignment, then the increment): within one unit of the exact increment
+    assert np.all(np.abs(inc - exact * 2.0 ** -k) <= 1.0)
+    assert w == 24
+
+
+def test_wide_words_and_fixed_dtypes_are_refused_where_they_cannot_be_computed(loop):
+    plant, d, r, v, _ = loop
+    with pytest.raises(wb.InputError, match="cannot be emulated in int64"):
+        fx.fixed_point_controller(d, "delta", 40, plant, r, v)
+    with pytest.raises(wb.InputError, match="fixed_point_controller"):
+        rz.simulate_implementation(plant, rz.implement(d, "delta", "fixed16"), r, v)
+    with pytest.raises(wb.InputError, match="headroom"):
+        fx.fixed_point_controller(d, "delta", 16, plant, r, v, headroom=0.5)

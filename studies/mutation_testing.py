@@ -221,8 +221,9 @@ def all_mutant_names() -> list[str]:
         return sorted(name for st in read_results().values() for name in st)
     if MUTANTS.exists():  # stale: mutants of other code, or statistics of other tests
         shutil.rmtree(MUTANTS)
+    before = fingerprint()  # of the files mutmut is about to copy (they may change meanwhile)
     _generate()
-    stamp.write_text(json.dumps(fingerprint()))
+    stamp.write_text(json.dumps(before))
     return sorted(name for st in read_results().values() for name in st)
 
 

@@ -60,7 +60,7 @@ def test_observer_forms_are_the_same_controller(paper, form):
 def test_observer_delta_form_tracks_in_float32_where_the_collapsed_forms_drift():
     # the paper's design on the identified model (the study's): 5 s of its commands, float32
     # against the float64 ideal. Measured: observer-delta 1.2e-5 m and 0.17 N at most;
-    # delta (collapsed A_c, modal basis) 1.9e-2 m and 4.2 N; observer (shift) unstable.
+    # delta (collapsed A_c, modal basis) 1.9e-2 m and 4.2 N.
     plant = wb.two_mass_plant()
     data = wb.simulate_experiment(plant, duration=20.0, seed=1)
     model = wb.identify_inertance(data.u, data.y_acc, plant.ts, 4)
@@ -79,8 +79,11 @@ def test_observer_delta_form_tracks_in_float32_where_the_collapsed_forms_drift()
                      np.abs(run["u"] - ideal["u"]).max())
     assert dev["observer-delta"][0] < 1e-4 and dev["observer-delta"][1] < 1.0
     assert dev["delta"][0] > 300 * dev["observer-delta"][0]
-    assert rz.loop_radius(plant, rz.implement(d, "observer", "float32")) > 1.0
-    assert rz.loop_radius(plant, rz.implement(d, "observer-delta", "float32")) < 1.0
+    # (the shift observer form in float32 sits within 3e-8 of the unit circle, on one side or
+    # the other depending on the BLAS's rounding: not asserted)
+    radius = rz.loop_radius(plant, rz.implement(d, "observer-delta", "float32"))
+    assert radius == pytest.approx(rz.loop_radius(plant, rz.implement(d, "delta", "float64")),
+                                   abs=1e-10)  # measured 3e-12
 
 
 def test_observer_forms_need_an_lqg_design():

@@ -87,3 +87,21 @@ def test_wide_words_and_fixed_dtypes_are_refused_where_they_cannot_be_computed(l
         rz.simulate_implementation(plant, rz.implement(d, "delta", "fixed16"), r, v)
     with pytest.raises(wb.InputError, match="headroom"):
         fx.fixed_point_controller(d, "delta", 16, plant, r, v, headroom=0.5)
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda p, d, r, v: fx.fixed_point_controller(d, "delta", True, p, r, v),
+     "word should be an integer; got True"),
+    (lambda p, d, r, v: fx.fixed_point_controller(d, "delta", 16, p, r[:, :1], v),
+     r"r should have 2 channel\(s\)"),
+    (lambda p, d, r, v: fx.fixed_point_controller(d, "delta", 16, p, r, v[:-1]),
+     "r and v should have the same number of samples; got 3000 and 2999"),
+    (lambda p, d, r, v: rz.simulate_implementation(None, rz.implement(d), r, v),
+     "plant should be a Plant"),
+    (lambda p, d, r, v: rz.run_controller(rz.implement(d), v, r[:10]),
+     "y_acc and r should have the same number of samples"),
+])
+def test_loop_signals_are_checked(loop, call, match):
+    plant, d, r, v, _ = loop
+    with pytest.raises(wb.InputError, match=match):
+        call(plant, d, r, v)

@@ -34,8 +34,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._results import Result
+from ._validation import as_int
 from .errors import InputError
-from .realization import Implementation, _format, implement, quantize, simulate_implementation
+from .realization import (
+    Implementation,
+    implement,
+    loop_signals,
+    quantize,
+    simulate_implementation,
+)
 
 __all__ = ["FixedPointController", "fixed_point_controller", "simulate_fixed_point"]
 
@@ -108,10 +115,9 @@ def fixed_point_controller(design, form: str, word: int, plant, r, v, *,
     -------
     FixedPointController
     """
-    kind, w = _format(f"fixed{word}" if isinstance(word, (int, np.integer)) else word)
-    if kind != "fixed" or w is None:  # pragma: no cover - _format refuses anything else
-        raise InputError(f"word should be an integer from 4 to 64; got {word!r}.")
-    if not np.isfinite(headroom) or headroom < 1:
+    w = as_int(word, "word", minimum=4)
+    if isinstance(headroom, bool) or not isinstance(headroom, (int, float)) \
+            or not np.isfinite(headroom) or headroom < 1:
         raise InputError(f"headroom should be a number >= 1; got {headroom!r}.")
     ideal = implement(design, form, "float64")
     n_terms = ideal.n_states + ideal.B.shape[1]
@@ -167,8 +173,7 @@ def simulate_fixed_point(plant, fpc: FixedPointController, r, v) -> dict:
     w = fpc.word
     lo, hi = -(1 << (w - 1)), (1 << (w - 1)) - 1
     one = float(1 << (w - 1))
-    r = np.asarray(r, dtype=float)
-    v = np.asarray(v, dtype=float)
+    r, v = loop_signals(plant, impl, r, v)
     n_steps, p = r.shape
     fA, fB, fC = (np.asarray(fpc.frac[k], dtype=np.int64) for k in "ABC")
     fmin = np.minimum(fA, fB)  # each state's accumulator: the coarser of its two rows

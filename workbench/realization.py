@@ -52,11 +52,12 @@ import numpy as np
 
 from ._choices import FORMS
 from ._results import Result
+from ._validation import as_signal
 from .errors import AssumptionError, InputError
 from .lyapunov import balancing_scales_of, solve_stein
 
 __all__ = ["FORMS", "Implementation", "implementation_system", "implement", "quantize",
-           "loop_matrix", "loop_radius", "run_controller", "stability_margin",
+           "loop_signals", "loop_matrix", "loop_radius", "run_controller", "stability_margin",
            "simulate_implementation"]
 
 
@@ -429,6 +430,24 @@ class _Stepper:
             self.x = s
 
 
+def loop_signals(plant, impl: Implementation, r, v) -> tuple[np.ndarray, np.ndarray]:
+    """Commands r (N × n_r) and bias v (N × n_y) checked against the implementation, and the
+    plant's forces and accelerometers against the controller's."""
+    if getattr(plant, "B", None) is None or getattr(plant, "C_acc", None) is None:
+        raise InputError(f"plant should be a Plant (with B and C_acc); got "
+                         f"{type(plant).__name__}.")
+    if plant.B.shape[1] != impl.C.shape[0] or plant.C_acc.shape[0] != impl.n_y:
+        raise InputError(f"the plant has {plant.B.shape[1]} force(s) and {plant.C_acc.shape[0]} "
+                         f"accelerometer(s); the controller drives {impl.C.shape[0]} and reads "
+                         f"{impl.n_y}.")
+    r = as_signal(r, "r", channels=impl.n_r)
+    v = as_signal(v, "v", channels=impl.n_y)
+    if r.shape[0] != v.shape[0]:
+        raise InputError(f"r and v should have the same number of samples; got {r.shape[0]} "
+                         f"and {v.shape[0]}.")
+    return r, v
+
+
 def simulate_implementation(plant, impl: Implementation, r, v, *, x0=None,
                             step=None, exact_order: bool = True, peaks: bool = False) -> dict:
     """Run the loop with the controller computing in its own arithmetic.
@@ -468,8 +487,7 @@ def simulate_implementation(plant, impl: Implementation, r, v, *, x0=None,
                          "build it with workbench.fixed_point.fixed_point_controller and run "
                          "simulate_fixed_point (implement(..., 'fixedW') rounds the "
                          "coefficients only, for the eigenvalue analysis).")
-    r = np.asarray(r, dtype=float)
-    v = np.asarray(v, dtype=float)
+    r, v = loop_signals(plant, impl, r, v)
     n_steps, p = r.shape
     ctrl = _Stepper(impl)
     t = ctrl.t
@@ -511,8 +529,11 @@ def run_controller(impl: Implementation, y_acc, r) -> np.ndarray:
     the same step as the C one (state update with sample k, then ``u = C x``, the forces of
     sample k + 1), with numpy's float32 or float64 operations.
     """
-    y_acc = np.asarray(y_acc, dtype=float)
-    r = np.asarray(r, dtype=float)
+    y_acc = as_signal(y_acc, "y_acc", channels=impl.n_y)
+    r = as_signal(r, "r", channels=impl.n_r)
+    if r.shape[0] != y_acc.shape[0]:
+        raise InputError(f"y_acc and r should have the same number of samples; got "
+                         f"{y_acc.shape[0]} and {r.shape[0]}.")
     ctrl = _Stepper(impl)
     out = np.empty((y_acc.shape[0], impl.C.shape[0]))
     inputs = np.hstack([y_acc, r])

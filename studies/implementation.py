@@ -307,6 +307,25 @@ def _figures(out, sc, s):
         ax.set_title(row["label"], fontsize=9)
         ax.legend(fontsize=7)
     save_figure(fig, out / "fig_word_length.png")
+    fr = s.get("fixed_runs", {})
+    forms = sorted({k.split("/fixed")[0] for k in fr})
+    if forms:
+        fig, ax = plt.subplots(figsize=(5.5, 3.8), layout="constrained")
+        for form in forms:
+            pts = sorted((int(k.split("/fixed")[1]), e) for k, e in fr.items()
+                         if k.startswith(form + "/") and "error" not in e)
+            w = np.array([k for k, _ in pts])
+            dev = np.array([max(e["rms_deviation_points"]) for _, e in pts])
+            ok = np.array([e["radius"] < 1 and e["saturations"] == 0 for _, e in pts])
+            (line,) = ax.semilogy(w, dev, "-", lw=1, label=form)
+            ax.semilogy(w[ok], dev[ok], "o", ms=4, color=line.get_color())
+            ax.semilogy(w[~ok], dev[~ok], "x", ms=6, color=line.get_color())
+        ax.axhline(TRACKING_TOLERANCE_POINTS, color="k", lw=0.8, ls="--")
+        ax.set_xlabel("fixed-point word length (bits)")
+        ax.set_ylabel("RMS deviation from float64 (points)")
+        ax.set_title(f"paper design in integer arithmetic, {sc.fixed_s:g} s", fontsize=9)
+        ax.legend(fontsize=7)
+        save_figure(fig, out / "fig_fixed_point.png")
 
 
 TEMPLATE = string.Template("""\
@@ -352,6 +371,13 @@ as-designed loop as the ideal.
 ## Fixed-point arithmetic, paper design
 
 $fixed_table
+
+![fixed point](fig_fixed_point.png)
+
+*RMS deviation of the positions from the float64 ideal (the worse of the two masses, in
+percentage points of the command amplitude) against the word length, the controller computing
+in W-bit integers (dots: loop stable and no saturation; crosses: not; dashed: the 0.05-point
+bound).*
 
 $fixed_s s of the paper's commands with the controller computing in W-bit integers
 (`workbench.fixed_point`, numpy int64, exact): states, inputs and outputs scaled by powers of

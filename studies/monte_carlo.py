@@ -18,12 +18,22 @@ stability certificate of that loop (``certify_stability``), and tracking of the 
 
 from __future__ import annotations
 
-import argparse
-import time
-from dataclasses import asdict, dataclass
-from pathlib import Path
+import os
 
-import matplotlib
+# One BLAS thread per process, set before numpy is imported here and inherited by the Dask
+# worker processes: with `workers` processes each running OpenBLAS on every core, the small
+# products of a run oversubscribe the cores (measured: 1000 runs took 359 s on one machine and
+# had not finished after 19 min on another).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+from dataclasses import asdict, dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

@@ -234,8 +234,11 @@ def implement(design, form: str = "as-designed", dtype: str = "float64") -> Impl
     Parameters
     ----------
     design : LQGDesign or LMIDesign
-    form : {"as-designed", "balanced", "modal", "delta"}
+    form : str
+        One of :data:`FORMS` (module docstring); the observer forms need an LQG design.
     dtype : {"float64", "float32", "fixedW"}
+        ``"fixedW"`` rounds the coefficients only (for the eigenvalue analysis); integer
+        arithmetic is :mod:`workbench.fixed_point`.
 
     Returns
     -------

@@ -377,7 +377,7 @@ $fixed_table
 *RMS deviation of the positions from the float64 ideal (the worse of the two masses, in
 percentage points of the command amplitude) against the word length, the controller computing
 in W-bit integers (dots: loop stable and no saturation; crosses: not; dashed: the 0.05-point
-bound).*
+bound; delta and delta-compensated lie on each other).*
 
 $fixed_s s of the paper's commands with the controller computing in W-bit integers
 (`workbench.fixed_point`, numpy int64, exact): states, inputs and outputs scaled by powers of

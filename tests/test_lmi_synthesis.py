@@ -241,6 +241,44 @@ def test_lmi_design_file_round_trip_is_verified_not_trusted(one_mass, one_mass_d
         files.load_design(tmp_path / "edited.npz")
 
 
+def test_a_stored_enforced_compliance_tolerance_is_enforced_again(one_mass):
+    # verified_design recomputes the compliance check with the tolerance the design enforced:
+    # a stored design whose settings say "enforced, tol 1e-30" is refused (the exact one-mass
+    # compliance is 3.1e-12 off in band), the same settings not enforced are verified
+    from workbench.lmi_synthesis import verified_design
+
+    model = wb.as_inertance_model(one_mass.inertance)
+    d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0,
+                   compliance_tol=None)
+    cc = d.settings["compliance_check"]
+    assert cc["enforced"] is False and 0 < cc["band_error"] < 1e-10
+
+    def verify(enforced):
+        s = {**d.settings, "compliance_check": {**cc, "enforced": enforced, "tol": 1e-30}}
+        return verified_design(model, one_mass.C_pos, d.controller, G_bp=d.G_bp, W_r=d.W_r,
+                               W_b=d.W_b, settings=s)
+
+    assert verify(False).h2 == pytest.approx(d.h2, rel=1e-12)
+    with pytest.raises(wb.AssumptionError, match="the compliance cannot be trusted"):
+        verify(True)
+
+
+def test_a_loop_exactly_on_the_unit_circle_counts_as_unstable_on_the_grid(
+        one_mass, one_mass_design, monkeypatch):
+    # grid_stability's verdict at the boundary: a spectral radius of exactly 1 is not stable
+    from workbench import robust
+
+    eigvals = np.linalg.eigvals
+    n_plant = one_mass.A.shape[0]  # the grid's plants are built (and checked) as they are
+
+    def on_the_circle(A):
+        return np.ones(A.shape[0]) if A.shape[0] > n_plant else eigvals(A)
+
+    monkeypatch.setattr(robust.np.linalg, "eigvals", on_the_circle)
+    g = grid_stability(one_mass_design, one_mass, 0.1, points=2)
+    assert g.n_points == 4 and g.n_unstable == 4 and not g.stable and g.max_radius == 1.0
+
+
 def test_bias_dc_gain_is_zero_by_structure_and_not_without_gbp(one_mass, one_mass_design):
     dc = wb.closed_loop.bias_dc_gain(one_mass, one_mass_design)
     assert dc["G_bp"] == 0.0 and dc["structural"] == 0.0

@@ -264,6 +264,7 @@ def test_a_time_column_rounded_when_printed_is_read(tmp_path, header, scale, fmt
     path.write_text("\n".join(rows) + "\n")
     record = wb.records.read_record(path)
     assert record.ts == pytest.approx(ts, rel=1e-5)
+    assert record.source == str(path) and repr(record).startswith(f"Record({path}: ")
     # a missing sample is still one
     del rows[1500]  # data row 1499, line 1501: the gap is between lines 1500 and 1501
     path.write_text("\n".join(rows) + "\n")

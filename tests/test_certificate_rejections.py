@@ -33,6 +33,15 @@ def test_the_correct_solution_is_certified(equation):
     assert cert.certified, cert.verdict
     assert cert.sdp_difference < 1e-7
     assert abs(cert.sdp_min_eig_rel) < 1e-7  # the SDP's answer is checked independently
+    # the summary (what reports print) carries the certificate's and its SDP's numbers as they are
+    s = cert.summary()
+    assert s["certified"] is True and s["verdict"] == cert.verdict
+    assert s["sdp_difference"] == cert.sdp_difference and s["residual"] == cert.residual
+    sdp = cert.sdp
+    assert (s["sdp_status"], s["sdp_solver"], s["sdp_iterations"], s["sdp_reduced_states"]) == (
+        sdp.status, sdp.solver, sdp.iterations, sdp.reduced_states)
+    assert s["sdp_solve_time_s"] == sdp.solve_time_s > 0
+    assert s["sdp_wall_time_s"] == sdp.wall_time_s >= sdp.solve_time_s
 
 
 def _inject_sdp(monkeypatch, transform):

@@ -239,3 +239,17 @@ def test_every_failed_check_is_listed_in_the_verdict(equation, monkeypatch):
     assert [r.split(" (")[0].split(" = ")[0] for r in reasons] == [
         "M(P) is not positive semidefinite", "duality gap tr(W Res)/tr(P)",
         "the dual certificate is not accurate"]
+
+
+@pytest.mark.parametrize("reported", [None, 7])
+def test_centered_sdp_counts_the_iterations_the_solver_reports(equation, monkeypatch,
+                                                               reported):
+    # a solver that reports no iteration count adds none (not one per centering step)
+    from workbench import certificates
+
+    A, B, Q, R, S, P = equation
+    monkeypatch.setattr(certificates, "_solver_stats", lambda prob: (0.01, reported))
+    res = certificates.sdp_dare(A, B, Q, R, S, P_ref=P, formulation="centered")
+    steps = int(res.formulation.split("; ")[1].split(" step")[0])
+    assert steps >= 1 and res.solve_time_s == pytest.approx(0.01 * steps)
+    assert res.iterations == (0 if reported is None else reported * steps)

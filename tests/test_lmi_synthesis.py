@@ -168,10 +168,25 @@ def test_parameter_dependent_certificate_is_not_fooled_by_stable_vertices():
     base *= 0.5 / max(abs(np.linalg.eigvals(base)))
     verts = [base + 0.05 * rng.standard_normal((4, 4)) for _ in range(4)]
     cert = certify_robust_stability(verts, nominal=base, ts=1.0)
-    assert cert.certified and cert.min_eig > 0
+    assert cert.certified and cert.min_eig > 0 and cert.verdict == "certified"
+    radii = [max(abs(np.linalg.eigvals(M))) for M in verts]
+    assert cert.vertex_radii == pytest.approx(radii, rel=1e-12)
     # An unstable vertex is rejected before any LMI.
     cert = certify_robust_stability([base, 1.5 * np.eye(4)], ts=1.0)
     assert not cert.certified and "vertex 1" in cert.verdict
+
+
+def test_a_robust_lmi_without_solution_is_rejected_with_the_vertex_radii(monkeypatch):
+    # the solver returns nothing: rejected, and the vertex radii (computed before) still there
+    from workbench import certificates
+
+    monkeypatch.setattr(certificates, "solve_problem",
+                        lambda prob, *a, **k: ("solver_error", 0.0))
+    verts = [0.5 * np.eye(3), np.diag([0.4, 0.6, 0.2])]
+    cert = certify_robust_stability(verts, ts=1.0)
+    assert not cert.certified
+    assert cert.verdict == "rejected: the LMI returned no solution (solver_error)"
+    assert cert.vertex_radii == pytest.approx([0.5, 0.6], rel=1e-15)
 
 
 def test_parameter_dependent_certificate_on_a_fast_sampled_loop(one_mass, one_mass_design):

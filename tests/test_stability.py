@@ -226,3 +226,27 @@ def test_lyapunov_certificate_times_its_sdp():
     assert cert.certified and cert.sdp_status == "optimal"
     assert isinstance(cert.sdp_time_s, float) and 0.0 < cert.sdp_time_s < 60.0
     assert certify_stability(np.array([[0.9]]), sdp=False).sdp_time_s == 0.0
+
+
+def test_the_sdp_memory_estimate_is_that_of_the_dense_kkt_matrix(paper_design, monkeypatch):
+    # certify_design refuses SDPs that would not fit before starting them: the estimate is four
+    # 8-byte copies of the KKT matrix of size(size+1)/2 unknowns, size the larger of the loop
+    # order and n + m of the control LMI
+    from workbench import stability
+
+    class Stop(Exception):
+        pass
+
+    seen = []
+
+    def record(nbytes, what, advice):
+        seen.append((nbytes, what))
+        raise Stop
+
+    monkeypatch.setattr(stability, "check_memory", record)
+    with pytest.raises(Stop):
+        wb.certify_design(paper_design, sdp=True)
+    size = max(stability.design_closed_loop(paper_design).nstates,
+               paper_design.problem.A.shape[0] + paper_design.problem.B.shape[1])
+    assert seen == [(8.0 * 4 * (size * (size + 1) / 2) ** 2,
+                     f"the SDPs of an order-{size} closed loop")]

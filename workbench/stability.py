@@ -636,6 +636,8 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
     loop_sys = design_closed_loop(design)
     A_nom = np.asarray(loop_sys.A) if plant is None else close_loop(plant, design).A_cl
     if sdp or polytope is not None:
+        # an LMI in a symmetric size × size unknown has size(size + 1)/2 scalar unknowns; the
+        # interior-point KKT matrix is dense in them: about four 8-byte copies of its square
         size = max(A_nom.shape[0], pr.A.shape[0] + pr.B.shape[1])
         check_memory(8.0 * 4 * (size * (size + 1) / 2) ** 2,
                      f"the SDPs of an order-{size} closed loop",

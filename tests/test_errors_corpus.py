@@ -40,6 +40,20 @@ _rng = np.random.default_rng(4)
 _NOISE_U, _NOISE_Y = _rng.standard_normal((5000, 1)), _rng.standard_normal((5000, 3))
 
 
+def _response(plant, u):
+    """The plant's biased accelerations for forces u (exact ZOH simulation, 1 % noise)."""
+    x = np.zeros(plant.A.shape[0])
+    y = np.empty((u.shape[0], plant.C_acc.shape[0]))
+    for k, uk in enumerate(u):
+        y[k] = plant.C_acc @ x + plant.D_acc @ uk
+        x = plant.A @ x + plant.B @ uk
+    return y + np.array([5.0, 3.0]) + 0.01 * _rng.standard_normal(y.shape)
+
+
+_DUP_U = np.repeat(_rng.standard_normal((4000, 1)), 2, axis=1)  # two identical force channels
+_DUP_Y = _response(PLANT, _DUP_U)
+
+
 def _ident(**kw):
     def call():  # a fresh dict on every call: a case may run more than once in one process
         args = dict(u=U, y_acc=Y, ts=PLANT.ts, order=4, block_rows=10)
@@ -103,6 +117,9 @@ CASES = [
      "block_rows"),
     ("too few samples", _ident(u=U[:50], y_acc=Y[:50]), wb.InputError, "too few"),
     ("constant input", _ident(u=np.ones_like(U)), wb.InputError, "constant channel"),
+    # two identical force channels: B's and D's columns for them are not separable
+    ("two identical input channels", _ident(u=_DUP_U, y_acc=_DUP_Y),
+     wb.NumericalError, "rank-deficient (rank 12 of 18)"),
     # std of 0.1 repeated is 2.8e-17, not 0: the check compares the samples themselves
     ("constant input of 0.1", _ident(u=np.column_stack([U[:, 0], np.full(len(U), 0.1)])),
      wb.InputError, "u[:, 1] = 0.1 throughout"),

@@ -89,7 +89,8 @@ def test_observer_delta_form_tracks_in_float32_where_the_collapsed_forms_drift()
 def test_observer_forms_need_an_lqg_design():
     plant = wb.two_mass_plant()
     d = wb.design_lqg(plant)
-    with pytest.raises(wb.InputError, match="the observer forms need an LQG design .*; got SimpleNamespace"):
+    with pytest.raises(wb.InputError,
+                       match="the observer forms need an LQG design .*; got SimpleNamespace"):
         rz._observer_form(SimpleNamespace(problem=d.problem, K=d.K, L=d.L, G_bp=d.G_bp))
 
 

@@ -93,6 +93,8 @@ def one_mass_design(one_mass):
 def test_lmi_design_on_another_plant_is_checked_and_closes_the_loop(one_mass, one_mass_design):
     d = one_mass_design
     assert isinstance(d, LMIDesign) and d.in_region and d.stabilizing
+    # a Plant is its own exact compliance: nothing to check (an identified model is checked)
+    assert d.settings["compliance_check"] is None
     assert d.h2 <= d.h2_bound * (1 + 1e-6)
     assert d.controller.ninputs == 2 and d.controller.noutputs == 1
     cl = wb.close_loop(one_mass, d)

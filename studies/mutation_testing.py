@@ -315,6 +315,7 @@ def rerun_survivors(named: dict[str, str], jobs: int) -> dict[str, str]:
     run: the package is not copied again), and each survivor runs the whole test files that
     hold the tests mutmut's statistics map to its function (new tests in those files count),
     or every selected file when none is mapped; ``-x``, fresh process, as :func:`run_named`.
+    Tests that fail on the unmutated copy (:func:`clean_failures`) are left out.
     """
     import shutil
     from concurrent.futures import ThreadPoolExecutor
@@ -325,18 +326,45 @@ def rerun_survivors(named: dict[str, str], jobs: int) -> dict[str, str]:
     selection = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["tool"]["mutmut"][
         "pytest_add_cli_args_test_selection"]
 
-    def one(name: str) -> tuple[str, str]:
+    def _files_of(name: str) -> list[str]:
         mapped = tests_by.get(name.rsplit("__mutmut_", 1)[0], ())
-        files = sorted({t.split("::")[0] for t in mapped}) or list(selection)
-        # Whole files under mutmut's trampolines can be slow (the LMI tests take minutes): a
-        # timeout here says nothing about the mutant, so it stays not killed.
-        return name, _pytest_mutant(name, files, 900.0) or named[name]
+        return sorted({t.split("::")[0] for t in mapped}) or list(selection)
 
     survivors = [n for n, st in named.items()  # equivalent ones are not scored: not run
                  if st in NOT_KILLED and not equivalence_reason(mutant_diff(n))]
+    needed = sorted({f for n in survivors for f in _files_of(n)})
+    broken_files, failing = clean_failures(needed) if needed else (set(), [])
+    (MUTANTS / "rerun_clean_failures.json").write_text(
+        json.dumps({"files": sorted(broken_files), "tests": failing}))
+    deselect = [arg for t in failing for arg in ("--deselect", t)]
+
+    def one(name: str) -> tuple[str, str]:
+        files = [f for f in _files_of(name) if f not in broken_files]
+        if not files:
+            return name, named[name]
+        # Whole files under mutmut's trampolines can be slow (the LMI tests take minutes): a
+        # timeout here says nothing about the mutant, so it stays not killed.
+        return name, _pytest_mutant(name, [*deselect, *files], 900.0) or named[name]
+
     with ThreadPoolExecutor(jobs) as pool:
         again = dict(pool.map(one, survivors))
     return {**named, **again}
+
+
+def clean_failures(files: list[str]) -> tuple[set[str], list[str]]:
+    """The test files that do not even import on the unmutated copy in ``mutants/``, and the
+    tests that fail there: tests newer than the copied package (they call what it does not
+    have yet) would otherwise "kill" every mutant.  Run with no mutant active."""
+    out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rfE", "-p", "no:cacheprovider",
+                          "-p", "no:randomly", *files], cwd=MUTANTS,
+                         env={**_ENV, "MUTANT_UNDER_TEST": ""}, capture_output=True, text=True)
+    broken, failing = set(), []
+    for line in out.stdout.splitlines():
+        if line.startswith("ERROR ") and "::" not in line.split()[1]:
+            broken.add(line.split()[1])
+        elif line.startswith(("FAILED ", "ERROR ")):
+            failing.append(line.split()[1])
+    return broken, failing
 
 
 def run_mutmut(max_children: int) -> float:
@@ -435,6 +463,12 @@ def render(s: dict, equivalent: dict[str, str], diffs: dict[str, str]) -> tuple[
                   f"(`--rerun-survivors`, {fp['rerun_s'] / 60:.0f} min): the score below is "
                   "that second pass, biased upward as an estimate for the population (the new "
                   "tests were aimed at these mutants).")
+        cf = fp.get("clean_failures") or {}
+        if cf.get("tests") or cf.get("files"):
+            scope += (f" The copied package is the first pass's, older than the tests: "
+                      f"{len(cf.get('tests', []))} test(s) and {len(cf.get('files', []))} "
+                      "file(s) that fail on its unmutated copy were left out of the second "
+                      "pass (they would fail under every mutant).")
     lo, hi = s["score_interval_95"]
     report = TEMPLATE.substitute(
         scope=scope, ci=f"{100 * lo:.1f}–{100 * hi:.1f} %", mutmut_version=s["mutmut_version"],
@@ -597,6 +631,9 @@ def main(argv=None) -> int:
         s["first_pass"] = {"killed": k1, "scored": n1, "score": k1 / n1 if n1 else 1.0,
                            "score_interval_95": wilson_interval(k1, n1),
                            "rerun_s": json.loads((MUTANTS / "rerun_s.json").read_text())}
+        clean = MUTANTS / "rerun_clean_failures.json"
+        if clean.exists():
+            s["first_pass"]["clean_failures"] = json.loads(clean.read_text())
     previous = (args.out or report_dir("mutation")) / "summary.json"
     if args.no_replant and previous.exists():  # keep the last run's planted-bug table
         s["planted"] = json.loads(previous.read_text()).get("planted", [])

@@ -253,3 +253,15 @@ def test_centered_sdp_counts_the_iterations_the_solver_reports(equation, monkeyp
     steps = int(res.formulation.split("; ")[1].split(" step")[0])
     assert steps >= 1 and res.solve_time_s == pytest.approx(0.01 * steps)
     assert res.iterations == (0 if reported is None else reported * steps)
+
+
+def test_complementarity_is_normalized_and_sees_a_wrong_P(equation):
+    # ‖M(P) Z‖ / (‖M(P)‖ ‖Z‖) lies in [0, 1] (submultiplicativity); it vanishes with the
+    # residual at the solution and grows with the error of P. Measured: 4.2e-17 at the solution,
+    # 1.8e-5 with P × 1.001, 8.5e-4 with P × 1.05.
+    A, B, Q, R, S, P = equation
+    exact = certify_dare(A, B, Q, R, S, P=P, sdp=False).complementarity
+    near = certify_dare(A, B, Q, R, S, P=1.001 * P, sdp=False).complementarity
+    off = certify_dare(A, B, Q, R, S, P=1.05 * P, sdp=False).complementarity
+    assert 0 <= exact < 1e-14
+    assert 5e-6 < near < 5e-5 and 3e-4 < off < 3e-3

@@ -178,6 +178,13 @@ EQUIVALENT_CHANGES = {
      "scale = max(abs(ev).max(initial=None), 1e-300)"):
         "the initial value matters only for an empty matrix (no eigenvalues), and every "
         "matrix a certificate checks has at least one row",
+    ("if best is None or candidate[:2] > best[:2]:",
+     "if best is None or candidate[:3] > best[:2]:"):
+        "comparing three entries against two differs only when the first two are equal (both "
+        "stabilizing or not, bitwise-equal relative residuals): then the later of two equally "
+        "good attempts is kept instead of the earlier; an accurate stabilizing attempt ends "
+        "the search first, so the tie needs two inaccurate attempts with the same residual to "
+        "the last bit, and the same check is applied to either",
     ("tol_feas=tol, max_iter=400)", "tol_feas=tol, max_iter=401)"):
         "the solver's iteration cap moved by one: the two differ only for a solve that "
         "converges at exactly its 401st iteration, and the answer is checked independently "

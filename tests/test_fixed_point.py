@@ -29,6 +29,20 @@ def test_rounding_shift_is_round_to_nearest_ties_up(a, s, expected):
     assert int(fx._rshift(np.array([a], dtype=np.int64), s)[0]) == expected
 
 
+def test_simulation_peaks_are_the_largest_magnitudes_and_only_on_request(loop):
+    plant, d, r, v, _ = loop
+    impl = rz.implement(d, "delta", "float64")
+    plain = rz.simulate_implementation(plant, impl, r, v, exact_order=False)
+    assert set(plain) == {"y_pos", "u"}
+    run = rz.simulate_implementation(plant, impl, r, v, exact_order=False, peaks=True)
+    np.testing.assert_array_equal(run["u"], plain["u"])
+    np.testing.assert_array_equal(run["u_peak"], np.abs(plain["u"]).max(axis=0))
+    np.testing.assert_array_equal(run["in_peak"][2:], np.abs(r).max(axis=0))
+    # the accelerometer inputs: the plant's accelerations plus the bias (5 and 3 m/s²)
+    assert np.all(run["in_peak"][:2] >= np.array([5.0, 3.0]) - 1.0)
+    assert run["x_peak"].shape == (impl.n_states,) and np.all(run["x_peak"] > 0)
+
+
 def test_scaling_is_an_exact_power_of_two_similarity(loop):
     plant, d, r, v, _ = loop
     fpc = fx.fixed_point_controller(d, "delta", 28, plant, r, v)

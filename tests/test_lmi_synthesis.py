@@ -339,7 +339,7 @@ def _with_direct_term(design):
     (lambda m, d: design_lmi(m, hinf={"bound": "big"}), "hinf\\['bound'\\]"),
     (lambda m, d: grid_stability(d, m, 0.1, points="many"), "points"),
     (lambda m, d: grid_stability(d, m, "wide"), "spread"),
-    (lambda m, d: grid_stability(None, m, 0.1), "LQGDesign or an LMIDesign"),
+    (lambda m, d: grid_stability("a design", m, 0.1), "LQGDesign or an LMIDesign; got str"),
     (lambda m, d: certify_robust_stability([[1, 2], "x"]), "vertex"),
     (lambda m, d: certify_robust_stability([np.eye(2), np.eye(3)]), "vertex loop 1"),
     (lambda m, d: wb.realization.implement("design.npz"), "LQGDesign or an LMIDesign"),
@@ -374,3 +374,23 @@ def test_robust_certificate_margin_does_not_depend_on_the_dimension():
     large = certify_robust_stability([0.5 * np.eye(4), 0.45 * np.eye(4)])
     assert small.certified and large.certified
     assert large.margin == pytest.approx(small.margin, rel=1e-5)
+
+
+def test_cost_scale_falls_back_to_the_open_loop_h2_norm(monkeypatch):
+    # the LMI's cost is divided by the LQG optimum; when that cannot be computed, by the open
+    # loop's H2 norm (a stable A), else 1
+    from workbench import lmi_synthesis as ls
+
+    def fail(*args):
+        raise ValueError("no LQG")
+
+    monkeypatch.setattr(ls, "lqg_h2", fail)
+    rng = np.random.default_rng(3)
+    A, B1, B2, C1, C2, D12, D21 = _random_plant(rng, 4, 1.0)
+    D11 = np.zeros((C1.shape[0], B1.shape[1]))
+    W = scipy.linalg.solve_discrete_lyapunov(A, B1 @ B1.T)
+    expected = np.sqrt(np.trace(C1 @ W @ C1.T))
+    got = ls._cost_scale(A, B1, B2, C1, C2, D11, D12, D21, np.zeros((2, 2)))
+    assert got == pytest.approx(expected, rel=1e-10)
+    assert ls._cost_scale(1.5 * np.eye(4), B1, B2, C1, C2, D11, D12, D21,
+                          np.zeros((2, 2))) == 1.0

@@ -16,11 +16,26 @@ from workbench.stability import (
 
 
 @pytest.fixture(scope="module")
-def design_cert(plant, paper_design):
+def certified_with_stages(plant, paper_design):
     # ±0.1 %: at ±1 % the LMI's margin is positive (t = 3e-6) but its X fails the
     # independent check by round-off (λmin = −4e-13 relative), so it is not certified; at ±10 %
     # even the open-loop plant family has no common quadratic Lyapunov function.
-    return certify_design(paper_design, plant, polytope=plant_polytope(0.001))
+    stages = []
+    cert = certify_design(paper_design, plant, polytope=plant_polytope(0.001),
+                          progress=stages.append)
+    return cert, stages
+
+
+@pytest.fixture(scope="module")
+def design_cert(certified_with_stages):
+    return certified_with_stages[0]
+
+
+def test_design_certificate_reports_every_stage(certified_with_stages):
+    _, stages = certified_with_stages
+    assert stages == ["the control Riccati equation", "the estimator Riccati equation",
+                      "closed-loop stability", "the H2 norm",
+                      f"quadratic stability over {len(plant_polytope(0.001))} plants"]
 
 
 def test_design_certificate_parts(design_cert):

@@ -270,13 +270,13 @@ def sample_names(names: list[str], size: int, seed: int) -> list[str]:
     return random.Random(seed).sample(sorted(names), min(size, len(names)))
 
 
-def _pytest_mutant(name: str, tests, timeout: float) -> str | None:
+def _pytest_mutant(name: str, tests, timeout: float, env: dict | None = None) -> str | None:
     """One mutant's status from a fresh pytest process on `tests` (``-x``, with
-    ``MUTANT_UNDER_TEST`` set), or None if it ran out of `timeout` seconds."""
+    ``MUTANT_UNDER_TEST`` set, and `env`), or None if it ran out of `timeout` seconds."""
     try:
         out = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p",
                               "no:cacheprovider", "-p", "no:randomly", *tests],
-                             cwd=MUTANTS, env={**_ENV, "MUTANT_UNDER_TEST": name},
+                             cwd=MUTANTS, env={**_ENV, **(env or {}), "MUTANT_UNDER_TEST": name},
                              capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return None
@@ -328,6 +328,7 @@ def rerun_survivors(named: dict[str, str], jobs: int) -> dict[str, str]:
     from concurrent.futures import ThreadPoolExecutor
 
     shutil.copytree(REPO_ROOT / "tests", MUTANTS / "tests", dirs_exist_ok=True)
+    (MUTANTS / "_mutation_deselect.py").write_text(_DESELECT_PLUGIN, encoding="utf-8")
     stats = json.loads((MUTANTS / "mutmut-stats.json").read_text())
     tests_by = stats["tests_by_mangled_function_name"]
     selection = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["tool"]["mutmut"][
@@ -343,7 +344,8 @@ def rerun_survivors(named: dict[str, str], jobs: int) -> dict[str, str]:
     broken_files, failing = clean_failures(needed) if needed else (set(), [])
     (MUTANTS / "rerun_clean_failures.json").write_text(
         json.dumps({"files": sorted(broken_files), "tests": failing}))
-    deselect = [arg for t in failing for arg in ("--deselect", t)]
+    (MUTANTS / "deselect.txt").write_text("\n".join(failing) + "\n", encoding="utf-8")
+    plugin = ["-p", "_mutation_deselect"]
 
     def one(name: str) -> tuple[str, str]:
         files = [f for f in _files_of(name) if f not in broken_files]
@@ -351,27 +353,60 @@ def rerun_survivors(named: dict[str, str], jobs: int) -> dict[str, str]:
             return name, named[name]
         # Whole files under mutmut's trampolines can be slow (the LMI tests take minutes): a
         # timeout here says nothing about the mutant, so it stays not killed.
-        return name, _pytest_mutant(name, [*deselect, *files], 900.0) or named[name]
+        return name, _pytest_mutant(name, [*plugin, *files], 900.0,
+                                    {"MUTATION_DESELECT": str(MUTANTS / "deselect.txt")}) \
+            or named[name]
 
     with ThreadPoolExecutor(jobs) as pool:
         again = dict(pool.map(one, survivors))
     return {**named, **again}
 
 
+#: A pytest plugin written into ``mutants/`` for the second pass: it records the node ids of
+#: failing tests to $MUTATION_FAILED_LOG and deselects those listed in $MUTATION_DESELECT (exact
+#: node ids, which may hold spaces and brackets, one per line).
+_DESELECT_PLUGIN = """\
+import os
+
+
+def pytest_collection_modifyitems(config, items):
+    path = os.environ.get("MUTATION_DESELECT")
+    if not path:
+        return
+    drop = set(open(path, encoding="utf-8").read().splitlines())
+    keep = [item for item in items if item.nodeid not in drop]
+    config.hook.pytest_deselected(items=[item for item in items if item.nodeid in drop])
+    items[:] = keep
+
+
+def pytest_runtest_logreport(report):
+    path = os.environ.get("MUTATION_FAILED_LOG")
+    if path and report.failed:
+        with open(path, "a", encoding="utf-8") as f:
+            f.write(report.nodeid + "\\n")
+
+
+def pytest_collectreport(report):
+    path = os.environ.get("MUTATION_FAILED_LOG")
+    if path and report.failed:
+        with open(path, "a", encoding="utf-8") as f:
+            f.write(report.nodeid + "\\n")
+"""
+
+
 def clean_failures(files: list[str]) -> tuple[set[str], list[str]]:
     """The test files that do not even import on the unmutated copy in ``mutants/``, and the
     tests that fail there: tests newer than the copied package (they call what it does not
     have yet) would otherwise "kill" every mutant.  Run with no mutant active."""
-    out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rfE", "-p", "no:cacheprovider",
-                          "-p", "no:randomly", *files], cwd=MUTANTS,
-                         env={**_ENV, "MUTANT_UNDER_TEST": ""}, capture_output=True, text=True)
-    broken, failing = set(), []
-    for line in out.stdout.splitlines():
-        if line.startswith("ERROR ") and "::" not in line.split()[1]:
-            broken.add(line.split()[1])
-        elif line.startswith(("FAILED ", "ERROR ")):
-            failing.append(line.split()[1])
-    return broken, failing
+    log = MUTANTS / "clean_failed.txt"
+    log.unlink(missing_ok=True)
+    subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p",
+                    "no:randomly", "-p", "_mutation_deselect", *files], cwd=MUTANTS,
+                   env={**_ENV, "MUTANT_UNDER_TEST": "", "MUTATION_FAILED_LOG": str(log)},
+                   capture_output=True, text=True)
+    ids = sorted(set(log.read_text(encoding="utf-8").splitlines())) if log.exists() else []
+    broken = {i for i in ids if "::" not in i}  # a file that failed to collect
+    return broken, [i for i in ids if "::" in i]
 
 
 def run_mutmut(max_children: int) -> float:

@@ -145,6 +145,15 @@ def fixed_point_controller(design, form: str, word: int, plant, r, v, *,
                           q["B"] / S[:, None] * Din[None, :], q["C"] / Eu[:, None] * S[None, :],
                           ideal.delta, ideal.ts, ideal.n_y, ideal.n_r, dict(frac),
                           ideal.feedback)
+    # a row whose fraction bits are negative (entries beyond the word) is aligned by a left
+    # shift: the sums must still fit in int64 after it
+    k_delta = 0 if impl.delta is None else int(round(-np.log2(impl.delta)))
+    left = max(0, -int(np.min(np.minimum(frac["A"], frac["B"]) + k_delta)),
+               -int(np.min(frac["C"])))
+    if n_terms * 2.0 ** (2 * w - 2 + left) >= 2.0 ** 62:
+        raise InputError(f"a {w}-bit word cannot be emulated in int64 for this controller: "
+                         f"its largest coefficients need a {left}-bit left shift of sums of "
+                         f"{n_terms} products; use a shorter word.")
     ints = {k: np.rint(q[k] * 2.0 ** frac[k][:, None]).astype(np.int64) for k in q}
     return FixedPointController(impl, w, ints["A"], ints["B"], ints["C"],
                                 {k: f.tolist() for k, f in frac.items()}, x_exp, in_exp, u_exp)

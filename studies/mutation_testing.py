@@ -321,8 +321,9 @@ def rerun_survivors(named: dict[str, str], jobs: int) -> dict[str, str]:
     The current ``tests/`` is copied into ``mutants/`` (the mutants themselves are those of the
     run: the package is not copied again), and each survivor runs the whole test files that
     hold the tests mutmut's statistics map to its function (new tests in those files count),
-    or every selected file when none is mapped; ``-x``, fresh process, as :func:`run_named`.
-    Tests that fail on the unmutated copy (:func:`clean_failures`) are left out.
+    or every selected file when none is mapped, then, if it survives them, every selected
+    file (a new test may sit elsewhere); ``-x``, fresh process, as :func:`run_named`.  Tests
+    that fail on the unmutated copy (:func:`clean_failures`) are left out.
     """
     import shutil
     from concurrent.futures import ThreadPoolExecutor
@@ -340,22 +341,28 @@ def rerun_survivors(named: dict[str, str], jobs: int) -> dict[str, str]:
 
     survivors = [n for n, st in named.items()  # equivalent ones are not scored: not run
                  if st in NOT_KILLED and not equivalence_reason(mutant_diff(n))]
-    needed = sorted({f for n in survivors for f in _files_of(n)})
+    needed = sorted({*selection, *(f for n in survivors for f in _files_of(n))})
     broken_files, failing = clean_failures(needed) if needed else (set(), [])
     (MUTANTS / "rerun_clean_failures.json").write_text(
         json.dumps({"files": sorted(broken_files), "tests": failing}))
     (MUTANTS / "deselect.txt").write_text("\n".join(failing) + "\n", encoding="utf-8")
     plugin = ["-p", "_mutation_deselect"]
 
+    env = {"MUTATION_DESELECT": str(MUTANTS / "deselect.txt")}
+
     def one(name: str) -> tuple[str, str]:
-        files = [f for f in _files_of(name) if f not in broken_files]
-        if not files:
-            return name, named[name]
-        # Whole files under mutmut's trampolines can be slow (the LMI tests take minutes): a
-        # timeout here says nothing about the mutant, so it stays not killed.
-        return name, _pytest_mutant(name, [*plugin, *files], 900.0,
-                                    {"MUTATION_DESELECT": str(MUTANTS / "deselect.txt")}) \
-            or named[name]
+        # The files of the tests mapped to the function first; a test written since may sit
+        # in another file, so a survivor of those runs every selected file.  Whole files under
+        # mutmut's trampolines can be slow (the LMI tests take minutes): a timeout says nothing
+        # about the mutant, so it stays not killed.
+        status = named[name]
+        for files in (_files_of(name), list(selection)):
+            files = [f for f in files if f not in broken_files]
+            if files:
+                status = _pytest_mutant(name, [*plugin, *files], 1800.0, env) or named[name]
+            if status not in NOT_KILLED:
+                break
+        return name, status
 
     with ThreadPoolExecutor(jobs) as pool:
         again = dict(pool.map(one, survivors))

@@ -60,8 +60,8 @@ class Scenario:
     fixed_forms: tuple = ("delta", "delta-compensated", "observer-delta")
 
 
-QUICK = dict(long_s=20.0, steady_window_s=5.0, word_lengths=(16, 24, 32, 48), lmi=False,
-             timing_steps=100_000, agreement_steps=20_000, fixed_s=5.0, fixed_words=(20, 28),
+QUICK = dict(long_s=10.0, steady_window_s=5.0, word_lengths=(16, 24, 32, 48), lmi=False,
+             timing_steps=100_000, agreement_steps=5_000, fixed_s=2.0, fixed_words=(28,),
              fixed_forms=("delta", "observer-delta"))
 
 NUMBER_FORMATS = ("float64", "float32")
@@ -250,7 +250,7 @@ def run(sc: Scenario) -> dict:
                 timing[f"{form}/{fmt_}"] = _c_timing(sc, d, form, fmt_, wd)
                 agreement[f"{form}/{fmt_}"] = _c_agreement(
                     plant, d, form, fmt_, wd, n=sc.agreement_steps
-                    if form in ("delta", "observer-delta") else 20_000)
+                    if form in ("delta", "observer-delta") else min(20_000, sc.agreement_steps))
     return {"scenario": asdict(sc), "designs": rows, "long_runs": long, "fixed_runs": fixed,
             "c_timing": timing, "c_agreement": agreement, "environment": environment()}
 

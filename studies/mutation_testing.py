@@ -341,8 +341,8 @@ def rerun_survivors(named: dict[str, str], jobs: int) -> dict[str, str]:
 
     survivors = [n for n, st in named.items()  # equivalent ones are not scored: not run
                  if st in NOT_KILLED and not equivalence_reason(mutant_diff(n))]
-    needed = sorted({*selection, *(f for n in survivors for f in _files_of(n))})
-    broken_files, failing = clean_failures(needed) if needed else (set(), [])
+    # every survivor may run every selected file (the mapped ones are among them)
+    broken_files, failing = clean_failures(list(selection)) if survivors else (set(), [])
     (MUTANTS / "rerun_clean_failures.json").write_text(
         json.dumps({"files": sorted(broken_files), "tests": failing}))
     (MUTANTS / "deselect.txt").write_text("\n".join(failing) + "\n", encoding="utf-8")

@@ -99,6 +99,8 @@ def test_wide_words_and_fixed_dtypes_are_refused_where_they_cannot_be_computed(l
         fx.fixed_point_controller(d, "delta", 40, plant, r, v)
     with pytest.raises(wb.InputError, match="fixed_point_controller"):
         rz.simulate_implementation(plant, rz.implement(d, "delta", "fixed16"), r, v)
+    with pytest.raises(wb.InputError, match="fixed_point_controller"):  # the same stepper
+        rz.run_controller(rz.implement(d, "delta", "fixed16"), v, r)
     with pytest.raises(wb.InputError, match="headroom"):
         fx.fixed_point_controller(d, "delta", 16, plant, r, v, headroom=0.5)
 

@@ -121,10 +121,7 @@ def fixed_point_controller(design, form: str, word: int, plant, r, v, *,
         raise InputError(f"headroom should be a number >= 1; got {headroom!r}.")
     ideal = implement(design, form, "float64")
     n_terms = ideal.n_states + ideal.B.shape[1]
-    if n_terms * 2.0 ** (2 * w - 2) >= 2.0 ** 62:
-        widest = int(np.floor((62 - np.log2(n_terms)) / 2 + 1))
-        raise InputError(f"a {w}-bit word cannot be emulated in int64 for {n_terms} terms per "
-                         f"state (products of two words summed); at most {widest} bits.")
+    _check_int64(w, n_terms, 0)  # before the scaling run: the word alone may be too wide
     run = simulate_implementation(plant, ideal, r, v, exact_order=False, peaks=True)
     x_exp = _exponents(run["x_peak"], headroom)
     in_exp = _exponents(run["in_peak"], headroom)
@@ -147,16 +144,28 @@ def fixed_point_controller(design, form: str, word: int, plant, r, v, *,
                           ideal.feedback)
     # a row whose fraction bits are negative (entries beyond the word) is aligned by a left
     # shift: the sums must still fit in int64 after it
-    k_delta = 0 if impl.delta is None else int(round(-np.log2(impl.delta)))
-    left = max(0, -int(np.min(np.minimum(frac["A"], frac["B"]) + k_delta)),
+    left = max(0, -int(np.min(np.minimum(frac["A"], frac["B"]) + _delta_shift(impl))),
                -int(np.min(frac["C"])))
-    if n_terms * 2.0 ** (2 * w - 2 + left) >= 2.0 ** 62:
-        raise InputError(f"a {w}-bit word cannot be emulated in int64 for this controller: "
-                         f"its largest coefficients need a {left}-bit left shift of sums of "
-                         f"{n_terms} products; use a shorter word.")
+    _check_int64(w, n_terms, left)
     ints = {k: np.rint(q[k] * 2.0 ** frac[k][:, None]).astype(np.int64) for k in q}
     return FixedPointController(impl, w, ints["A"], ints["B"], ints["C"],
                                 {k: f.tolist() for k, f in frac.items()}, x_exp, in_exp, u_exp)
+
+
+def _delta_shift(impl: Implementation) -> int:
+    """k with Δ = 2⁻ᵏ (0 for the shift forms: no shift)."""
+    return 0 if impl.delta is None else int(round(-np.log2(impl.delta)))
+
+
+def _check_int64(w: int, n_terms: int, left: int) -> None:
+    """Sums of `n_terms` products of two W-bit words, shifted left by `left` bits, fit int64."""
+    if n_terms * 2.0 ** (2 * w - 2 + left) < 2.0 ** 62:
+        return
+    widest = int(np.floor((62 - left - np.log2(n_terms)) / 2 + 1))
+    raise InputError(f"a {w}-bit word cannot be emulated in int64 for {n_terms} terms per "
+                     f"state (products of two words summed"
+                     + (f", then shifted left by {left} bits for the largest coefficients"
+                        if left else "") + f"); at most {widest} bits.")
 
 
 def _rshift(a, s):
@@ -186,7 +195,7 @@ def simulate_fixed_point(plant, fpc: FixedPointController, r, v) -> dict:
     n_steps, p = r.shape
     fA, fB, fC = (np.asarray(fpc.frac[k], dtype=np.int64) for k in "ABC")
     fmin = np.minimum(fA, fB)  # each state's accumulator: the coarser of its two rows
-    k_delta = None if impl.delta is None else int(round(-np.log2(impl.delta)))
+    k_delta = _delta_shift(impl)
     in_scale = 2.0 ** -fpc.in_exp[:impl.n_y + impl.n_r] * one
     u_scale = 2.0 ** fpc.u_exp / one
     X = np.zeros(impl.n_states, dtype=np.int64)
@@ -215,7 +224,7 @@ def simulate_fixed_point(plant, fpc: FixedPointController, r, v) -> dict:
         if impl.feedback:
             IN = np.concatenate([IN, U])
         acc = _rshift(fpc.qA @ X, fA - fmin) + _rshift(fpc.qB @ IN, fB - fmin)
-        if k_delta is None:
+        if impl.delta is None:
             new = _rshift(acc, fmin)
         elif impl.compensated:  # error feedback: the dropped remainder joins the next sum
             total = acc + carry

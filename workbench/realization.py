@@ -385,6 +385,11 @@ class _Stepper:
     round differently."""
 
     def __init__(self, impl: Implementation):
+        if impl.dtype.startswith("fixed"):
+            raise InputError("a fixed-point implementation has no state scaling to compute in: "
+                             "build it with workbench.fixed_point.fixed_point_controller and "
+                             "run simulate_fixed_point (implement(..., 'fixedW') rounds the "
+                             "coefficients only, for the eigenvalue analysis).")
         t: type = np.float32 if impl.dtype == "float32" else np.float64
         self.t = t
         self.A: np.ndarray = np.asarray(impl.A).astype(t)
@@ -485,11 +490,6 @@ def simulate_implementation(plant, impl: Implementation, r, v, *, x0=None,
     dict
         ``y_pos``, ``u`` (N × p and N × m, float64), and the peaks if asked.
     """
-    if impl.dtype.startswith("fixed"):
-        raise InputError("a fixed-point implementation has no state scaling to compute in: "
-                         "build it with workbench.fixed_point.fixed_point_controller and run "
-                         "simulate_fixed_point (implement(..., 'fixedW') rounds the "
-                         "coefficients only, for the eigenvalue analysis).")
     r, v = loop_signals(plant, impl, r, v)
     n_steps, p = r.shape
     ctrl = _Stepper(impl)

@@ -46,8 +46,8 @@ def test_observer_forms_are_the_same_controller(paper, form):
     sys = rz.implementation_system(d)
     np.testing.assert_allclose(A + B[:, 4:] @ C, sys.A, rtol=0, atol=1e-12 * np.abs(sys.A).max())
     np.testing.assert_allclose(B[:, :4], sys.B, rtol=0, atol=0)
-    # after the balancing basis: same transfer function (Markov parameters, measured 4.4e-11
-    # of the largest: the basis has condition number ~3e3 and the poles sit at 1 − 2.5e-9)
+    # after the balancing basis: same transfer function (Markov parameters, measured 2.7e-11
+    # of the largest: the basis has condition number 2.9e3 and the poles sit at 1 − 2.5e-9)
     Ak, Bk, Ck = impl.shift_matrices()
     M_impl = [Ck @ np.linalg.matrix_power(Ak, k) @ Bk for k in range(40)]
     M_sys = [sys.C @ np.linalg.matrix_power(sys.A, k) @ sys.B for k in range(40)]
@@ -59,8 +59,9 @@ def test_observer_forms_are_the_same_controller(paper, form):
 
 def test_observer_delta_form_tracks_in_float32_where_the_collapsed_forms_drift():
     # the paper's design on the identified model (the study's): 5 s of its commands, float32
-    # against the float64 ideal. Measured: observer-delta 1.2e-5 m and 0.17 N at most;
-    # delta (collapsed A_c, modal basis) 1.9e-2 m and 4.2 N.
+    # against the float64 ideal. Measured: observer-delta 1.1e-6 m and 0.24 N at most;
+    # delta (collapsed A_c, modal basis) 1.9e-2 m and 4.2 N. (Bounds 10x and 4x above: the
+    # float32 rounding of the basis change differs with the BLAS.)
     plant = wb.two_mass_plant()
     data = wb.simulate_experiment(plant, duration=20.0, seed=1)
     model = wb.identify_inertance(data.u, data.y_acc, plant.ts, 4)
@@ -77,13 +78,30 @@ def test_observer_delta_form_tracks_in_float32_where_the_collapsed_forms_drift()
                                          exact_order=False)
         dev[form] = (np.abs(run["y_pos"] - ideal["y_pos"]).max(),
                      np.abs(run["u"] - ideal["u"]).max())
-    assert dev["observer-delta"][0] < 1e-4 and dev["observer-delta"][1] < 1.0
-    assert dev["delta"][0] > 300 * dev["observer-delta"][0]
+    assert dev["observer-delta"][0] < 1e-5 and dev["observer-delta"][1] < 1.0
+    assert dev["delta"][0] > 1000 * dev["observer-delta"][0]  # measured 1.7e4
     # (the shift observer form in float32 sits within 3e-8 of the unit circle, on one side or
     # the other depending on the BLAS's rounding: not asserted)
     radius = rz.loop_radius(plant, rz.implement(d, "observer-delta", "float32"))
     assert radius == pytest.approx(rz.loop_radius(plant, rz.implement(d, "delta", "float64")),
                                    abs=1e-10)  # measured 3e-12
+
+
+def test_observer_forms_of_a_design_whose_controller_is_unstable():
+    # a force-noise LQG on a three-mass chain: the controller A + B_u K has spectral radius
+    # 7.4 (measured), but the observer's own dynamics (G_bp and A - L C) are stable, and the
+    # observer forms are built on those; the loop keeps the design's radius (measured to
+    # 1e-15 in float64; observer-delta in float32 2e-16 from it)
+    plant = wb.chain_plant([1, 2, 0.5], [2, 3, 4], [0.1, 0.2, 0.3], [[1], [0], [0]], ts=0.01)
+    d = wb.design_lqg(plant, force_noise=1.0)
+    assert max(abs(np.linalg.eigvals(rz.implementation_system(d).A))) > 2
+    exact = wb.close_loop(plant, d).spectral_radius
+    for form, dtype, tol in (("observer", "float64", 1e-12), ("observer-delta", "float64", 1e-12),
+                             ("observer-delta", "float32", 1e-10)):
+        impl = rz.implement(d, form, dtype)
+        assert rz.loop_radius(plant, impl) == pytest.approx(exact, abs=tol), (form, dtype)
+    with pytest.raises(wb.AssumptionError, match="needs a stable controller"):
+        rz.implement(d, "balanced")
 
 
 def test_observer_forms_need_an_lqg_design():

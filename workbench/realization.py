@@ -254,9 +254,9 @@ def implement(design, form: str = "as-designed", dtype: str = "float64") -> Impl
     feedback = form in ("observer", "observer-delta")
     if feedback:
         A, B, C = _observer_form(design)
-        n_in = B.shape[1] - C.shape[0]
-        T = _balanced_basis(A + B[:, n_in:] @ C, B[:, :n_in], C,
-                            floor=OBSERVER_GRAMIAN_FLOOR, form=form)
+        # the observer's own dynamics (G_bp and 𝒜 − L𝒞, stable whenever the estimator is,
+        # even when the controller A + B_u C is not), driven by [ỹ; r] and u, seen through K
+        T = _balanced_basis(A, B, C, floor=OBSERVER_GRAMIAN_FLOOR, form=form)
     elif form == "balanced":
         T = _balanced_basis(A, B, C)
     elif form in ("modal", "delta", "delta-compensated"):

@@ -149,6 +149,59 @@ def test_lagged_gram_is_the_centered_hankel_product(monkeypatch, n_samples, c, r
                         atol=1e-13 * np.abs(H @ H.T).max())
 
 
+
+@pytest.mark.parametrize("shape, k", [((700, 10), 1), ((19, 4), 4), ((5, 5), 2)])
+def test_qr_solve_is_the_least_squares_solution_where_well_conditioned(shape, k):
+    from workbench import identification as ident
+
+    rng = np.random.default_rng(shape[0])
+    M, b = rng.standard_normal(shape), rng.standard_normal((shape[0], k))
+    x = ident._qr_solve(M, b)
+    # against numpy's SVD-based lstsq (measured 3e-16 to 2e-15 relative)
+    ref = np.linalg.lstsq(M, b, rcond=None)[0]
+    assert_allclose(x, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+    # the normal equations hold for the residual
+    assert_allclose(M.T @ (b - M @ x), 0.0, atol=1e-12 * np.abs(M).max() * np.abs(b).max())
+
+
+def test_qr_solve_declines_what_only_the_svd_can_rank():
+    from workbench import identification as ident
+
+    rng = np.random.default_rng(1)
+    M = rng.standard_normal((50, 4))
+    M[:, 3] = M[:, 0] + M[:, 1]  # rank 3
+    b = rng.standard_normal((50, 1))
+    assert ident._qr_solve(M, b) is None
+    assert ident._qr_solve(M[:3], b[:3]) is None  # wide
+    near = M.copy()
+    near[:, 3] += 1e-12 * rng.standard_normal(50)  # cond ~1e12: above QR_RCOND's reach
+    assert ident._qr_solve(near, b) is None
+    # _scaled_lstsq then gives lstsq's rank and minimum-norm solution (columns scaled)
+    x, rank = ident._scaled_lstsq(M, b[:, 0])
+    assert rank == 3
+    assert_allclose(M @ x, M @ np.linalg.lstsq(M, b[:, 0], rcond=None)[0], atol=1e-12)
+    x, rank = ident._scaled_lstsq(M[:, :3], b[:, 0])
+    assert rank == 3
+    assert_allclose(x, np.linalg.lstsq(M[:, :3], b[:, 0], rcond=None)[0], rtol=1e-13)
+
+
+def test_left_singular_and_spectral_radius_against_numpy():
+    from workbench import identification as ident
+
+    L = np.random.default_rng(2).standard_normal((20, 40))
+    U, sv = ident._left_singular(L)
+    U_np, sv_np, _ = np.linalg.svd(L, full_matrices=False)
+    assert_allclose(sv, sv_np, rtol=1e-14)
+    assert_allclose(np.abs(U.T @ U_np), np.eye(20), atol=1e-12)  # the same vectors, up to sign
+    # and the singular pairs: ‖Lᵀ u_i‖ = σ_i
+    assert_allclose(np.linalg.norm(L.T @ U, axis=0), sv, rtol=1e-13)
+    theta = 0.3
+    A = 0.9 * np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    A = np.block([[A, np.ones((2, 1))], [np.zeros((1, 2)), np.full((1, 1), 0.5)]])
+    assert ident._spectral_radius(A) == pytest.approx(0.9, rel=1e-15)
+    A[0, 0] = np.nan
+    assert ident._spectral_radius(A) == np.inf
+
 def test_gram_route_is_refused_on_noise_free_records(id_data):
     from workbench import identification as ident
 

@@ -150,19 +150,23 @@ WHOLE_LS_ENTRIES = 1 << 21
 GRAM_RCOND = 1e-10
 
 
+@functools.lru_cache(maxsize=8)
 def _hankel_order(m: int, p: int, s: int) -> np.ndarray:
-    """Rows of [U_f; U_p; Y_p; Y_f] in the 2s-block Hankel matrix of z = [u, y]."""
+    """Rows of [U_f; U_p; Y_p; Y_f] in the 2s-block Hankel matrix of z = [u, y] (cached,
+    read-only)."""
     c = m + p
     past, future = np.arange(s)[:, None] * c, np.arange(s, 2 * s)[:, None] * c
     u_ch, y_ch = np.arange(m), m + np.arange(p)
-    return np.concatenate([(future + u_ch).ravel(), (past + u_ch).ravel(),
-                           (past + y_ch).ravel(), (future + y_ch).ravel()])
+    order = np.concatenate([(future + u_ch).ravel(), (past + u_ch).ravel(),
+                            (past + y_ch).ravel(), (future + y_ch).ravel()])
+    order.flags.writeable = False
+    return order
 
 
 def _gram_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray | None:
     """Upper Cholesky factor R of the centered, scaled Gram matrix (Rᵀ R = H Hᵀ), or None."""
     z = np.hstack([u, y])
-    z = z - z.mean(axis=0)  # the Hankel rows are centered anyway; this keeps the sums small
+    z -= z.sum(axis=0) / z.shape[0]  # the Hankel rows are centered anyway: keeps sums small
     rows, cols = 2 * s, z.shape[0] - 2 * s + 1
     gram = _lagged_gram(z, rows, cols, inputs=u.shape[1]) / cols
     R, info = scipy.linalg.lapack.dpotrf(gram, lower=0, clean=1)
@@ -191,7 +195,11 @@ def _lagged_gram(z: np.ndarray, rows: int, cols: int, *, inputs: int | None = No
     c = z.shape[1]
     n = rows * c
     if n * cols <= SMALL_HANKEL:
-        W = np.lib.stride_tricks.sliding_window_view(z, cols, axis=0).reshape(n, cols)
+        z = np.ascontiguousarray(z)
+        # W[i c + α, t] = z[i + t, α]: the Hankel matrix as a view (sliding_window_view's
+        # Python overhead was a fifth of this function on short records)
+        W = np.lib.stride_tricks.as_strided(z, (rows, c, cols), (z.strides[0], z.strides[1],
+                                            z.strides[0]), writeable=False).reshape(n, cols)
         first = W[:c] @ W.T
     else:
         head = z[:cols].T
@@ -400,7 +408,11 @@ def fit_output_parameters(A, C, u, y, *, estimate_bias: bool = True) -> dict:
     """
     n_samples, m = u.shape
     p, n = C.shape
-    W = np.hstack([u, np.ones((n_samples, 1))]) if estimate_bias else u
+    if estimate_bias:
+        W = np.ones((n_samples, m + 1))
+        W[:, :m] = u
+    else:
+        W = u
     n_total = n + n * m + p * W.shape[1]
     if n_samples * p * n_total <= WHOLE_LS_ENTRIES or p == 1:
         theta, coef, shared, rank = _whole_fit(A, C, u, y, W, estimate_bias)
@@ -471,12 +483,15 @@ def _scaled_lstsq(M: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
     A large, well-conditioned problem goes through the normal equations with one step of
     iterative refinement: the error is then about ``eps · cond²`` of one more solve, below
     1e-12 relative for the accepted ``cond ≤ 1e4`` (and the same matrix, scaled, is what the
-    SVD would see).  Everything else, and whatever is rank-deficient, goes to ``lstsq``.
+    SVD would see).  Any other tall problem whose triangular factor is well conditioned
+    (:data:`QR_RCOND`) is solved by Householder QR, the same solution as the SVD's to
+    ``eps · cond``; whatever is ill-conditioned or rank-deficient goes to ``lstsq``.
     """
-    scale = np.linalg.norm(M, axis=0)
+    scale = np.sqrt(np.einsum("ij,ij->j", M, M))
     scale[scale == 0] = 1.0
     Ms = M / scale
-    if Ms.size > NORMAL_ENTRIES and Ms.shape[0] > 20 * Ms.shape[1]:
+    rows, cols = Ms.shape
+    if Ms.size > NORMAL_ENTRIES and rows > 20 * cols:
         gram = Ms.T @ Ms
         eig = np.linalg.eigvalsh(gram)
         if eig[0] > 0 and eig[-1] / eig[0] < NORMAL_COND**2:
@@ -484,8 +499,35 @@ def _scaled_lstsq(M: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
             x = scipy.linalg.cho_solve(cho, Ms.T @ b)
             x = x + scipy.linalg.cho_solve(cho, Ms.T @ (b - Ms @ x))
             return x / scale, Ms.shape[1]
-    x, _, rank, _ = np.linalg.lstsq(Ms, b, rcond=None)
+    x = _qr_solve(Ms, b[:, None])
+    if x is not None:
+        return x[:, 0] / scale, cols
+    x, _, rank, _ = np.linalg.lstsq(Ms, b, rcond=None)  # SVD: rank-revealing, minimum norm
     return x / scale, int(rank)
+
+
+def _qr_solve(M: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """Least-squares solution of a tall ``M x = b`` (b of shape (rows, k)) by Householder QR
+    (LAPACK dgeqrf, dormqr, dtrtrs), or None when M's triangular factor is ill-conditioned
+    (:data:`QR_RCOND`) or M is wide: then the caller's rank-revealing SVD decides."""
+    rows, cols = M.shape
+    if not rows >= cols > 0:
+        return None
+    lapack = scipy.linalg.lapack
+    qr, tau, _, info = lapack.dgeqrf(M)
+    R = qr[:cols]  # dtrcon and dtrtrs read only the upper triangle
+    rcond, info_c = lapack.dtrcon(R, norm="1", uplo="U", diag="N")
+    if info != 0 or info_c != 0 or not rcond >= QR_RCOND:
+        return None
+    qtb, _, info = lapack.dormqr("L", "T", qr, tau, b, lwork=max(64, 64 * b.shape[1]))
+    x, info_t = lapack.dtrtrs(R, qtb[:cols])
+    return x if info == 0 and info_t == 0 else None
+
+
+#: Smallest reciprocal condition number (dtrcon, 1-norm) of the scaled regressors' triangular
+#: factor that :func:`_scaled_lstsq` solves by QR; below it (cond₂ could exceed 1e10 · columns,
+#: near lstsq's rank threshold eps · rows) the SVD-based ``lstsq`` decides the rank.
+QR_RCOND = 1e-10
 
 
 def fit_statistics(y, y_hat) -> dict:
@@ -503,10 +545,12 @@ def fit_statistics(y, y_hat) -> dict:
         ``residual_rms``, each of shape (p,).
     """
     err = y - y_hat
-    denom = np.linalg.norm(y - y.mean(axis=0), axis=0)
+    dev = y - y.sum(axis=0) / y.shape[0]
+    denom = np.sqrt(np.einsum("ij,ij->j", dev, dev))
     denom[denom == 0] = 1.0
-    return dict(fit_percent=100.0 * (1.0 - np.linalg.norm(err, axis=0) / denom),
-                residual_rms=np.sqrt(np.mean(err**2, axis=0)))
+    sq = np.einsum("ij,ij->j", err, err)
+    return dict(fit_percent=100.0 * (1.0 - np.sqrt(sq) / denom),
+                residual_rms=np.sqrt(sq / y.shape[0]))
 
 
 def simulate_output(A, B, C, D, v, x0, u) -> np.ndarray:
@@ -589,17 +633,20 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
 
     _check_identification_memory(n_samples, m, p, s, order)
     L32 = _projected_factor(u, y, s)
-    U, sv, _ = np.linalg.svd(L32, full_matrices=False)
+    U, sv = _left_singular(L32)
     if sv[order - 1] <= sv[0] * 1e-14:
         raise NumericalError(f"the data support fewer than {order} states: singular value "
                              f"{order} is {sv[order - 1]:.3g} against {sv[0]:.3g} for the first. "
                              f"Lower the order or excite the system better.")
     Gamma = U[:, :order] * np.sqrt(sv[:order])
     C = Gamma[:p, :]
-    A, res, rank, _ = np.linalg.lstsq(Gamma[:-p, :], Gamma[p:, :], rcond=None)
+    A = _qr_solve(Gamma[:-p, :], Gamma[p:, :])
+    rank = order
+    if A is None:  # ill-conditioned: the SVD's rank decides
+        A, _, rank, _ = np.linalg.lstsq(Gamma[:-p, :], Gamma[p:, :], rcond=None)
     if rank < order:
         raise NumericalError(f"shift-invariance step is rank-deficient (rank {rank} < {order}).")
-    rho = float(np.max(np.abs(np.linalg.eigvals(A)))) if np.all(np.isfinite(A)) else np.inf
+    rho = _spectral_radius(A)
     growth = n_samples * np.log10(rho) if rho > 0 else -np.inf  # decades over the record
     if not growth <= MAX_FREE_RESPONSE_GROWTH:
         # The output least squares simulates A's free response over the whole record: growing
@@ -637,6 +684,25 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
             settings["noise_model"] = {"none": str(err)}
     return InertanceModel(A=A, C_acc=C, ts=ts, singular_values=sv, settings=settings,
                           elapsed_s=time.perf_counter() - start, K=K, **fit_out)
+
+
+def _left_singular(L32: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Left singular vectors and singular values of the wide L32, from LAPACK's dgesdd on its
+    transpose (tall, the layout of the Cholesky factor it is cut from: a third faster on short
+    records than ``np.linalg.svd`` of the wide matrix, same routine)."""
+    _, sv, vt, info = scipy.linalg.lapack.dgesdd(L32.T, compute_uv=1, full_matrices=0)
+    if info != 0:
+        raise NumericalError(f"the SVD of the projected Hankel factor did not converge (LAPACK "
+                             f"dgesdd info {info}); the record may contain extreme values.")
+    return vt.T, sv
+
+
+def _spectral_radius(A: np.ndarray) -> float:
+    """max |λ(A)| by LAPACK's dgeev without eigenvectors (inf for a non-finite A)."""
+    if not np.isfinite(A).all():
+        return np.inf
+    wr, wi, *_, info = scipy.linalg.lapack.dgeev(A, compute_vl=0, compute_vr=0)
+    return float(np.hypot(wr, wi).max()) if info == 0 else np.inf
 
 
 #: Largest growth (decades) of the identified A's free response over the record that the

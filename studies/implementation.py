@@ -339,7 +339,8 @@ diagonal, SLICOT MB03RD); delta (x ← x + Δ(A_δ x + B_δ y) on the modal basi
 delta-compensated (the same, state update summed by Kahan's method); observer and
 observer-delta (LQG designs only: the estimator–regulator structure kept, u = K x computed
 first and fed back, x ← (𝒜 − L𝒞) x + (ℬ − L𝒟) u + L [ỹ; r], on the basis that balances the
-loop's Gramians floored at $floor of their mean eigenvalue).
+Gramians of the observer itself (G_bp and 𝒜 − L𝒞, driven by [ỹ; r] and u, seen through K;
+stable whenever the estimator is), floored at $floor of their mean eigenvalue).
 Fixed point: one signed word per coefficient, fraction bits chosen per matrix from its largest
 entry, round to nearest, saturate (coefficients only: the arithmetic is not emulated).
 

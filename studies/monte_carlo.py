@@ -29,6 +29,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 from dataclasses import asdict, dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -119,7 +120,7 @@ def one_run(index: int, entropy, sc_dict: dict) -> dict:
 
 def run_all(sc: Scenario, *, scheduler: str | None = None, workers: int = 2) -> list[dict]:
     """All runs through Dask: an existing scheduler, or a local cluster of `workers` processes."""
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
     if scheduler is None:
@@ -131,7 +132,14 @@ def run_all(sc: Scenario, *, scheduler: str | None = None, workers: int = 2) -> 
     try:
         futures = client.map(one_run, range(sc.runs), entropy=sc.seed, sc_dict=asdict(sc),
                              pure=False)
-        results = client.gather(futures)
+        results, start = [], time.perf_counter()
+        for future in as_completed(futures):  # progress, so that a slow run shows
+            results.append(future.result())
+            if len(results) % max(sc.runs // 10, 1) == 0 or len(results) == sc.runs:
+                slowest = max(results, key=lambda r: r["time_s"])
+                print(f"{len(results)} of {sc.runs} runs, {time.perf_counter() - start:.0f} s; "
+                      f"slowest so far: run {slowest['index']} ({slowest['time_s']:.1f} s)",
+                      file=sys.stderr, flush=True)
     finally:
         client.close()
         if cluster is not None:

@@ -107,13 +107,14 @@ def test_a_peers_error_never_vetoes_the_h2_certificate(paper_design, monkeypatch
     cert = certify_h2(sys)
     assert cert.certified and cert.value == honest.value
     # reported only: the peer's value is sqrt(1.5) times its honest one (whose own error, 0.1 %
-    # to 2 % by platform, is the peer's), and its error is measured against the verdict's value
+    # to 2.1 % by platform and by the last digits of the identified model, is the peer's), and its error is measured against the verdict's value
     # (to 1e-8: the trace of C X Cᵀ cancels, so the rounding of 1.5·X shows at 5e-10)
     assert cert.python_control_dlyap == pytest.approx(np.sqrt(1.5) * honest.python_control_dlyap,
                                                       rel=1e-8)
     assert cert.peer_rel_error == pytest.approx(
         abs(cert.python_control_dlyap / cert.value - 1), rel=1e-12)
-    assert cert.peer_rel_error > 0.2
+    # sqrt(1.5) - 1 = 0.225, less the honest peer's own error (measured 0.1 % to 2.1 %)
+    assert cert.peer_rel_error > 0.15
     assert abs(cert.lmi / h2_extended(sys, 40) - 1) < 1e-9
 
 

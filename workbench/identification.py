@@ -115,25 +115,30 @@ def _block_hankel(x: np.ndarray, start: int, rows: int, cols: int) -> np.ndarray
     return out
 
 
-def _projected_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray:
-    """PO-MOESP: the L32 block of the LQ factor of centered [U_f; U_p; Y_p; Y_f].
+def _projected_svd(u: np.ndarray, y: np.ndarray, s: int,
+                   resolve: int) -> tuple[np.ndarray, np.ndarray]:
+    """PO-MOESP: left singular vectors and singular values of L32, the projected block of the
+    LQ factor of centered [U_f; U_p; Y_p; Y_f].
 
     The triangular factor comes from the Cholesky factor of the Gram matrix ``H Hᵀ`` built
     from lagged products of the record (the block-Hankel structure, as SLICOT's IB01MD with
     ALG = 'C'), which needs O(N (m + p)² s) operations instead of the QR's O(N (m + p)² s²).
-    Squaring the matrix squares its condition number, so the factor is kept only when it is
-    well conditioned (reciprocal condition number ≥ :data:`GRAM_RCOND`, which bounds the
-    relative error the squaring adds by about 1e-8); otherwise, as on noise-free records, the
-    QR of the Hankel matrix is used, as SLICOT also falls back to it.
+    Squaring the matrix squares its condition number: the Cholesky factor is refused when it
+    is ill-conditioned (reciprocal condition number below :data:`GRAM_RCOND`), and even when
+    it is accepted the squared singular values carry an absolute error of about eps σ₀², so a
+    singular value r σ₀ is known only to a relative eps / r².  When singular value `resolve`
+    (1-based: the model order, where the rank decision is made) lies below
+    :data:`GRAM_SV_FLOOR` σ₀, the decision would rest on rounding, and the QR of the Hankel
+    matrix is used instead, as on noise-free records (SLICOT also falls back to the QR).
     """
     m = u.shape[1]
-    p = y.shape[1]
+    i1, i2 = m * s, m * s + (m + y.shape[1]) * s
     R = _gram_factor(u, y, s)
-    if R is None:
-        R = _qr_factor(u, y, s)
-    L = R.T
-    i1, i2 = m * s, m * s + (m + p) * s
-    return L[i2:, i1:i2]
+    if R is not None:
+        U, sv = _left_singular(R.T[i2:, i1:i2])
+        if sv[resolve - 1] >= GRAM_SV_FLOOR * sv[0]:
+            return U, sv
+    return _left_singular(_qr_factor(u, y, s).T[i2:, i1:i2])
 
 
 #: Hankel matrices up to this many entries are built for the first block row of the Gram
@@ -146,8 +151,13 @@ SMALL_HANKEL = 1 << 21
 WHOLE_LS_ENTRIES = 1 << 21
 
 #: Smallest reciprocal condition number (LAPACK dtrcon, 1-norm) of the Gram matrix's Cholesky
-#: factor that :func:`_projected_factor` accepts; below it the QR of the Hankel matrix is used.
+#: factor that :func:`_projected_svd` accepts; below it the QR of the Hankel matrix is used.
 GRAM_RCOND = 1e-10
+
+#: Smallest singular value of L32 (relative to the largest) at the model order that the Gram
+#: route resolves (:func:`_projected_svd`): its relative error is up to eps / r², 2e-4 at
+#: r = 1e-6 (measured on a one-mass record: 3.7e-7 at r = 7.5e-6, 3 % at r = 7.5e-8).
+GRAM_SV_FLOOR = 1e-6
 
 
 @functools.lru_cache(maxsize=8)
@@ -165,10 +175,13 @@ def _hankel_order(m: int, p: int, s: int) -> np.ndarray:
 
 def _gram_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray | None:
     """Upper Cholesky factor R of the centered, scaled Gram matrix (Rᵀ R = H Hᵀ), or None."""
-    z = np.hstack([u, y])
-    z -= z.sum(axis=0) / z.shape[0]  # the Hankel rows are centered anyway: keeps sums small
+    m = u.shape[1]
+    z = np.empty((u.shape[0], m + y.shape[1]))
+    # centered: the Hankel rows are centered anyway, and this keeps the sums small
+    np.subtract(u, u.sum(axis=0) / u.shape[0], out=z[:, :m])
+    np.subtract(y, y.sum(axis=0) / y.shape[0], out=z[:, m:])
     rows, cols = 2 * s, z.shape[0] - 2 * s + 1
-    gram = _lagged_gram(z, rows, cols, inputs=u.shape[1]) / cols
+    gram = _lagged_gram(z, rows, cols, inputs=m) / cols
     R, info = scipy.linalg.lapack.dpotrf(gram, lower=0, clean=1)
     if info != 0:  # not numerically positive definite
         return None
@@ -205,13 +218,19 @@ def _lagged_gram(z: np.ndarray, rows: int, cols: int, *, inputs: int | None = No
         head = z[:cols].T
         first = np.hstack([head @ z[d:d + cols] for d in range(rows)])
     a, b = z[cols:cols + rows - 1].ravel(), z[:rows - 1].ravel()
-    P = np.outer(a, a) - np.outer(b, b)  # block (l, k): z(l + cols) z(k + cols)ᵀ − z(l) z(k)ᵀ
+    # block (l, k) of P: z(l + cols) z(k + cols)ᵀ − z(l) z(k)ᵀ; one zero after it (the small
+    # route's gather points there past the block triangle)
+    P_flat = np.empty(a.size ** 2 + 1)
+    P = P_flat[:-1].reshape(a.size, a.size)
+    np.multiply.outer(a, a, out=P)
+    P -= np.multiply.outer(b, b)
+    P_flat[-1] = 0.0
     order = None if inputs is None else _hankel_order(inputs, c - inputs, rows // 2)
     if n <= SMALL_GRAM:
         skew, full = _diagonal_indices(rows, c, inputs)
         V = np.empty((rows, rows * c * c))  # V[i, (d, α, β)] = G[i, i + d][α, β]
         V[0] = first.reshape(c, rows, c).transpose(1, 0, 2).ravel()
-        np.cumsum(np.append(P.ravel(), 0.0).take(skew), axis=0, out=V[1:])
+        np.cumsum(P_flat.take(skew), axis=0, out=V[1:])
         V[1:] += V[0]
         G = V.ravel().take(full)
     else:
@@ -224,7 +243,9 @@ def _lagged_gram(z: np.ndarray, rows: int, cols: int, *, inputs: int | None = No
         if order is not None:
             G = G[np.ix_(order, order)]
     # Center every Hankel row: subtract the product of the window means.
-    csum = np.vstack([np.zeros(c), np.cumsum(z, axis=0)])
+    csum = np.empty((z.shape[0] + 1, c))
+    csum[0] = 0.0
+    np.cumsum(z, axis=0, out=csum[1:])
     mu = ((csum[cols:cols + rows] - csum[:rows]) / cols).reshape(-1)  # window means
     if order is not None:
         mu = mu[order]
@@ -300,7 +321,7 @@ def hankel_singular_values(u, y_acc, *, block_rows: int = 20) -> np.ndarray:
     s = as_int(block_rows, "block_rows", minimum=2)
     u, y = as_record(u, y_acc)
     _check_record_length(u, y, s)
-    return np.linalg.svd(_projected_factor(u, y, s), compute_uv=False)
+    return _projected_svd(u, y, s, resolve=s * y.shape[1])[1]
 
 
 def _check_record_length(u: np.ndarray, y: np.ndarray, s: int) -> None:
@@ -320,8 +341,9 @@ def _powers(A: np.ndarray, first: np.ndarray, n_samples: int) -> np.ndarray:
     while length < n_samples:
         k = min(length, n_samples - length)
         out[length * q:(length + k) * q] = out[:k * q] @ A_pow
-        A_pow = A_pow @ A_pow
         length *= 2
+        if length < n_samples:
+            A_pow = A_pow @ A_pow
     return out.reshape(n_samples, q, n)
 
 
@@ -632,8 +654,7 @@ def identify_inertance(u, y_acc, ts: float, order: int, *, block_rows: int = 20,
                          "the system (white noise, as in Sec. 5).")
 
     _check_identification_memory(n_samples, m, p, s, order)
-    L32 = _projected_factor(u, y, s)
-    U, sv = _left_singular(L32)
+    U, sv = _projected_svd(u, y, s, resolve=order)
     if sv[order - 1] <= sv[0] * 1e-14:
         raise NumericalError(f"the data support fewer than {order} states: singular value "
                              f"{order} is {sv[order - 1]:.3g} against {sv[0]:.3g} for the first. "
@@ -720,8 +741,8 @@ def _check_identification_memory(n_samples, m, p, s, order):
     # Ψ, its projection and scaled copy; the FFT spectra (padded to up to 4N) and product
     regress = float(n_samples) * (3 * q * n_s + 8 * q * m * order + 4 * q * order + 4 * p)
     check_memory(8.0 * max(gram, regress),
-                 f"identifying order {order} from {n_samples} samples of {m} force(s) and {p} "
-                 f"acceleration(s) with block_rows={s}",
+                 lambda: f"identifying order {order} from {n_samples} samples of {m} force(s) "
+                         f"and {p} acceleration(s) with block_rows={s}",
                  "Use fewer samples (a shorter record), decimate it (identify_decimated, "
                  "--decimate), or fewer block rows.")
 

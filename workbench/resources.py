@@ -84,15 +84,17 @@ def format_bytes(n: float) -> str:
     return f"{n:.1f} PiB"  # pragma: no cover
 
 
-def check_memory(nbytes: float, what: str, advice: str) -> None:
+def check_memory(nbytes: float, what, advice: str) -> None:
     """Refuse a computation needing more than :func:`memory_budget` bytes.
 
     Parameters
     ----------
     nbytes : float
         The estimate (a float, so that products of large sizes cannot overflow).
-    what : str
-        The computation, for the message ("the Hankel matrices of 10000000 samples").
+    what : str or callable
+        The computation, for the message ("the Hankel matrices of 10000000 samples"), or a
+        function of no argument returning it (called only to refuse: a hot path need not
+        format it).
     advice : str
         What to change.
 
@@ -105,6 +107,7 @@ def check_memory(nbytes: float, what: str, advice: str) -> None:
         return  # any machine has this; not worth reading /proc/meminfo for
     budget = memory_budget()
     if nbytes > budget:
+        what = what() if callable(what) else what
         raise ResourceError(f"{what} would need about {format_bytes(nbytes)} of memory; "
                             f"{format_bytes(budget)} is available to one computation "
                             f"(WORKBENCH_MEMORY_LIMIT). {advice}")

@@ -202,6 +202,58 @@ def test_left_singular_and_spectral_radius_against_numpy():
     A[0, 0] = np.nan
     assert ident._spectral_radius(A) == np.inf
 
+
+def _long_double_forced(A, C, u):
+    """Σ_{t<k} C A^(k-1-t) e_i u_j(t) by the state recursion in long double, (N, q, m, n)."""
+    N, m = u.shape
+    q, n = C.shape
+    Al, Cl = A.astype(np.longdouble), C.astype(np.longdouble)
+    X = np.zeros((n, m * n), dtype=np.longdouble)
+    out = np.zeros((N, q, m, n), dtype=np.longdouble)
+    eye = np.eye(n, dtype=np.longdouble)
+    for k in range(1, N):
+        X = Al @ X + np.hstack([eye * np.longdouble(u[k - 1, j]) for j in range(m)])
+        out[k] = (Cl @ X).reshape(q, m, n)
+    return out.astype(float)
+
+
+@pytest.mark.parametrize("radius, modal, tol", [(0.97, True, 1e-13), (0.99999, False, 1e-12)])
+def test_forced_regressors_by_modes_and_by_fft_against_long_double(monkeypatch, radius, modal,
+                                                                   tol):
+    from workbench import identification as ident
+
+    rng = np.random.default_rng(5)
+    n, m, q, N = 4, 2, 3, 6000
+    T = np.linalg.qr(rng.standard_normal((n, n)))[0] @ np.diag([1.0, 1.5, 2.0, 3.0])
+    blocks = np.zeros((n, n))
+    for i, w in enumerate((0.2, 0.9)):
+        blocks[2 * i:2 * i + 2, 2 * i:2 * i + 2] = radius * np.array(
+            [[np.cos(w), -np.sin(w)], [np.sin(w), np.cos(w)]])
+    A = T @ blocks @ np.linalg.inv(T)
+    C, u = rng.standard_normal((q, n)), rng.standard_normal((N, m))
+    ref = _long_double_forced(A, C, u)
+    scale = np.abs(ref).max()
+    out = np.zeros((N - 1, q, m, n))
+    # taken only where its a-priori error is within MODAL_ERROR (a slow mode: the FFT)
+    assert ident._modal_forced(A, C, u, out) is modal
+    if modal:  # measured 6.5e-15 of the largest against long double (a-priori bound 1.1e-14)
+        assert np.abs(out - ref[1:]).max() < 1e-13 * scale
+    else:
+        assert not out.any()  # nothing written
+    for samples in (ident.MODAL_SAMPLES, 10 ** 12):  # the modal route (if taken), the FFT
+        monkeypatch.setattr(ident, "MODAL_SAMPLES", samples)
+        reg = ident._shared_regressors(A, C, u)[:, :, n:].reshape(N, q, m, n)
+        # measured: FFT 6.9e-16 (ρ = 0.97) and 5.6e-14 (ρ = 1 - 1e-5) of the largest
+        assert np.abs(reg - ref).max() < tol * scale
+
+
+def test_modal_route_declines_a_nearly_defective_state_matrix():
+    from workbench import identification as ident
+
+    A = np.array([[0.9, 1.0], [1e-12, 0.9]])  # two eigenvalues 1e-6 apart: V nearly singular
+    out = np.zeros((99, 1, 1, 2))
+    assert not ident._modal_forced(A, np.ones((1, 2)), np.ones((100, 1)), out)
+
 def test_gram_route_is_refused_on_noise_free_records(id_data):
     from workbench import identification as ident
 

@@ -107,8 +107,9 @@ def test_a_peers_error_never_vetoes_the_h2_certificate(paper_design, monkeypatch
     cert = certify_h2(sys)
     assert cert.certified and cert.value == honest.value
     # reported only: the peer's value is sqrt(1.5) times its honest one (whose own error, 0.1 %
-    # to 2.1 % by platform and by the last digits of the identified model, is the peer's), and its error is measured against the verdict's value
-    # (to 1e-8: the trace of C X Cᵀ cancels, so the rounding of 1.5·X shows at 5e-10)
+    # to 2.1 % by platform and by the last digits of the identified model, is the peer's),
+    # and its error is measured against the verdict's value (to 1e-8: the trace of C X Cᵀ
+    # cancels, so the rounding of 1.5·X shows at 5e-10)
     assert cert.python_control_dlyap == pytest.approx(np.sqrt(1.5) * honest.python_control_dlyap,
                                                       rel=1e-8)
     assert cert.peer_rel_error == pytest.approx(

@@ -352,7 +352,8 @@ def _shared_regressors(A: np.ndarray, C: np.ndarray, u: np.ndarray) -> np.ndarra
 
     ``[k, r, :n]`` is ``C_r A^k`` and column i of the B[:, j] block is
     ``Σ_{t<k} C_r A^(k-1-t) e_i u_j(t)``, the FFT convolution of the impulse responses with
-    u_j.  `C` may be any (q, n) matrix: the fit uses the triangular factor of C when there are
+    u_j, or on long records the modal recursions of :func:`_modal_forced` where they are as
+    accurate.  `C` may be any (q, n) matrix: the fit uses the triangular factor of C when there are
     more outputs than states.
     """
     n_samples, m = u.shape
@@ -362,12 +363,52 @@ def _shared_regressors(A: np.ndarray, C: np.ndarray, u: np.ndarray) -> np.ndarra
     # [k, r, j, i]: response of y_r to B[i, j]; vec(B) column-major is index i + n*j.
     forced = out[:, :, n:].reshape(n_samples, p, m, n)
     forced[0] = 0.0
+    if n_samples >= MODAL_SAMPLES and _modal_forced(A, np.asarray(C, dtype=float), u,
+                                                    forced[1:]):
+        return out
     # One FFT convolution of every impulse response with every input (linear: length 2N - 1).
     length = scipy.fft.next_fast_len(2 * n_samples - 1, real=True)
     spec = (scipy.fft.rfft(H, n=length, axis=0)[:, :, None, :]
             * scipy.fft.rfft(u, n=length, axis=0)[:, None, :, None])
     forced[1:] = scipy.fft.irfft(spec, n=length, axis=0)[:n_samples - 1]
     return out
+
+
+#: Records at least this long take the modal route for the forced response
+#: (:func:`_modal_forced`, O(N n m) first-order recursions) when A's eigenvectors are well
+#: conditioned; shorter ones the FFT convolution (measured: the modal route wins from about
+#: 10⁴ samples; 100 000 samples, 2 inputs, 4 outputs, order 6: 0.13 against 0.22 s).
+MODAL_SAMPLES = 5000
+
+#: Largest a-priori error of the modal route, ``eps cond(V) / (1 − ρ(A))``, that it is taken
+#: with: the recursions accumulate rounding over about 1 / (1 − |λ|) samples and V amplifies
+#: it.  At this bound its error is the FFT route's (measured against a long-double recursion:
+#: poles at 0.97, 1e-15 for both; the paper's model at 1 kHz, ρ = 1 − 1.9e-5: modal 1.2e-11,
+#: FFT 1.7e-13, so that model keeps the FFT).
+MODAL_ERROR = 1e-13
+
+
+def _modal_forced(A: np.ndarray, C: np.ndarray, u: np.ndarray, out: np.ndarray) -> bool:
+    """``out[k - 1, r, j, i] = Σ_{t<k} C_r A^(k-1-t) e_i u_j(t)`` for k = 1 … N − 1, through
+    A = V Λ V⁻¹: each mode's response to u_j is the first-order recursion
+    ``s(k) = λ s(k − 1) + u_j(k − 1)`` (``scipy.signal.lfilter``), and
+    ``out[k − 1, r, j, i] = Σ_l (C V)[r, l] s_l(k) (V⁻¹)[l, i]``.  Returns False (and writes
+    nothing) when that would be less accurate than the FFT route (:data:`MODAL_ERROR`)."""
+    import scipy.signal
+
+    lam, V = np.linalg.eig(A)
+    decay = 1.0 - np.abs(lam).max()
+    if not (decay > 0 and np.finfo(float).eps * np.linalg.cond(V) <= MODAL_ERROR * decay):
+        return False
+    Vinv = np.linalg.inv(V)
+    q, n = C.shape
+    W = ((C @ V).T[:, :, None] * Vinv[:, None, :]).reshape(n, q * n)  # W[l, (r, i)]
+    S = np.empty((u.shape[0] - 1, n), dtype=complex)
+    for j in range(u.shape[1]):
+        for l in range(n):
+            S[:, l] = scipy.signal.lfilter([1.0], [1.0, -lam[l]], u[:-1, j])
+        out[:, :, j, :] = (S @ W).real.reshape(-1, q, n)
+    return True
 
 
 def output_regressors(A: np.ndarray, C: np.ndarray, u: np.ndarray) -> np.ndarray:

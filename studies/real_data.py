@@ -162,7 +162,7 @@ def speed_table(sc) -> list[dict]:
     rows = []
     for N, m, p in sc.speed_cases:
         u, y, truth = _synthetic(N, m, p, sc.speed_order, sc.speed_seed)
-        reps = 7 if N <= 10_000 else 3 if N <= 100_000 else 1
+        reps = 7 if N <= 10_000 else 5 if N <= 100_000 else 3
         row = {"samples": N, "inputs": m, "outputs": p, "order": sc.speed_order}
         calls = {}
         for key in PAIRED:
@@ -411,7 +411,9 @@ def _report(sc, s) -> str:
                       f"{sc.speed_seed}), both tools at order {sc.speed_order} with "
                       f"{sc.block_rows} block rows; the workbench also estimates the bias. "
                       "Fit: simulation fit on the first 20 000 samples; Markov error: first "
-                      "500 Markov parameters against the truth.")
+                      "500 Markov parameters against the truth. Times: medians of 7, 5 and 3 "
+                      "calls (up to 10 000, 100 000 and 10⁶ samples), the two tools "
+                      "alternating.")
     else:
         speed_table, speed_text = "", "Not run (`--quick`)."
     w4 = next(r for r in peers if r["order"] == 4 and r["tool"] == "workbench")

@@ -240,7 +240,7 @@ def test_forced_regressors_by_modes_and_by_fft_against_long_double(monkeypatch, 
         assert np.abs(out - ref[1:]).max() < 1e-13 * scale
     else:
         assert not out.any()  # nothing written
-    for samples in (ident.MODAL_SAMPLES, 10 ** 12):  # the modal route (if taken), the FFT
+    for samples in (N, 10 ** 12):  # the modal route (where it is taken), the FFT
         monkeypatch.setattr(ident, "MODAL_SAMPLES", samples)
         reg = ident._shared_regressors(A, C, u)[:, :, n:].reshape(N, q, m, n)
         # measured: FFT 6.9e-16 (ρ = 0.97) and 5.6e-14 (ρ = 1 - 1e-5) of the largest

@@ -375,10 +375,11 @@ def _shared_regressors(A: np.ndarray, C: np.ndarray, u: np.ndarray) -> np.ndarra
 
 
 #: Records at least this long take the modal route for the forced response
-#: (:func:`_modal_forced`, O(N n m) first-order recursions) when A's eigenvectors are well
-#: conditioned; shorter ones the FFT convolution (measured: the modal route wins from about
-#: 10⁴ samples; 100 000 samples, 2 inputs, 4 outputs, order 6: 0.13 against 0.22 s).
-MODAL_SAMPLES = 5000
+#: (:func:`_modal_forced`, O(N n m) first-order recursions) when it is as accurate; shorter
+#: ones the FFT convolution (measured, order 6 with poles at 0.97: 5 000 samples, one input
+#: and output, FFT 1.0 against modal 1.5 ms; 20 000 samples, 2 inputs, 4 outputs, 37
+#: against 12 ms; 100 000 samples, 2 inputs, 4 outputs, 0.45 against 0.16 s).
+MODAL_SAMPLES = 10_000
 
 #: Largest a-priori error of the modal route, ``eps cond(V) / (1 − ρ(A))``, that it is taken
 #: with: the recursions accumulate rounding over about 1 / (1 − |λ|) samples and V amplifies

@@ -84,9 +84,11 @@ def test_printed_eps_loop_keeps_a_mode_on_the_unit_circle(plant, model, complian
 
 def test_the_consistent_design_is_stable_by_far_more_than_round_off(plant, model, compliance):
     cl = wb.close_loop(plant, wb.design_lqg(model, compliance))
-    # slowest mode 1 - 2.5e-9 (the W_r estimate); round-off moves it by 5e-14 at most
+    # slowest mode 1 - 2.5e-9 (the W_r estimate); the round-off bound on its position is
+    # 5e-14 to 1.6e-12 by BLAS threading and the model's last digits (the eigenvalue's
+    # condition number is large and itself computed): the margin exceeds it by 1500x or more
     assert cl.stable and cl.stability == "stable"
-    assert cl.roundoff < 1e-12
+    assert cl.roundoff < 1e-2 * cl.margin
     assert cl.margin == pytest.approx(2.5e-9, rel=1e-2)
 
 

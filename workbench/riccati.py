@@ -205,6 +205,54 @@ def _refine(A, B, Q, R, S, X, max_steps):
     return X, res, rel, steps
 
 
+#: Above this first-order accuracy estimate (:func:`_accuracy_estimate`) :func:`solve_dare`
+#: adds Newton steps whose residual is evaluated in extended precision: the double-precision
+#: residual of an ill-conditioned equation stalls at round-off while X is still far off
+#: (measured on a paper design, E_u = 1e-6: 1.4e-6 from the 40-digit reference after the
+#: double-precision refinement, 2.4e-12 after the extended steps).
+EXTENDED_ACCURACY = 1e-10
+
+#: numpy's long double carries more digits than double on this platform (80-bit x87 on
+#: x86-64 Linux; on some platforms it is double itself and the extended steps are skipped).
+_LONGDOUBLE_IS_EXTENDED = bool(np.finfo(np.longdouble).eps < np.finfo(float).eps)
+
+
+def _refine_extended(A, B, Q, R, S, X, max_steps: int = 4) -> tuple[np.ndarray, int]:
+    """Newton corrections with the residual in long double (:func:`dare_reference`'s idea at
+    numpy's extended precision), in the power-of-two balanced basis of the closed loop.
+
+    Returns ``(X, steps)``: the corrections are kept while they shrink (the iteration
+    converges to the solution of the double-precision data, to about eps of it, where the
+    double-precision residual cannot see the difference); none if the first does not.
+    """
+    d, e = balancing_scales(A, B, R, S, X)
+    A, B, Q, R, S = rescale_dare(A, B, Q, R, S, d, e)
+    X = X * np.outer(d, d)
+    ld = np.longdouble
+    Al, Bl, Ql, Rl, Sl = (np.asarray(M, dtype=float).astype(ld) for M in (A, B, Q, R, S))
+    eye = np.eye(B.shape[1], dtype=ld)
+    steps, last = 0, np.inf
+    for _ in range(max_steps):
+        Xl = X.astype(ld)
+        H = Al.T @ Xl @ Bl + Sl
+        G = Rl + Bl.T @ Xl @ Bl
+        Gi = np.linalg.inv(G.astype(float)).astype(ld)
+        Gi = Gi + Gi @ (eye - G @ Gi)  # one refinement: the inverse to long-double accuracy
+        res = (Al.T @ Xl @ Al - Xl - H @ Gi @ H.T + Ql).astype(float)
+        res = (res + res.T) / 2
+        Acl = A + B @ _gain(A, B, R, S, X)
+        if not max(abs(np.linalg.eigvals(Acl))) < 1:
+            break
+        delta = solve_stein(Acl.T, res)
+        size = float(np.linalg.norm(delta)) / max(float(np.linalg.norm(X)), 1e-300)
+        if not size < last:
+            break
+        X, last, steps = X + (delta + delta.T) / 2, size, steps + 1
+        if size < 1e-15:
+            break
+    return X / np.outer(d, d), steps
+
+
 def _accuracy_estimate(Acl, res, X) -> float:
     if not max(abs(np.linalg.eigvals(Acl))) < 1:
         return float("inf")
@@ -387,6 +435,15 @@ def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
                              f"of the closed loop {rho:.15f} >= 1): "
                              + diagnose_no_solution(A, B, Q, R, S) + ".")
     accuracy = _accuracy_estimate(A + B @ K, res, X)
+    if refine and rho < 1 and accuracy > EXTENDED_ACCURACY and _LONGDOUBLE_IS_EXTENDED:
+        X_ext, ext_steps = _refine_extended(A, B, Q, R, S, X)
+        K_ext = _gain(A, B, R, S, X_ext)
+        rho_ext = float(max(abs(np.linalg.eigvals(A + B @ K_ext))))
+        if ext_steps and rho_ext < 1:
+            X, K, rho, steps = X_ext, K_ext, rho_ext, steps + ext_steps
+            res, rel = dare_residual(A, B, Q, R, S, X)
+            accuracy = _accuracy_estimate(A + B @ K, res, X)
+            method += f" + {ext_steps} extended-precision Newton step(s)"
     return RiccatiSolution(X=X, K=K, relative_residual=rel, spectral_radius=rho, method=method,
                            refinement_steps=steps, name=name, scaling=scaling,
                            accuracy_estimate=accuracy, attempts=tuple(attempts))

@@ -251,8 +251,13 @@ def fingerprint() -> dict[str, str]:
 
 def _generate_stats() -> None:
     """mutmut's test statistics (which tests call which function, and their durations)."""
-    subprocess.run([sys.executable, "-m", "mutmut", "print-time-estimates"], cwd=REPO_ROOT,
-                   env=_ENV, check=True, capture_output=True)
+    run = subprocess.run([sys.executable, "-m", "mutmut", "print-time-estimates"],
+                         cwd=REPO_ROOT, env=_ENV, check=False, capture_output=True, text=True)
+    if run.returncode != 0:  # mutmut's clean run failed: say which test, not only the code
+        tail = "\n".join((run.stdout + run.stderr).splitlines()[-40:])
+        raise SystemExit(f"mutmut's clean run of the test selection failed (exit "
+                         f"{run.returncode}); every mutant would count as killed. Its last "
+                         f"lines:\n{tail}")
 
 
 def _generate() -> None:

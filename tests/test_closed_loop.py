@@ -1,6 +1,7 @@
 import control
 import numpy as np
 import pytest
+import scipy.linalg
 from numpy.testing import assert_allclose
 
 import workbench as wb
@@ -57,10 +58,31 @@ def test_slowest_mode_lives_in_the_W_r_estimate(paper_loop):
     # NOTES §2 item 3: 1 - 2.5e-9 in the controller's estimate of the W_r states.
     assert 1 - abs(slow.eigenvalue) == pytest.approx(2.5e-9, rel=1e-3)
     assert slow.dominant_block == "controller: W_r estimate"
-    assert slow.shares[slow.dominant_block] > 0.9
+    assert slow.shares[slow.dominant_block] > 0.99  # measured 0.9999 (invariant subspace)
+    # the two channels' modes are 1e-16 apart: one cluster, one subspace, the same shares
+    # (their computed eigenvectors mixed the W_r and G_bp estimates 65/35 with one BLAS)
+    pair = paper_loop.slow_modes[1]
+    assert abs(pair.eigenvalue - slow.eigenvalue) < 1e-12 and pair.shares == slow.shares
     assert sum(slow.shares.values()) == pytest.approx(1.0, abs=1e-12)
     assert slow.time_constant_s == pytest.approx(1e-3 / 2.5e-9, rel=1e-3)
     assert "slowest mode" in repr(paper_loop)
+
+
+def test_a_repeated_eigenvalue_is_reported_by_its_eigenspace():
+    from workbench.closed_loop import slowest_modes
+
+    # 0.9 twice, its eigenspace spanned by columns 0 and 1 of T, which reach into both
+    # blocks: any basis of it is an eigenvector pair, so the shares must be the subspace's
+    T = np.array([[1.0, 0.0, 0.3], [0.5, 1.0, 0.0], [0.0, 2.0, 1.0]])
+    A = T @ np.diag([0.9, 0.9, 0.5]) @ np.linalg.inv(T)
+    modes = slowest_modes(A, {"a": slice(0, 2), "b": slice(2, 3)}, ts=1.0, count=2)
+    basis = scipy.linalg.null_space(A - 0.9 * np.eye(3))  # orthonormal, another way
+    expected_b = float(np.sum(basis[2] ** 2) / basis.shape[1])
+    assert len(modes) == 2
+    for mode in modes:
+        assert mode.eigenvalue == pytest.approx(0.9, abs=1e-12)
+        assert mode.shares["b"] == pytest.approx(expected_b, abs=1e-12)
+        assert mode.shares["a"] + mode.shares["b"] == pytest.approx(1.0, abs=1e-12)
 
 
 def test_true_plant_is_used(plant, paper_loop):

@@ -16,6 +16,7 @@ from functools import cached_property
 
 import control
 import numpy as np
+import scipy.linalg
 
 from ._results import Result
 from .errors import InputError
@@ -136,8 +137,28 @@ def _labels(prefix, n):
     return [f"{prefix}[{i}]" for i in range(n)]
 
 
+#: Eigenvalues closer than this (relative to max(1, |λ|)) form one cluster in
+#: :func:`slowest_modes`: the paper's loop has two channels' W_r estimates at 1 − 2.5e-9,
+#: 1e-16 apart, whose computed eigenvectors mix the W_r and G_bp estimates 65/35 or 99/1
+#: depending on the BLAS's rounding; their invariant subspace does not.
+CLUSTER_TOL = 1e-9
+
+
+def _invariant_subspace(A: np.ndarray, center: complex, size: int) -> np.ndarray:
+    """Orthonormal basis (n, size) of the invariant subspace of A's `size` eigenvalues nearest
+    `center` (leading columns of a complex Schur form ordered for them)."""
+    dist = np.sort(np.abs(np.linalg.eigvals(A) - center))
+    # halfway to the next eigenvalue: the Schur form's eigenvalues differ by rounding
+    radius = (dist[size - 1] + dist[size]) / 2 if size < dist.size else np.inf
+    _, Z, sdim = scipy.linalg.schur(A.astype(complex), output="complex",
+                                    sort=lambda z: abs(z - center) <= radius)
+    return Z[:, :sdim]
+
+
 def slowest_modes(A: np.ndarray, blocks: dict, ts: float, count: int = 5) -> list[SlowMode]:
-    """The `count` eigenvalues of A with largest modulus and their eigenvector shares by block."""
+    """The `count` eigenvalues of A with largest modulus and their eigenvector shares by block
+    (for a cluster of repeated eigenvalues, :data:`CLUSTER_TOL`, the shares of its invariant
+    subspace, the same for each of them)."""
     lam, vec = np.linalg.eig(A)
     order = np.argsort(-np.abs(lam))
     modes = []
@@ -145,8 +166,14 @@ def slowest_modes(A: np.ndarray, blocks: dict, ts: float, count: int = 5) -> lis
     for i in order:
         if lam[i].imag < 0 and np.any(np.isclose(lam, lam[i].conjugate(), rtol=0, atol=1e-14)):
             continue  # report each complex pair once
-        v = vec[:, i]
-        w = np.abs(v) ** 2 / np.sum(np.abs(v) ** 2)
+        cluster = np.abs(lam - lam[i]) <= CLUSTER_TOL * max(1.0, abs(lam[i]))
+        if cluster.sum() > 1:  # a repeated eigenvalue: its eigenvectors are any basis of
+            # the eigenspace (rounding picks one), so the shares are the invariant subspace's
+            Qc = _invariant_subspace(A, lam[i], int(cluster.sum()))
+            w = np.sum(np.abs(Qc) ** 2, axis=1) / Qc.shape[1]
+        else:
+            v = vec[:, i]
+            w = np.abs(v) ** 2 / np.sum(np.abs(v) ** 2)
         shares = {k: float(np.sum(w[s])) for k, s in blocks.items()}
         mag = abs(lam[i])
         tau = float("inf") if mag >= 1 else (-ts / np.log(mag) if mag > 0 else 0.0)

@@ -147,10 +147,12 @@ def test_unrefined_solution_reports_the_residual_of_its_own_equation():
 
 
 def test_ill_conditioned_paper_equations_reach_the_40_digit_reference():
-    # The paper design's control equation (E_u = 1e-6): its double-precision residual stalls
-    # at round-off with X still 3.3e-9 (this design) to 1.4e-6 (the command line's record)
-    # from the 40-digit reference; Newton steps with the residual in long double bring it to
-    # 4.3e-12, and the estimator's from 2.9e-11 to 1.1e-14 (measured).
+    # The paper design's control equation (E_u = 1e-6, accuracy estimate 0.99): its
+    # double-precision residual stalls at round-off with X still 3.3e-9 (this design) to
+    # 1.4e-6 (the command line's record) from the 40-digit reference; Newton steps with the
+    # residual in long double bring it to 4.3e-12 (measured). The estimator's (estimate
+    # 5e-8 to 1.4e-7, below EXTENDED_ACCURACY) is left as it is: 2.9e-11 (threaded BLAS) to
+    # 3.1e-9 (single-threaded) from the reference, within its own estimate.
     from workbench import riccati
 
     if not riccati._LONGDOUBLE_IS_EXTENDED:  # pragma: no cover - x86-64 Linux has 80 bits
@@ -159,10 +161,10 @@ def test_ill_conditioned_paper_equations_reach_the_40_digit_reference():
     data = wb.simulate_experiment(plant, duration=20.0, seed=1)
     model = wb.identify_inertance(data.u, data.y_acc, plant.ts, 4)
     pr = wb.design_lqg(model, wb.compliance_from_inertance(model)).problem
-    for args, tol in (((pr.A, pr.B, pr.Q, pr.R, pr.S), 1e-10),
-                      ((pr.A.T, pr.C.T, pr.V, pr.W, pr.N), 1e-12)):
+    for args, tol, extended in (((pr.A, pr.B, pr.Q, pr.R, pr.S), 1e-10, True),
+                                ((pr.A.T, pr.C.T, pr.V, pr.W, pr.N), 1e-8, False)):
         sol = riccati.solve_dare(*args)
-        assert "extended-precision Newton step" in sol.method
+        assert ("extended-precision Newton step" in sol.method) is extended
         ref, _ = riccati.dare_reference(*args, X0=sol.X)
         assert np.linalg.norm(sol.X - ref) < tol * np.linalg.norm(ref)
         assert sol.spectral_radius < 1

@@ -208,9 +208,12 @@ def _refine(A, B, Q, R, S, X, max_steps):
 #: Above this first-order accuracy estimate (:func:`_accuracy_estimate`) :func:`solve_dare`
 #: adds Newton steps whose residual is evaluated in extended precision: the double-precision
 #: residual of an ill-conditioned equation stalls at round-off while X is still far off
-#: (measured on a paper design, E_u = 1e-6: 1.4e-6 from the 40-digit reference after the
-#: double-precision refinement, 2.4e-12 after the extended steps).
-EXTENDED_ACCURACY = 1e-10
+#: (measured on a paper design, E_u = 1e-6, estimate 0.13: 1.4e-6 from the 40-digit
+#: reference after the double-precision refinement, 2.4e-12 after the extended steps).
+#: Below it the double-precision X is kept: the paper's estimator equations (estimate 5e-8)
+#: are 3e-11 from the reference already, and refining the tutorial's chain estimator
+#: (5.4e-8) moved its closed loop to where Clarabel stops on the H2 LMI.
+EXTENDED_ACCURACY = 1e-6
 
 #: Largest double-precision relative residual with which the extended steps' X replaces the
 #: double-precision one (the workbench's residual target for solve_dare).

@@ -443,10 +443,13 @@ def solve_dare(A, B, Q, R, S=None, *, name: str = "dare", refine: bool = True,
                              + diagnose_no_solution(A, B, Q, R, S) + ".")
     accuracy = _accuracy_estimate(A + B @ K, res, X)
     if refine and rho < 1 and accuracy > EXTENDED_ACCURACY and _LONGDOUBLE_IS_EXTENDED:
-        X_ext, ext_steps = _refine_extended(A, B, Q, R, S, X)
-        K_ext = _gain(A, B, R, S, X_ext)
-        rho_ext = float(max(abs(np.linalg.eigvals(A + B @ K_ext))))
-        res_ext, rel_ext = dare_residual(A, B, Q, R, S, X_ext)
+        try:
+            X_ext, ext_steps = _refine_extended(A, B, Q, R, S, X)
+            K_ext = _gain(A, B, R, S, X_ext)
+            rho_ext = float(max(abs(np.linalg.eigvals(A + B @ K_ext))))
+            res_ext, rel_ext = dare_residual(A, B, Q, R, S, X_ext)
+        except np.linalg.LinAlgError:  # a singular R + BᵀXB on the way: keep the double X
+            ext_steps, rho_ext, rel_ext = 0, np.inf, np.inf
         # the accurate X, rounded to double, can have a larger double-precision residual than
         # the X that double-precision Newton left (whose errors offset the rounding): kept
         # within the residual target (measured on the paper's E_u = 1e-7 control equation:

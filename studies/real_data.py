@@ -89,15 +89,6 @@ def score(A, B, C, D, v, ts, u_val, y_val) -> dict:
             "input_correlation": float(val.input_correlation[0]), "spectral_radius": rho}
 
 
-def _median_time(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return float(np.median(times))
-
-
 def _interleaved_times(fns: dict, repeats: int) -> dict:
     """Median time of each function, calls alternating (a drifting machine load falls on all
     of them alike)."""
@@ -133,7 +124,7 @@ def compare_peers(sc, u, y) -> list[dict]:
                 if key in PAIRED:
                     paired[key] = (row, call)
                 else:
-                    row["time_s"] = _median_time(call, 3)
+                    row["time_s"] = _interleaved_times({key: call}, 3)[key]
             except Exception as err:  # a peer's failure is a result of the comparison
                 row["error"] = f"{type(err).__name__}: {' '.join(str(err).split())[:90]}"
             rows.append(row)

@@ -144,10 +144,12 @@ def _labels(prefix, n):
 CLUSTER_TOL = 1e-9
 
 
-def _invariant_subspace(A: np.ndarray, center: complex, size: int) -> np.ndarray:
+def _invariant_subspace(A: np.ndarray, lam: np.ndarray, center: complex,
+                        size: int) -> np.ndarray:
     """Orthonormal basis (n, size) of the invariant subspace of A's `size` eigenvalues nearest
-    `center` (leading columns of a complex Schur form ordered for them)."""
-    dist = np.sort(np.abs(np.linalg.eigvals(A) - center))
+    `center` (leading columns of a complex Schur form ordered for them); `lam` are A's
+    eigenvalues."""
+    dist = np.sort(np.abs(lam - center))
     # halfway to the next eigenvalue: the Schur form's eigenvalues differ by rounding
     radius = (dist[size - 1] + dist[size]) / 2 if size < dist.size else np.inf
     _, Z, sdim = scipy.linalg.schur(A.astype(complex), output="complex",
@@ -169,7 +171,7 @@ def slowest_modes(A: np.ndarray, blocks: dict, ts: float, count: int = 5) -> lis
         cluster = np.abs(lam - lam[i]) <= CLUSTER_TOL * max(1.0, abs(lam[i]))
         if cluster.sum() > 1:  # a repeated eigenvalue: its eigenvectors are any basis of
             # the eigenspace (rounding picks one), so the shares are the invariant subspace's
-            Qc = _invariant_subspace(A, lam[i], int(cluster.sum()))
+            Qc = _invariant_subspace(A, lam, lam[i], int(cluster.sum()))
             w = np.sum(np.abs(Qc) ** 2, axis=1) / Qc.shape[1]
         else:
             v = vec[:, i]

@@ -185,6 +185,31 @@ EQUIVALENT_CHANGES = {
         "good attempts is kept instead of the earlier; an accurate stabilizing attempt ends "
         "the search first, so the tie needs two inaccurate attempts with the same residual to "
         "the last bit, and the same check is applied to either",
+    ("length = scipy.fft.next_fast_len(2 * n_samples - 1, real=True)",
+     "length = scipy.fft.next_fast_len(3 * n_samples - 1, real=True)"):
+        "any FFT length of at least 2N − 1 gives the linear (not circular) convolution of two "
+        "N-sample signals, and only its first N − 1 samples are kept: a longer zero padding "
+        "changes round-off only",
+    ('qtb, _, info = lapack.dormqr("L", "T", qr, tau, b, lwork=max(64, 64 * b.shape[1]))',
+     'qtb, _, info = lapack.dormqr("L", "T", qr, tau, b, lwork=max(65, 64 * b.shape[1]))'):
+        "LAPACK's workspace size: dormqr needs at least the number of columns of b, and any "
+        "larger lwork returns the same Qᵀb (a workspace of 65 instead of 64 words changes at "
+        "most the block size)",
+    ("R, info = scipy.linalg.lapack.dpotrf(gram, lower=0, clean=1)",
+     "R, info = scipy.linalg.lapack.dpotrf(gram, lower=None, clean=1)"):
+        "f2py's optional integer argument: None selects its default, lower=0 (the upper "
+        "Cholesky factor); the same call",
+    ("return x if info == 0 and info_t == 0 else None",
+     "return x if info == 0 or info_t == 0 else None"):
+        "both are 0 whenever this line is reached: dormqr's info is non-zero only for an "
+        "illegal argument (none is possible: the arrays come from dgeqrf), and dtrtrs's only "
+        "for an exactly singular R, which the reciprocal condition number checked just before "
+        "(at least QR_RCOND = 1e-10) excludes",
+    ("if refine and rho < 1 and accuracy > EXTENDED_ACCURACY and _LONGDOUBLE_IS_EXTENDED:",
+     "if refine and rho < 2 and accuracy > EXTENDED_ACCURACY and _LONGDOUBLE_IS_EXTENDED:"):
+        "the extended-precision steps are kept only when their result is stabilizing "
+        "(rho_ext < 1); a solution with 1 ≤ rho < 2 (require_stabilizing=False) is refined to "
+        "itself, which is not stabilizing either, so the same solution is returned",
     ("tol_feas=tol, max_iter=400)", "tol_feas=tol, max_iter=401)"):
         "the solver's iteration cap moved by one: the two differ only for a solve that "
         "converges at exactly its 401st iteration, and the answer is checked independently "

@@ -265,3 +265,79 @@ def test_complementarity_is_normalized_and_sees_a_wrong_P(equation):
     off = certify_dare(A, B, Q, R, S, P=1.05 * P, sdp=False).complementarity
     assert 0 <= exact < 1e-14
     assert 5e-6 < near < 5e-5 and 3e-4 < off < 3e-3
+
+
+def test_the_h2_lmi_answer_is_checked_against_its_own_lmi(monkeypatch):
+    """stability._h2_lmi recomputes X − ÂXÂᵀ − B̂B̂ᵀ from the solver's X: an X shrunk by 10 %
+    after the solve (the optimum sits on the cone's boundary, so it leaves it by about
+    0.1 B̂B̂ᵀ) is refused, while the untouched answer gives the Lyapunov H2 norm."""
+    from workbench import stability
+    from workbench.lmi_synthesis import h2_norm
+    from workbench.lyapunov import solve_stein
+
+    A = np.array([[0.9, 0.2], [0.0, 0.7]])
+    B = np.array([[1.0], [0.5]])
+    C = np.array([[1.0, -1.0]])
+    D = np.zeros((1, 1))
+    W = solve_stein(A, B @ B.T)
+    value, status, _ = stability._h2_lmi(A, B, C, D, W, 1e-9)
+    assert value == pytest.approx(h2_norm(A, B, C), rel=1e-6)
+    solve = stability.solve_problem
+
+    def shrunk(prob, solver, **opts):
+        out = solve(prob, solver, **opts)
+        X = prob.variables()[0]
+        X.value = 0.9 * X.value
+        return out
+
+    monkeypatch.setattr(stability, "solve_problem", shrunk)
+    value, status, _ = stability._h2_lmi(A, B, C, D, W, 1e-9)
+    assert np.isnan(value) and status.endswith("(fails the independent feasibility check)")
+
+
+def test_a_P_that_makes_R_plus_BtPB_singular_is_rejected_not_an_exception():
+    """G = R + BᵀPB = 0 for this P: no gain K exists, and the verdict says the P is not
+    stabilizing (the gain is taken as NaN) instead of raising numpy's LinAlgError."""
+    A = np.array([[0.5, 0.1], [0.0, 0.4]])
+    B = np.array([[1.0], [0.0]])
+    cert = certify_dare(A, B, np.eye(2), np.array([[1.0]]), P=np.diag([-1.0, 0.0]), sdp=False)
+    assert not cert.certified
+    assert cert.verdict.startswith("rejected: P is not stabilizing (spectral radius of A + BK "
+                                   "inf)")
+
+
+def _captured_problem(monkeypatch, formulation):
+    rng = np.random.default_rng(0)
+    n, m = 10, 2
+    A = 0.9 * np.linalg.qr(rng.standard_normal((n, n)))[0]
+    B = rng.standard_normal((n, m))
+    P = wb.riccati.solve_dare(A, B, np.eye(n), np.eye(m)).X
+    seen = {}
+    solve = certificates.solve_problem
+
+    def capture(prob, solver, **opts):
+        seen["prob"] = prob
+        return solve(prob, solver, **opts)
+
+    monkeypatch.setattr(certificates, "solve_problem", capture)
+    certificates.sdp_dare(A, B, np.eye(n), np.eye(m), P_ref=P, formulation=formulation)
+    return seen["prob"].get_problem_data("CLARABEL")[0]["A"]
+
+
+def test_the_structured_formulation_hands_the_solver_a_sparse_lmi(monkeypatch):
+    """What makes "structured" fast: the LMI's coefficient matrix keeps the block structure
+    (measured: 676 nonzeros against 4290 for the naive form, n = 10, m = 2)."""
+    structured = _captured_problem(monkeypatch, "structured")
+    naive = _captured_problem(monkeypatch, "naive")
+    assert structured.shape == naive.shape
+    assert structured.nnz < 0.3 * naive.nnz
+
+
+def test_sdp_dare_verbose_shows_the_solver_log(capfd):
+    A = np.array([[0.5, 0.1], [0.0, 0.4]])
+    B = np.array([[1.0], [0.5]])
+    P = wb.riccati.solve_dare(A, B, np.eye(2), np.eye(1)).X
+    certificates.sdp_dare(A, B, np.eye(2), np.eye(1), P_ref=P, verbose=False)
+    assert "Clarabel" not in capfd.readouterr().out
+    certificates.sdp_dare(A, B, np.eye(2), np.eye(1), P_ref=P, verbose=True)
+    assert "Clarabel" in capfd.readouterr().out

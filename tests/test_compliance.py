@@ -68,3 +68,19 @@ def test_compliance_rejects_bad_options(model):
         wb.compliance_from_inertance(model, horizon=0)
     with pytest.raises(wb.InputError, match="C_pos is not determined"):
         wb.compliance_from_inertance(model, horizon=1)
+
+
+def test_continuous_model_refuses_an_eigenvalue_at_one():
+    # A pole at z = 1 (an integrator in the sampled model): B = A_ct⁻¹(A − I) B_ct cannot be
+    # inverted, and the error says so instead of returning a logm with a zero eigenvalue.
+    from types import SimpleNamespace
+
+    from workbench.compliance import continuous_model
+    from workbench.errors import AssumptionError
+
+    model = SimpleNamespace(A=np.diag([1.0, 0.9]), B=np.ones((2, 1)), ts=0.01)
+    with pytest.raises(AssumptionError, match="A has an eigenvalue at 1: the zero-order-hold"):
+        continuous_model(model)
+    ok = SimpleNamespace(A=np.diag([0.99, 0.9]), B=np.ones((2, 1)), ts=0.01)
+    A_ct, B_ct = continuous_model(ok)
+    np.testing.assert_allclose(np.diag(A_ct), np.log([0.99, 0.9]) / 0.01, rtol=1e-12)

@@ -257,3 +257,49 @@ def test_content_hash_is_of_the_values_not_their_byte_order_or_width():
     assert files.content_hash({"A": A.astype(">f8")}, meta) == h
     assert files.content_hash({"A": A.astype(np.int64)}, meta) == h
     assert files.content_hash({"A": A + 1e-12}, meta) != h
+
+
+def test_a_model_file_keeps_the_compliance_fit_residual(tmp_path):
+    # The fit residual is the compliance's own quality measure: it reads back bit for bit.
+    plant = wb.chain_plant([1.0, 2.0], [3.0, 1.0], [0.3, 0.2], ts=0.01)
+    d = wb.simulate_experiment(plant, duration=20.0, seed=2)
+    model = wb.identify_inertance(d.u, d.y_acc, plant.ts, 4)
+    comp = wb.compliance_from_inertance(model)
+    assert np.isfinite(comp.fit_residual) and comp.fit_residual > 0
+    path = files.save_model(tmp_path / "m.npz", model, comp)
+    back = files.load_model(path)[1]
+    assert back is not None and back.fit_residual == comp.fit_residual
+
+
+def _design_file_with(tmp_path, small_files, key, rel):
+    """The small design file with member `key` moved by `rel` (relative, Frobenius), the
+    content hash recomputed: only the rebuild-and-compare check can see the edit."""
+    import json
+
+    _, df = small_files
+    with np.load(df) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays.pop("__meta__")))
+    M = arrays[key]
+    E = np.zeros_like(M)
+    E.flat[0] = 1.0
+    arrays[key] = M + rel * np.linalg.norm(M) * E
+    meta.pop("content_sha256")
+    meta.pop("format_version", None)
+    return files._write_npz(tmp_path / f"{key}.npz", arrays, meta)
+
+
+@pytest.mark.parametrize("key", ["P", "Y"])
+def test_riccati_solutions_are_compared_with_their_own_tolerance(tmp_path, small_files, key):
+    # P and Y are determined to fewer digits than the gains: 1e-8 is inside riccati_rtol
+    # (1e-7) and outside rtol (1e-9), so they pass; the same edit of a gain does not.
+    path = _design_file_with(tmp_path, small_files, key, 1e-8)
+    files.load_design(path)
+    with pytest.raises(wb.FileFormatError, match=f"the stored {key} does not match"):
+        files.load_design(path, riccati_rtol=1e-9)
+
+
+def test_a_gain_moved_within_the_riccati_tolerance_is_refused(tmp_path, small_files):
+    path = _design_file_with(tmp_path, small_files, "K", 1e-8)
+    with pytest.raises(wb.FileFormatError, match="the stored K does not match"):
+        files.load_design(path)

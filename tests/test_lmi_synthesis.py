@@ -394,3 +394,67 @@ def test_cost_scale_falls_back_to_the_open_loop_h2_norm(monkeypatch):
     assert got == pytest.approx(expected, rel=1e-10)
     assert ls._cost_scale(1.5 * np.eye(4), B1, B2, C1, C2, D11, D12, D21,
                           np.zeros((2, 2))) == 1.0
+
+
+def test_an_unreachable_hinf_bound_is_a_solver_error_that_says_so(one_mass, one_mass_design):
+    """A strictly proper controller cannot act on the force disturbance within a sample, so an
+    H∞ bound 1e-6 of the free loop's is infeasible: the error names the LMIs and the likely
+    cause, not only the solver's status."""
+    from workbench.errors import SolverError
+    from workbench.lmi_synthesis import _hinf_norm
+    from workbench.stability import design_closed_loop
+
+    loop = design_closed_loop(one_mass_design)
+    free = _hinf_norm(np.asarray(loop.A), np.asarray(loop.B)[:, -1:], np.asarray(loop.C)[:1],
+                      np.zeros((1, 1)), 1e-3)
+    with pytest.raises(SolverError, match="the LMIs returned no solution") as err:
+        design_lmi(one_mass, E_u=1e-2, eps=1e-2, force_noise=1.0,
+                   hinf={"bound": 1e-6 * free, "inputs": ["w_d"], "outputs": ["z_pos"]})
+    assert "infeasible together" in str(err.value)
+
+
+def test_a_stored_lmi_controller_with_a_feedthrough_is_refused(one_mass, tmp_path):
+    """An LMI design's controller is strictly proper: a file whose D_c is not zero (hash
+    recomputed, so only the content check can see it) is refused with that reason."""
+    import io
+    import json
+    import zipfile
+
+    from workbench import files
+    from workbench.errors import FileFormatError
+
+    model = wb.as_inertance_model(one_mass.inertance)
+    d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0,
+                   compliance_tol=None)
+    comp = wb.compliance.ComplianceModel(A=model.A, B=model.B, C_pos=one_mass.C_pos,
+                                         ts=model.ts, method="exact", horizon=0,
+                                         fit_residual=0.0)
+    path = files.save_design(tmp_path / "lmi.npz", d, model, comp)
+    with zipfile.ZipFile(path) as zf:
+        members = {n: zf.read(n) for n in zf.namelist()}
+    meta = json.loads(np.load(io.BytesIO(members["__meta__.npy"])).item())
+    arrays = {n[:-4]: np.load(io.BytesIO(b)) for n, b in members.items()
+              if n != "__meta__.npy"}
+    arrays["controller_D"] = arrays["controller_D"] + 1e-3
+    meta.pop("content_sha256")
+    meta.pop("format_version", None)
+    files._write_npz(tmp_path / "edited.npz", arrays, meta)
+    with pytest.raises(FileFormatError, match="the stored controller has a feedthrough D_c; "
+                                              "an LMI design's controller is strictly proper"):
+        files.load_design(tmp_path / "edited.npz")
+
+
+def test_an_lmi_design_without_a_region_round_trips(one_mass, tmp_path):
+    """No τ_max: the stored design is checked without a region (and says so)."""
+    from workbench import files
+
+    model = wb.as_inertance_model(one_mass.inertance)
+    d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0,
+                   compliance_tol=None)
+    assert d.region_radius is None
+    comp = wb.compliance.ComplianceModel(A=model.A, B=model.B, C_pos=one_mass.C_pos,
+                                         ts=model.ts, method="exact", horizon=0,
+                                         fit_residual=0.0)
+    back, *_ = files.load_design(files.save_design(tmp_path / "lmi.npz", d, model, comp))
+    assert back.region_radius is None and back.in_region
+    assert back.h2 == pytest.approx(d.h2, rel=1e-12)

@@ -261,3 +261,70 @@ def test_hankel_singular_values_bad_input(id_data, u_slice, y_slice, kwargs, mat
         wb.hankel_singular_values(np.where(bad, np.nan, u), y)
     with pytest.raises(wb.InputError, match=r"^y_acc contains 1 NaN or Inf sample"):
         wb.hankel_singular_values(u, np.where(bad, np.nan, y))
+
+
+def test_lmi_matrix_is_the_dare_lmi_written_out():
+    # M(P) = [[AᵀPA − P + Q, AᵀPB + S], [(AᵀPB + S)ᵀ, R + BᵀPB]], symmetric, by a direct
+    # formula for an arbitrary (not optimal) symmetric P.
+    from workbench.certificates import lmi_matrix
+
+    rng = np.random.default_rng(5)
+    n, m = 4, 2
+    A, B, S = rng.standard_normal((n, n)), rng.standard_normal((n, m)), rng.standard_normal((n, m))
+    Q, R, P = (lambda X: X @ X.T)(rng.standard_normal((n, n))), np.eye(m), np.eye(n)
+    P[0, 1] = P[1, 0] = 0.3
+    M = lmi_matrix(A, B, Q, R, S, P)
+    top = np.hstack([A.T @ P @ A - P + Q, A.T @ P @ B + S])
+    bottom = np.hstack([(A.T @ P @ B + S).T, R + B.T @ P @ B])
+    np.testing.assert_allclose(M, np.vstack([top, bottom]), rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(M, M.T)
+
+
+def test_a_dare_with_no_state_cost_is_certified_with_p_zero():
+    # Q = 0, S = 0, A stable: P = 0 is the stabilizing solution, and every state is in the
+    # zero-cost subspace the structured SDP removes first (an empty reduced problem).
+    import workbench as wb
+
+    A = np.array([[0.5, 0.1], [0.0, 0.4]])
+    B = np.array([[1.0], [0.5]])
+    cert = wb.certify_dare(A, B, np.zeros((2, 2)), np.eye(1))
+    assert cert.certified, cert.verdict
+    np.testing.assert_allclose(cert.P, 0.0, atol=1e-12)
+
+
+def test_a_noise_free_record_of_two_states_refuses_order_three():
+    # One mass (2 states), no noise: singular value 3 is round-off (1.9e-15 against 1.16), the
+    # order-3 model would be fitted to it; the error names that singular value.
+    import workbench as wb
+    from workbench.errors import NumericalError
+
+    p = wb.chain_plant([1.0], [2.0], [0.3], ts=0.01)
+    d = wb.simulate_experiment(p, duration=20.0, seed=1)
+    assert wb.identify_inertance(d.u, d.y_acc, p.ts, 2).A.shape == (2, 2)
+    with pytest.raises(NumericalError, match="the data support fewer than 3 states: singular "
+                                             "value 3 is"):
+        wb.identify_inertance(d.u, d.y_acc, p.ts, 3)
+
+
+def test_a_certificate_reports_the_tolerances_it_applied():
+    import workbench as wb
+
+    A = np.array([[0.5, 0.1], [0.0, 0.4]])
+    B = np.array([[1.0], [0.5]])
+    cert = wb.certify_dare(A, B, np.eye(2), np.eye(1), sdp=False,
+                           tolerances={"gap": 1e-5})
+    assert cert.tolerances["gap"] == 1e-5
+    assert cert.tolerances["feasibility"] == wb.certificates.TOLERANCES["feasibility"]
+
+
+def test_the_structured_sdp_handles_a_problem_with_no_state_cost():
+    # Every state in the zero-cost subspace: the reduced problem is empty, and the structured
+    # formulation itself (not the fallback of certify_dare's plan) returns P = 0.
+    from workbench import certificates
+
+    A = np.array([[0.5, 0.1], [0.0, 0.4]])
+    B = np.array([[1.0], [0.5]])
+    r = certificates.sdp_dare(A, B, np.zeros((2, 2)), np.eye(1), P_ref=np.zeros((2, 2)),
+                              formulation="structured")
+    assert r.P is not None
+    np.testing.assert_allclose(r.P, 0.0, atol=1e-12)

@@ -270,3 +270,21 @@ def test_a_time_column_rounded_when_printed_is_read(tmp_path, header, scale, fmt
     path.write_text("\n".join(rows) + "\n")
     with pytest.raises(wb.InputError, match="from line 1500 to 1501 it steps .*: a missing"):
         wb.records.read_record(path)
+
+
+@pytest.mark.parametrize("newline", ["\n", ""])
+def test_a_line_of_exactly_max_line_characters_is_read_and_one_more_is_refused(tmp_path,
+                                                                                newline):
+    """The limit is inclusive, for a line inside the file and for a last line without a
+    newline (read in a different place)."""
+    from workbench.errors import FileFormatError
+    from workbench.records import MAX_LINE, _scan_text
+
+    ok = tmp_path / "ok.csv"
+    ok.write_text("t,u,y\n#" + "x" * (MAX_LINE - 1) + newline, encoding="utf-8")
+    head, n = _scan_text(ok)
+    assert n == 2 and len(head[1]) == MAX_LINE
+    long = tmp_path / "long.csv"
+    long.write_text("t,u,y\n#" + "x" * MAX_LINE + newline, encoding="utf-8")
+    with pytest.raises(FileFormatError, match=f"line 2 is longer than {MAX_LINE}"):
+        _scan_text(long)

@@ -281,6 +281,8 @@ def _block_diagonal_basis(A, pmax: float = 100.0) -> np.ndarray:
     """A well-conditioned T with T⁻¹AT block diagonal (real Schur form, then SLICOT MB03RD)."""
     from slycot import mb03rd
 
+    if A.shape[0] == 0:  # every state carries no cost: nothing to transform (MB03RD needs n ≥ 1)
+        return np.zeros((0, 0))
     Ts, Z = scipy.linalg.schur(A, output="real")
     _, X, _, _ = mb03rd(A.shape[0], Ts, Z.copy(), "U", "S", pmax, 0.0)
     return X
@@ -460,6 +462,11 @@ def _sdp_once(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, prescale, m
     (A, B, Q, R, S, P_ref), d_bal, Tc, T, U = _conditioned_basis(A, B, Q, R, S, P_ref,
                                                                  formulation, floor, prescale)
     reduced = n - Tc.shape[1]
+    if Tc.shape[1] == 0:  # no state carries cost: P = 0 on all of them, nothing to solve
+        return SdpResult(P=np.zeros((n, n)), status="optimal", solver=solver, solve_time_s=0.0,
+                         wall_time_s=time.perf_counter() - t_wall, iterations=0,
+                         formulation=f"{formulation} (no state carries cost: P = 0)",
+                         reduced_states=reduced)
     # Reduced, transformed data: x = Tc T ξ, u = U ν.
     Ti = np.linalg.inv(T)
     Ah = Ti @ (Tc.T @ A @ Tc) @ T

@@ -361,6 +361,8 @@ $design_table
 
 $target_table
 
+$limit
+
 $crosscheck
 
 ## Bias step, disturbance, sensitivities
@@ -455,6 +457,45 @@ def _targets(sc, ds, alone=None) -> tuple[list, list]:
     return rows, missed
 
 
+def _limit_text() -> str:
+    """What the bias-limit study found for issue 13's pair of targets (its summary.json)."""
+    import json
+
+    try:
+        from studies import bias_limit
+    except ImportError:  # pragma: no cover
+        import bias_limit
+    path = report_dir("bias_limit") / "summary.json"
+    if not path.exists():
+        return ("(The bias-limit study, `python -m studies.bias_limit`, has not been run: it "
+                "measures how much force rejection any linear controller can have with the bias "
+                "step settled in 30 s.)")
+    lim = json.loads(path.read_text())
+    settle = lim["scenario"]["target_settle_s"]
+    row, k = bias_limit.best_at(lim, settle)
+    if row is None:
+        return "(The bias-limit study found no answer at the target settling time.)"
+    longest = max(lim["scenario"]["settle_s"])
+    at_longest = [float(r["ratio"][j]) for r in lim["frontiers"] if longest in r["settle_s"]
+                  for j in [r["settle_s"].index(longest)]
+                  if np.isfinite(float(r["ratio"][j])) and bias_limit.settled(lim, r, j)]
+    even = (f" ({1 / min(at_longest):.2f}× with {longest:g} s)"
+            if at_longest and longest > settle else "")
+    reached = row["ratio"][k] <= lim["scenario"]["target_ratio"]
+    return (f"**What is possible.** Over every stabilizing linear controller of the true plant "
+            f"(Youla parameter on {row['n_basis']} Laguerre functions, "
+            f"[`reports/bias_limit/`](../bias_limit/report.md)), the best force rejection "
+            f"found with the bias step within 1 mm from {settle:g} s is "
+            f"{1 / row['ratio'][k]:.2f}× (worse mass){even}"
+            + (": the pair of targets is reachable." if reached else
+               ", against the 10× asked.")
+            + " The LMI designs above are far inside that frontier: an H2 cost with a pole "
+            "region does not ask for the bias step's settling, and the accelerometers cannot "
+            "tell a bias from a force's acceleration (T_v P_acc = T_d − P_pos), so rejecting the "
+            "force down to the 0.02 Hz that m2's 10× needs makes a bias step drift unless the "
+            "synthesis constrains it in time.")
+
+
 def _ordered(ds: dict) -> dict:
     """Paper, then the LQGs, then the LMI designs (summary.json sorts its keys)."""
     rank = {"paper": 0, "lqg": 1, "lmi": 2}
@@ -534,6 +575,7 @@ def _report(sc, s) -> str:
         design_table=markdown_table(head, rows),
         target_table=markdown_table(["design", "target", "measured", ""], trows)
         if trows else "(no LMI design with τ_max = 10 s in this run)",
+        limit=_limit_text(),
         crosscheck=crosscheck,
         robust_table=markdown_table(rhead, rrows) if rrows else "(not run)",
         robust_text=robust_text, conclusion=conclusion, elapsed=f"{s['elapsed_s']:.0f}",

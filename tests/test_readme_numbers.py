@@ -59,3 +59,15 @@ def test_the_benchmark_sentence_quotes_its_summary():
         in README
     assert f"({_sci(wd['markov_rel_error'])} against {_sci(cd['markov_rel_error'])})" in README
     assert f"bias ({_sci(wd['bias_error'])} against {cd['bias_error']:.2f} m/s²)" in README
+
+
+def test_the_bias_limit_sentence_quotes_its_summary():
+    from studies.bias_limit import best_at, settled
+
+    lim = json.loads((ROOT / "reports" / "bias_limit" / "summary.json").read_text())
+    row, k = best_at(lim, 30.0)
+    assert f"from 30 s is {1 / row['ratio'][k]:.2f}× (issue 13 asks 10×" in README
+    assert f"on {row['n_basis']} Laguerre functions" in README
+    longest = [float(r["ratio"][r["settle_s"].index(120.0)]) for r in lim["frontiers"]
+               if 120.0 in r["settle_s"] and settled(lim, r, r["settle_s"].index(120.0))]
+    assert f"{1 / min(longest):.2f}× with 120 s of settling" in README

@@ -20,6 +20,7 @@ The pipeline, one module per stage (equation numbers are the paper's):
 - :mod:`workbench.stability` — design certificates: stability, H2, quadratic stability
 - :mod:`workbench.closed_loop` — the loop with the true plant, sensitivities (4.2)–(4.8)
 - :mod:`workbench.simulation` — tracking runs of Figs. 9–10 and baselines
+- :mod:`workbench.limits` — the bias–disturbance trade-off of every linear controller
 
 Sign convention, once: ``u = K x̂`` as in the paper; closed loops are ``A + B K``.
 """

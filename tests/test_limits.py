@@ -1,0 +1,100 @@
+"""The bias–disturbance limit (workbench.limits).
+
+The identity ``T_v P_acc = T_d − P_pos`` holds for every linear controller, so on any closed loop
+it must come back at round-off (1e-8 relative: the loop's frequency response is a solve with
+modes within 1e-4 of z = 1).  The frontier's cone program works on a frequency grid and a 0.25 s
+time grid (its bound lowered where the 5 ms simulation overshoots between the grid's points); its
+answer is checked by a state-space H2 norm and that simulation, and both checks are compared
+with what the program claims here.
+"""
+
+import numpy as np
+import pytest
+
+import workbench as wb
+from workbench import limits
+from workbench.errors import InputError
+from workbench.limits import (
+    _laguerre_freq,
+    bias_disturbance_frontier,
+    bias_disturbance_identity,
+    identity_residual,
+    laguerre_basis,
+)
+
+TS = 1e-3
+
+
+def test_laguerre_bank_is_the_closed_form_and_orthonormal():
+    taus, n = (0.05, 2.0), 5
+    A, B, C = laguerre_basis(TS, taus, n)
+    z = np.exp(1j * np.array([1e-4, 3e-3, 0.2, 2.5]))
+    direct = np.stack([C @ np.linalg.solve(zk * np.eye(A.shape[0]) - A, B)[:, 0] for zk in z])
+    np.testing.assert_allclose(direct, _laguerre_freq(TS, taus, n, z), rtol=1e-9, atol=1e-12)
+    # orthonormal within each set: the Gramian's diagonal blocks are the identity
+    import scipy.linalg
+
+    W = scipy.linalg.solve_discrete_lyapunov(A, B @ B.T)
+    for k in range(len(taus)):
+        blk = W[k * n:(k + 1) * n, k * n:(k + 1) * n]
+        np.testing.assert_allclose(blk, np.eye(n), atol=1e-9)
+    # and the sets are not orthogonal to each other (they are only a spanning family)
+    assert abs(W[0, n]) > 1e-3
+
+
+@pytest.mark.parametrize("force_noise", [0.0, 1.0])
+def test_bias_disturbance_identity_holds_for_any_controller(force_noise):
+    plant = wb.chain_plant([1.0, 2.0], [2.0, 1.5], [0.2, 0.1], ts=TS)
+    design = wb.design_lqg(plant, E_u=1e-4, force_noise=force_noise)
+    freqs = [1e-3, 0.05, 0.3, 2.0, 40.0]
+    assert bias_disturbance_identity(plant, design, freqs) < 1e-8
+
+
+def test_the_identity_residual_sees_a_loop_of_another_plant():
+    """The check can fail: the loop of one plant against the P_acc, P_pos of another (5 % on a
+    mass) leaves a residual of the size of the mismatch."""
+    plant = wb.chain_plant([1.0, 2.0], [2.0, 1.5], [0.2, 0.1], ts=TS)
+    other = wb.chain_plant([1.05, 2.0], [2.0, 1.5], [0.2, 0.1], ts=TS)
+    cl = wb.close_loop(plant, wb.design_lqg(plant, E_u=1e-4, force_noise=1.0))
+    freqs = [0.05, 0.3, 2.0]
+    assert identity_residual(cl, plant, freqs) < 1e-8
+    assert identity_residual(cl, other, freqs) > 1e-2
+
+
+@pytest.fixture(scope="module")
+def frontier():
+    plant = wb.two_mass_plant()
+    return bias_disturbance_frontier(plant, [20.0, 60.0], bias=[5.0, 3.0], n_functions=2,
+                                     time_constants=(0.1, 1.0, 5.0), n_freq=1500,
+                                     horizon_s=150.0)
+
+
+def test_frontier_answer_is_what_the_state_space_check_measures(frontier):
+    # Clarabel may stop at its reduced tolerances ("optimal_inaccurate"): the answer is
+    # checked either way, and a grid the program was fooled by would be flagged
+    assert all(st in ("optimal", "optimal_inaccurate") for st in frontier.status)
+    # the program's grid H2 against the Stein equation on the realized Youla map
+    np.testing.assert_allclose(frontier.ratio, frontier.program_ratio, rtol=2e-3)
+    # Q(1) = 0 removes m·p = 4 of the 4 × 6 coefficients (and dependent ones would go too)
+    assert frontier.settings["n_variables"] <= 4 * 6 - 4
+    # the 5 ms simulation keeps the bound: the exchange added the samples that left it
+    assert max(frontier.step_after_m) <= 1e-3 * (1 + limits.EXCHANGE_TOL)
+    assert all(1 <= r <= limits.MAX_EXCHANGE + 1 for r in frontier.rounds)
+    # feedback helps, and a longer settling time cannot make the best worse
+    assert frontier.ratio[0] < 1
+    assert frontier.ratio[1] <= frontier.ratio[0] * (1 + 1e-3)
+    np.testing.assert_allclose(frontier.open_loop_rms_m, [0.0946180, 0.1450773], rtol=1e-6)
+
+
+def test_frontier_refuses_what_it_cannot_compute():
+    one_force = wb.chain_plant([1.0, 2.0, 0.5], [2.0, 3.0, 4.0], [0.1, 0.2, 0.3],
+                               [[1.0], [0.0], [0.0]], ts=0.01)
+    with pytest.raises(InputError, match="as many forces as accelerometers"):
+        bias_disturbance_frontier(one_force, [10.0], bias=[1.0, 1.0, 1.0])
+    plant = wb.two_mass_plant()
+    with pytest.raises(InputError, match="bias should hold 2"):
+        bias_disturbance_frontier(plant, [10.0], bias=[1.0])
+    with pytest.raises(InputError, match="settle_s"):
+        bias_disturbance_frontier(plant, [400.0], bias=[1.0, 1.0])
+    with pytest.raises(InputError, match="plant should be a Plant"):
+        bias_disturbance_frontier("two-mass", [10.0], bias=[1.0, 1.0])

@@ -1,0 +1,23 @@
+"""The bias-limit study on its quick scenario: it runs, checks its answers and says what it
+measured."""
+
+import json
+
+import numpy as np
+
+from studies import bias_limit
+
+
+def test_quick_study_writes_a_checked_frontier(tmp_path):
+    assert bias_limit.main(["--quick", "--out", str(tmp_path)]) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert all(r["residual"] < 1e-7 for r in s["identity"])
+    row = s["frontiers"][0]
+    assert row["status"][0] in ("optimal", "optimal_inaccurate")
+    # the program's ratio is what the state-space check measures, and it is a real reduction
+    np.testing.assert_allclose(row["ratio"], row["program_ratio"], rtol=2e-3)
+    assert 0 < row["ratio"][0] < 1 and row["step_after_m"][0] <= 1.001e-3
+    # the open loop's budget: m2's 10x budget fills just above 0.02 Hz (14.3 of 14.5 mm)
+    assert 0.02 < s["budget"]["fill_hz"][1] < 0.025
+    report = (tmp_path / "report.md").read_text()
+    assert "issue 13 asks 10×" in report and (tmp_path / "fig_limit.png").stat().st_size > 0

@@ -98,3 +98,10 @@ def test_frontier_refuses_what_it_cannot_compute():
         bias_disturbance_frontier(plant, [400.0], bias=[1.0, 1.0])
     with pytest.raises(InputError, match="plant should be a Plant"):
         bias_disturbance_frontier("two-mass", [10.0], bias=[1.0, 1.0])
+    for kwargs, match in ((dict(n_functions=0), "n_functions should be a positive integer"),
+                          (dict(n_freq=2.5), "n_freq should be a positive integer"),
+                          (dict(time_constants=[1.0, -2.0]), "time_constants should be positive"),
+                          (dict(within_m=0.0), "within_m"),
+                          (dict(horizon_s=float("nan")), "horizon_s")):
+        with pytest.raises(InputError, match=match):
+            bias_disturbance_frontier(plant, [10.0], bias=[1.0, 1.0], **kwargs)

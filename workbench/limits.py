@@ -28,6 +28,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 
 from ._results import Result
 from .errors import AssumptionError, InputError, SolverError
@@ -294,8 +295,10 @@ def bias_disturbance_frontier(plant: Plant, settle_s, *, bias, within_m: float =
     time_constants = tuple(float(x) for x in taus)
     nb_all = len(time_constants) * int(n_functions)
     n_fine = horizon_s / max(ts, 0.005)
+    # the objective's terms (complex, with two real copies), the 5 ms step responses, and the
+    # stacked rows of the change of variables (one per step sample and position)
     check_memory(16.0 * (n_freq + 1) * p * (nb_all * m * p) * m * 3
-                 + 8.0 * n_fine * p * nb_all * m * 1.1,
+                 + 8.0 * n_fine * p * nb_all * m * 1.1 + 8.0 * n_fine * p * nb_all * m * p,
                  lambda: f"the bias-disturbance frontier with {nb_all} Laguerre functions, "
                          f"{n_freq} frequencies and {horizon_s:g} s of step response",
                  "use fewer functions, frequencies or a shorter horizon")
@@ -359,8 +362,6 @@ def bias_disturbance_frontier(plant: Plant, settle_s, *, bias, within_m: float =
     stack = [R for R, _, _ in rows] + [E, step_rows(fine_rows[t_fine >= min(settle)])]
     stack = [M / max(float(np.linalg.norm(M, 2)), 1e-300) for M in stack]  # blocks of norm 1
     _, sv, Vt = np.linalg.svd(np.vstack(stack), full_matrices=False)
-    import scipy.linalg
-
     keep = sv > BASIS_RCOND * sv[0]
     T = Vt[keep].T / sv[keep]  # q = T w
     # Q(1) = 0 by construction: w in the null space of E T (no equality rows for the solver)

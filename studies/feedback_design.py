@@ -457,8 +457,9 @@ def _targets(sc, ds, alone=None) -> tuple[list, list]:
     return rows, missed
 
 
-def _limit_text() -> str:
-    """What the bias-limit study found for issue 13's pair of targets (its summary.json)."""
+def _limit_text(ds: dict) -> str:
+    """What the bias-limit study found for issue 13's pair of targets (its summary.json),
+    against this run's LMI designs `ds`."""
     import json
 
     try:
@@ -482,6 +483,10 @@ def _limit_text() -> str:
     even = (f" ({1 / min(at_longest):.2f}× with {longest:g} s)"
             if at_longest and longest > settle else "")
     reached = row["ratio"][k] <= lim["scenario"]["target_ratio"]
+    paper = ds["paper"]["disturbance_position_rms"]
+    lmi = [min(a / b for a, b in zip(paper, r["disturbance_position_rms"], strict=True))
+           for key, r in ds.items() if key.startswith("lmi") and r.get("stable")]
+    inside = bool(lmi) and max(lmi) < 1 / row["ratio"][k]
     return (f"**What is possible.** Over every stabilizing linear controller of the true plant "
             f"(Youla parameter on {row['n_basis']} Laguerre functions, "
             f"[`reports/bias_limit/`](../bias_limit/report.md)), the best force rejection "
@@ -489,8 +494,10 @@ def _limit_text() -> str:
             f"{1 / row['ratio'][k]:.2f}× (worse mass){even}"
             + (": the pair of targets is reachable." if reached else
                ", against the 10× asked.")
-            + " The LMI designs above are far inside that frontier: an H2 cost with a pole "
-            "region does not ask for the bias step's settling, and the accelerometers cannot "
+            + (f" The LMI designs above reach at most {max(lmi):.2f}×: an H2 cost with a pole "
+               "region does not ask for the bias step's settling" if inside else
+               " An H2 cost with a pole region does not ask for the bias step's settling")
+            + ", and the accelerometers cannot "
             "tell a bias from a force's acceleration (T_v P_acc = T_d − P_pos), so rejecting the "
             "force down to the 0.02 Hz that m2's 10× needs makes a bias step drift unless the "
             "synthesis constrains it in time.")
@@ -575,7 +582,7 @@ def _report(sc, s) -> str:
         design_table=markdown_table(head, rows),
         target_table=markdown_table(["design", "target", "measured", ""], trows)
         if trows else "(no LMI design with τ_max = 10 s in this run)",
-        limit=_limit_text(),
+        limit=_limit_text(ds),
         crosscheck=crosscheck,
         robust_table=markdown_table(rhead, rrows) if rrows else "(not run)",
         robust_text=robust_text, conclusion=conclusion, elapsed=f"{s['elapsed_s']:.0f}",

@@ -63,7 +63,11 @@ class Scenario:
     lqg: tuple = ((1e-6, 1.0), (1e-6, 10.0), (1e-4, 1.0))  # (E_u, σ_d N)
     # LMI designs: (tau_max s, σ_d N, W_b gain, W_b pole, E_u, ε); the command model shared
     lmi: tuple = ((10.0, 1.0, 0.1, 0.999, 1e-6, 1e-3), (10.0, 30.0, 0.03, 0.9995, 1e-6, 1e-3),
-                  (3.0, 30.0, 0.03, 0.9995, 1e-6, 1e-3), (10.0, 1.0, 0.1, 0.999, 1e-4, 0.1))
+                  (3.0, 30.0, 0.03, 0.9995, 1e-6, 1e-3), (10.0, 1.0, 0.1, 0.999, 1e-4, 0.1),
+                  (10.0, 1.0, 0.1, 0.999, 1e-1, 0.1))
+    # multi-model synthesis (workbench.robust_synthesis): (key of the design it starts from,
+    # spread on m1, m2, k1, k2, at most this many iterations, H2 budget)
+    multi_model: tuple = (("lmi_tau10_sd1_Eu0.1", 0.1, 2, 4.0),)
     lmi_W_r_cutoff_hz: float = 5.0
     # the cross-check: unconstrained H2 synthesis against the LQG on the paper problem (σ_d)
     crosscheck_force_noise: float = 1.0
@@ -77,7 +81,7 @@ class Scenario:
 QUICK = dict(track_duration_s=20.0, steady_window_s=5.0, force_duration_s=30.0,
              force_skip_s=10.0, step_duration_s=40.0, lmi=((10.0, 1.0, 0.1, 0.999, 1e-6, 1e-3),),
              lqg=((1e-6, 1.0),), spreads=(0.05,), grid_points={0.05: 3}, certify=False,
-             crosscheck_force_noise=None)
+             crosscheck_force_noise=None, multi_model=())
 
 
 def identified_model(sc: Scenario, plant):
@@ -128,11 +132,21 @@ def crosscheck(sc: Scenario, model, comp) -> dict | None:
         d = wb.design_lmi(model, comp, E_u=sc.paper_E_u, force_noise=sc.crosscheck_force_noise,
                           reconstruction_margin=0.0)
         out.update(lmi_h2=d.h2, lmi_bound=d.h2_bound, status=d.status,
+                   reconstruction=d.settings["reconstruction"],
+                   reconstructions=d.conditioning["reconstructions"],
                    solve_s=time.perf_counter() - t0,
                    h2_relative_gap=d.h2 / h_lqg - 1, bound_relative_gap=d.h2_bound / h_lqg - 1)
     except wb.WorkbenchError as err:
         out.update(error=str(err))
     return out
+
+
+def _reconstructions(checks: dict) -> str:
+    """How each controller reconstruction of the cross-check closed the design loop."""
+    names = {"exact": "the exact one, through (I − XY)⁻¹", "observer": "the observer form"}
+    return "; ".join(f"{names.get(k, k)}: spectral radius {v['spectral_radius']:.10f}"
+                     + (f", H2 {v['h2']:.6g}" if np.isfinite(v["h2"]) else "")
+                     for k, v in checks.items())
 
 
 def _time_within(dy, t, t0, bound):
@@ -208,10 +222,10 @@ def robustness(sc: Scenario, plant, design) -> list:
                                                 grid.worst_eigenvalue.imag],
                          grid_s=grid.elapsed_s))
     stable = [row for row in rows if row["grid_stable"]]
-    if sc.certify and stable:
-        # One certificate per design, at the largest spread the grid found stable (16 vertex
-        # loops of 18 states: minutes each with Clarabel), under a time limit.
-        row = stable[-1]
+    # Certificates (16 vertex loops of 18-20 states: minutes each with Clarabel, under a time
+    # limit) from the largest spread the grid found stable down, until one is certified: the
+    # largest certified spread of the design (at most two tried).
+    for row in (reversed(stable[-2:]) if sc.certify else ()):
         verts = [wb.robust.loop_matrix(pl, design)
                  for pl in wb.plant_polytope(row["spread"], plant=plant)]
         t0 = time.perf_counter()
@@ -219,10 +233,13 @@ def robustness(sc: Scenario, plant, design) -> list:
             with wb.certificates.time_limit(sc.certificate_time_limit_s):
                 cert = wb.certify_robust_stability(verts, nominal=nominal, ts=plant.ts)
             row.update(certified=cert.certified, verdict=cert.verdict, margin=cert.margin,
-                       min_eig=cert.min_eig, certificate_s=cert.solve_s)
+                       min_eig=cert.min_eig, certificate_s=cert.solve_s,
+                       common_states=cert.common_states)
         except wb.TimeLimitError:
             row.update(certified=False, verdict=f"time limit ({sc.certificate_time_limit_s:g} s)"
                        " reached", certificate_s=time.perf_counter() - t0)
+        if row["certified"]:
+            break
     return rows
 
 
@@ -231,6 +248,12 @@ def run(sc: Scenario) -> tuple[dict, dict]:
     plant = wb.two_mass_plant()
     model, comp = identified_model(sc, plant)
     ds = designs(sc, model, comp, plant.ts)
+    for start_key, spread, iterations, budget in sc.multi_model:
+        label0, d0, _ = ds[start_key]
+        t0 = time.perf_counter()
+        r = wb.design_multi_model(d0, plant, spread, iterations=iterations, h2_slack=budget)
+        ds[f"mm_{start_key}_{spread:g}"] = (f"multi-model ±{100 * spread:g} % from {label0}", r,
+                                            time.perf_counter() - t0)
     out = {}
     for key, (label, d, solve_s) in ds.items():
         row = {"label": label, "solve_s": solve_s, **evaluate(sc, plant, d)}
@@ -239,6 +262,10 @@ def run(sc: Scenario) -> tuple[dict, dict]:
                        region_radius=d.region_radius, design_radius=d.spectral_radius,
                        in_region=d.in_region, lmi_margins=d.lmi_margins,
                        conditioning=d.conditioning)
+        if isinstance(d, wb.RobustDesign):
+            row.update(h2=d.h2, h2_start=d.h2_start, multi_model_certified=d.certified,
+                       multi_model_verdict=d.certificate.verdict, spread=d.spread,
+                       history=d.history, design_radius=d.spectral_radius)
         row["robustness"] = robustness(sc, plant, d) if row["stable"] else []
         out[key] = row
     summary = {"scenario": asdict(sc) | {"grid_points": {str(k): v for k, v in
@@ -505,7 +532,7 @@ def _limit_text(ds: dict) -> str:
 
 def _ordered(ds: dict) -> dict:
     """Paper, then the LQGs, then the LMI designs (summary.json sorts its keys)."""
-    rank = {"paper": 0, "lqg": 1, "lmi": 2}
+    rank = {"paper": 0, "lqg": 1, "lmi": 2, "mm": 3}
     return dict(sorted(ds.items(), key=lambda kv: (rank.get(kv[0].split("_")[0], 3),
                                                    kv[1]["label"])))
 
@@ -545,10 +572,13 @@ def _report(sc, s) -> str:
             f"{cc['lqg_spectral_radius']:.12f}); the unconstrained LMI synthesis returns a "
             f"controller with H2 {cc['lmi_h2']:.8g} ({100 * cc['h2_relative_gap']:+.3g} %) and "
             f"the bound {cc['lmi_bound']:.8g} ({100 * cc['bound_relative_gap']:+.3g} %), solver "
-            f"{cc['status']!r}, {cc['solve_s']:.0f} s. On random systems the two agree to "
-            f"{100 * 2e-3:g} % (tests/test_lmi_synthesis.py); on this problem the LQG optimum "
-            "has a mode within 3e-9 of z = 1, which the LMI can only approach through a "
-            "Lyapunov matrix of unbounded condition number.")
+            f"{cc['status']!r}, {cc['solve_s']:.0f} s, rebuilt in the "
+            f"{cc['reconstruction']} form ({_reconstructions(cc['reconstructions'])}). On "
+            f"random systems the two agree to {100 * 2e-3:g} % (tests/test_lmi_synthesis.py); "
+            "on this problem they do not: the LQG optimum has a "
+            "mode within 3e-9 of z = 1, which the LMI can only approach through a Lyapunov "
+            "matrix of unbounded condition number, but this run does not show that to be the "
+            "cause.")
     rhead = ["design", "spread", "grid points", "grid: stable", "grid: max radius",
              "certificate", "certificate (s)"]
     rrows = []
@@ -556,8 +586,8 @@ def _report(sc, s) -> str:
         for row in r["robustness"]:
             cert = ("not run (the grid found an unstable plant)" if not row["grid_stable"]
                     else "certified" if row.get("certified") else
-                    row.get("verdict", "not run (one certificate per design, at the largest "
-                                       "stable spread)"))
+                    row.get("verdict", "not run (certificates from the largest stable spread "
+                                       "down, until one is certified)"))
             rrows.append([r["label"], f"±{100 * row['spread']:g} %", str(row["grid_points"]),
                           "yes" if row["grid_stable"] else f"no ({row['grid_unstable']})",
                           f"{row['grid_max_radius']:.9f}", cert,
@@ -568,10 +598,10 @@ def _report(sc, s) -> str:
         "bound): it proves stability of every matrix in their convex hull. The loop depends on "
         "the masses and springs nonlinearly, so that hull is not the physical family; the grid "
         "closes the loop for every point of a regular grid of the physical box, which can find "
-        "an unstable member but proves nothing between its points. Multi-model synthesis (one "
-        "controller designed over the vertices) is not built yet: with an uncertain plant the "
-        "change of variables is no longer linear, and the workbench has no convex substitute "
-        "that it has verified.")
+        "an unstable member but proves nothing between its points. Before the LMI, a block that "
+        "every vertex loop shares and that nothing else drives (an LQG's estimate of the command "
+        "model) is split off and checked on its own: exact, and it removes the LQGs' modes "
+        "within 3e-9 of z = 1 from the SDP." + _multi_model_text(ds))
     conclusion = _conclusion(ds, missed)
     return TEMPLATE.substitute(
         id_seed=sc.id_seed, order=sc.order, steady=f"{sc.steady_window_s:g}",
@@ -587,6 +617,30 @@ def _report(sc, s) -> str:
         robust_table=markdown_table(rhead, rrows) if rrows else "(not run)",
         robust_text=robust_text, conclusion=conclusion, elapsed=f"{s['elapsed_s']:.0f}",
         env=_env_line(s["environment"]))
+
+
+def _multi_model_text(ds: dict) -> str:
+    """The multi-model rows, in words (from the summary)."""
+    rows = [r for r in ds.values() if "multi_model_certified" in r]
+    if not rows:
+        return " (No multi-model synthesis in this run.)"
+    parts = []
+    for r in rows:
+        h = r["history"]
+        parts.append(
+            f"**{r['label']}** (`design_multi_model`: the extended LMI over the 16 vertices, "
+            f"alternating the slack, (A_c, B_c,y) and (A_c, C_c); {len(h)} iteration(s)): "
+            + ("certified by construction" if r["multi_model_certified"] else
+               f"not certified ({r['multi_model_verdict']})")
+            + f"; its design-loop H2 cost went from {r['h2_start']:.4g} to {r['h2']:.4g}; "
+            "margins t per iteration (analysis) "
+            + ", ".join(f"{x['t_analysis']:.2e}" for x in h if "t_analysis" in x)
+            + "; largest vertex radius after each iteration "
+            + ", ".join(f"{x['max_vertex_radius']:.9f}" for x in h if "max_vertex_radius" in x)
+            + ".")
+    return (" Multi-model synthesis (`workbench.robust_synthesis`; a local method: the "
+            "change of variables is not linear over an uncertain plant, so it alternates convex "
+            "steps from a starting design): " + " ".join(parts))
 
 
 def _env_line(env) -> str:
@@ -645,11 +699,12 @@ def _conclusion(ds, missed) -> str:
               "δ of it in the loop, multiplied at every sample by the controller's one-step gain "
               "ρ(C_c B_c,y D_bp D_acc). With a gain of tens, a few per cent on a mass is enough; "
               "the worst eigenvalues above are mostly real and far outside the unit circle, a "
-              "fast instability rather than a slow mode drifting across it. A heavier E_u "
-              "lowers the gain of the LQG (compare its E_u = 1e-4 row), but the LMI designs keep "
-              "a high one-step gain at the same E_u (the E_u = 1e-4 LMI row): robustness has to be "
-              "asked of the synthesis (multi-model, or an H∞ bound on the input complementary "
-              "sensitivity, which Clarabel did not solve on this problem).")
+              "fast instability rather than a slow mode drifting across it. One-step gain and "
+              "largest spread stable on the grid, every design, by gain: "
+            + "; ".join(f"{lab} {g:.3g} → " + (f"±{100 * sp:g} %" if sp else "none")
+                        for lab, g, sp in sorted([(lab, g, None) for lab, g, _, _ in fragile]
+                                                 + list(robust), key=lambda x: x[1]))
+            + ".")
     if missed:
         parts.append("Targets not met in this run: " + "; ".join(sorted(set(missed))) + ".")
     return "\n\n".join(parts)
@@ -699,6 +754,9 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     s, ds = run(sc)
     s["elapsed_s"] = time.perf_counter() - t0
+    from workbench.reporting import write_json
+
+    write_json(out / "summary.json", s)  # first, so that --from-summary can re-render
     _figures(out, sc, s)
     sensitivity_figure(out, wb.two_mass_plant(), ds)
     write_outputs(out, s, _report(sc, s))

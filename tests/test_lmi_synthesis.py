@@ -58,6 +58,10 @@ def test_unconstrained_h2_synthesis_reaches_the_lqg_optimum(seed, ts):
     h_lmi = h2_norm(*_loop(A, B1, B2, C1, C2, D12, D21, r["A_c"], r["B_c"], r["C_c"]))
     assert abs(r["h2_bound"] / h_lqg - 1) < H2_AGREEMENT
     assert h_lqg * (1 - 1e-9) <= h_lmi <= r["h2_bound"] * (1 + 1e-6)
+    # of the two reconstructions (exact, observer form) the better one that passes is returned
+    passing = [v["h2"] for v in r["conditioning"]["reconstructions"].values()
+               if v["spectral_radius"] < 1 and v["h2"] <= r["h2_bound"] * (1 + 1e-6)]
+    assert h_lmi == pytest.approx(min(passing), rel=1e-8)
 
 
 def test_a_pole_region_costs_h2_and_is_respected():
@@ -458,3 +462,140 @@ def test_an_lmi_design_without_a_region_round_trips(one_mass, tmp_path):
     back, *_ = files.load_design(files.save_design(tmp_path / "lmi.npz", d, model, comp))
     assert back.region_radius is None and back.in_region
     assert back.h2 == pytest.approx(d.h2, rel=1e-12)
+
+
+def test_a_reconstruction_that_fails_the_check_gives_way_to_the_observer_form(model, compliance):
+    # The paper problem with σ_d = 1 N, no region and no reconstruction margin: the solver stops
+    # with I − XY of condition ~1e12, and the controller rebuilt through (I − XY)⁻¹ does not
+    # stabilize the design loop (measured: spectral radius 1.008 on the paper study's model).
+    # The observer form of the same LMI variables (state feedback Ĉ X⁻¹, predictor gain
+    # −Y⁻¹B̂) inverts X and Y only, and is kept because it passes the same check.
+    from workbench.lmi_synthesis import _d11, _prepare, balanced_basis
+
+    prob, *_ = _prepare(model, compliance, None, None, None, 1e-6, 1e-3, 1.0, "consistent", None)
+    basis, _ = balanced_basis(prob.A, np.hstack([prob.D1, prob.B]), np.vstack([prob.E1, prob.C]))
+    r = synthesize(prob.A, prob.D1, prob.B, prob.E1, prob.C, _d11(prob), prob.E2, prob.D2,
+                   prob.D, prob.ts, margin=0.0, basis=basis)
+    checks = r["conditioning"]["reconstructions"]
+    assert checks["exact"]["spectral_radius"] > 1  # the case this test is about
+    assert r["reconstruction"] == "observer"
+    # the returned controller, closed around the generalized plant here, independently
+    Ac, Bc, Cc = r["A_c"], r["B_c"], r["C_c"]
+    Acl = np.block([[prob.A, prob.B @ Cc], [Bc @ prob.C, Ac + Bc @ prob.D @ Cc]])
+    radius = max(abs(np.linalg.eigvals(Acl)))
+    assert radius < 1
+    h2 = h2_norm(Acl, np.vstack([prob.D1, Bc @ prob.D2]), np.hstack([prob.E1, prob.E2 @ Cc]),
+                 _d11(prob))
+    # rel 1e-5: the loop has a mode within 3e-9 of |z| = 1, and the Stein equation of the H2
+    # norm is solved in two different bases (the synthesis's and this one): measured 4.0e-7
+    assert h2 == pytest.approx(checks["observer"]["h2"], rel=1e-5)
+    assert h2 <= r["h2_bound"] * (1 + 1e-6)
+
+
+def _with_common_block(lower_left: float):
+    """Two vertex loops [[A11_i, A12], [E, a22]] in a rotated basis: a22 = 1 − 1e-10 is shared
+    by both and, with E = 0, driven by nothing else."""
+    rng = np.random.default_rng(7)
+    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    A12 = rng.standard_normal((2, 1))
+    base = np.array([[0.5, 0.1], [0.0, 0.6]])
+    slow = np.array([[1 - 1e-10]])
+    return [Q @ np.block([[f * base, A12], [lower_left * np.ones((1, 2)), slow]]) @ Q.T
+            for f in (0.9, 1.1)]
+
+
+def test_a_block_common_to_every_vertex_is_split_off_before_the_lmi():
+    from workbench.robust import COMMON_BLOCK_TOL, common_block
+
+    mats = _with_common_block(0.0)
+    Q1, Q2, dropped = common_block(mats, np.mean(mats, axis=0))
+    assert (Q1.shape[1], Q2.shape[1]) == (2, 1)
+    assert np.allclose(np.hstack([Q1, Q2]).T @ np.hstack([Q1, Q2]), np.eye(3), atol=1e-14)
+    assert dropped <= COMMON_BLOCK_TOL
+    cert = certify_robust_stability(mats, ts=1.0)
+    assert cert.certified and cert.common_states == 1
+    assert cert.common_radius == pytest.approx(1 - 1e-10, abs=1e-14)
+    assert "common to every vertex" in cert.verdict
+    # what is left is the hull of 0.9 and 1.1 times the upper block: certified on its own too
+    sub = certify_robust_stability([Q1.T @ M @ Q1 for M in mats], ts=1.0)
+    assert sub.certified and sub.common_states == 0
+
+
+def test_a_coupled_block_is_not_split_off():
+    # E = 1e-6 (far above round-off) makes the slow state driven by the others: no split
+    from workbench.robust import common_block
+
+    mats = _with_common_block(1e-6)
+    _, Q2, _ = common_block(mats, np.mean(mats, axis=0))
+    assert Q2.shape[1] == 0
+    cert = certify_robust_stability(mats, ts=1.0)
+    assert cert.common_states == 0 and cert.common_radius is None
+    off = certify_robust_stability(_with_common_block(0.0), ts=1.0, split_common=False)
+    assert off.common_states == 0
+
+
+@pytest.fixture(scope="module")
+def fragile_one_mass_design(one_mass):
+    # E_u = 1e-3: unstable at −5 % on the mass (measured: grid radius 1.0135 over ±10 %)
+    return design_lmi(one_mass, E_u=1e-3, eps=1e-2, force_noise=1.0, tau_max=5.0)
+
+
+def test_multi_model_synthesis_makes_a_fragile_design_robust(one_mass, fragile_one_mass_design):
+    from workbench.robust_synthesis import RobustDesign, design_multi_model
+
+    start = fragile_one_mass_design
+    assert not grid_stability(start, one_mass, 0.1, points=20).stable  # the case of this test
+    r = design_multi_model(start, one_mass, 0.1, iterations=20, h2_slack=20.0)
+    assert isinstance(r, RobustDesign) and r.certified
+    assert r.certificate.margin > 0 and r.certificate.min_eig > 0
+    assert r.vary == ["m1", "k1"] and len(r.history) <= 20
+    # the certificate is about the vertex hull; the grid of the physical box agrees
+    assert grid_stability(r, one_mass, 0.1, points=20).stable
+    # the command path and G_bp are kept: Proposition 2.1 still holds by structure
+    np.testing.assert_array_equal(r.B_cr, start.B_cr)
+    cl = wb.close_loop(one_mass, r)
+    assert np.abs(np.asarray(cl.G_sens_v(1.0), dtype=complex)).max() < 1e-10
+    # the H2 cost it paid, recomputed here, within the budget it was given
+    h2 = h2_norm(*_design_loop(r))
+    assert h2 == pytest.approx(r.h2, rel=1e-9)
+    assert start.h2 * (1 - 1e-9) <= r.h2_start <= start.h2 * (1 + 1e-9)
+    assert r.h2 <= r.h2_start * (1 + 20.0)
+
+
+def _design_loop(design):
+    from workbench.lmi_synthesis import _d11
+
+    pr, Ac, Bc, Cc = design.problem, design.A_c, design.B_c, design.C_c
+    return (np.block([[pr.A, pr.B @ Cc], [Bc @ pr.C, Ac + Bc @ pr.D @ Cc]]),
+            np.vstack([pr.D1, Bc @ pr.D2]), np.hstack([pr.E1, pr.E2 @ Cc]), _d11(pr))
+
+
+def test_multi_model_synthesis_refuses_bad_arguments(one_mass, one_mass_design):
+    from workbench.robust_synthesis import design_multi_model
+
+    with pytest.raises(InputError, match="design should be"):
+        design_multi_model("lqg", one_mass, 0.1)
+    with pytest.raises(InputError, match="plant should be a Plant"):
+        design_multi_model(one_mass_design, "plant", 0.1)
+    with pytest.raises(InputError, match="spread"):
+        design_multi_model(one_mass_design, one_mass, 1.5)
+    with pytest.raises(InputError, match="iterations"):
+        design_multi_model(one_mass_design, one_mass, 0.1, iterations=0)
+
+
+def test_multi_model_synthesis_stops_at_once_on_a_certified_start(one_mass, one_mass_design):
+    from workbench.robust_synthesis import design_multi_model
+
+    r = design_multi_model(one_mass_design, one_mass, 0.1)
+    assert r.certified and len(r.history) == 1 and r.history[0]["t_analysis"] > 0
+    np.testing.assert_array_equal(r.A_c, one_mass_design.A_c)
+
+
+def test_a_multi_model_design_is_refused_by_the_design_file_with_a_reason(
+        one_mass, one_mass_design, tmp_path):
+    from workbench.robust_synthesis import design_multi_model
+
+    r = design_multi_model(one_mass_design, one_mass, 0.1)
+    with pytest.raises(InputError, match="RobustDesign of design_multi_model has no file"):
+        wb.files.save_design(tmp_path / "d.npz", r, one_mass, one_mass)
+    assert not (tmp_path / "d.npz").exists()

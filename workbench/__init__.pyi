@@ -30,6 +30,7 @@ from . import (
     resources,
     riccati,
     robust,
+    robust_synthesis,
     simulation,
     stability,
     synthesis,
@@ -96,6 +97,7 @@ from .pem import refine_pem
 from .plant import Plant, chain_plant, mechanical_plant, perturbed_plant, two_mass_plant
 from .riccati import RiccatiSolution, solve_dare
 from .robust import GridCheck, RobustStabilityCertificate, certify_robust_stability, grid_stability
+from .robust_synthesis import RobustDesign, design_multi_model
 from .simulation import (
     PAPER_COMMANDS,
     Sinusoid,
@@ -123,7 +125,8 @@ __all__ = [
     "DEFAULT_EPS", "DEFAULT_E_U", "DareCertificate", "DesignCertificate", "ExperimentData",
     "FileFormatError", "GridCheck", "H2Certificate", "InertanceModel", "InputError", "LMIDesign",
     "LQGDesign", "LyapunovCertificate", "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant",
-    "ResourceError", "RiccatiSolution", "RobustStabilityCertificate", "Sinusoid", "SlowMode",
+    "ResourceError", "RiccatiSolution", "RobustDesign", "RobustStabilityCertificate", "Sinusoid",
+    "SlowMode",
     "SolverError", "StandardProblem", "TimeLimitError", "TrackingRun", "VARIANTS",
     "ValidationResult", "WorkbenchError", "WorkbenchWarning", "as_inertance_model",
     "bias_disturbance_frontier", "bias_disturbance_identity", "bias_signal", "certificates",
@@ -131,7 +134,8 @@ __all__ = [
     "certify_stability", "chain_plant", "check_compliance", "cli", "close_loop", "closed_loop",
     "codegen", "compliance", "compliance_check", "compliance_fit", "compliance_from_inertance",
     "continuous_model", "continuous_poles", "dc_gain", "default_bias", "default_bias_filter",
-    "default_commands", "design_lmi", "design_lqg", "double_integration_estimate",
+    "default_commands", "design_lmi", "design_lqg", "design_multi_model",
+    "double_integration_estimate",
     "double_integrator", "errors", "experiment", "export_c", "files", "filters", "fixed_point",
     "frequency", "frequency_response", "grid_stability", "hankel_singular_values",
     "identification", "identify_decimated", "identify_inertance", "identify_multirate",
@@ -139,7 +143,8 @@ __all__ = [
     "mechanical_plant", "model_matrices", "multirate", "noise_model", "paper_backward_path_filter",
     "paper_reference_filter", "pem", "perturbed_plant", "plant", "plant_polytope", "pole_error",
     "quality", "realization", "records", "refine_pem", "relative_markov_error", "reporting",
-    "resample_model", "resources", "riccati", "robust", "simulate_experiment", "simulate_tracking",
+    "resample_model", "resources", "riccati", "robust", "robust_synthesis", "simulate_experiment",
+    "simulate_tracking",
     "simulation", "smoothed_reference_filter", "solve_dare", "solve_stein", "stability",
     "standard_problem", "suggest_order", "synthesis", "two_mass_plant", "validate_model",
     "__version__",

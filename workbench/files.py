@@ -373,6 +373,13 @@ def save_design(path, design, model: InertanceModel, compliance: ComplianceModel
     Path
         The file written.
     """
+    from .lmi_synthesis import LMIDesign
+    from .synthesis import LQGDesign
+
+    if not isinstance(design, (LQGDesign, LMIDesign)):
+        raise InputError(f"save_design stores an LQGDesign or an LMIDesign; got "
+                         f"{type(design).__name__} (a RobustDesign of design_multi_model has no "
+                         f"file format yet; its controller is design.controller).")
     pr = design.problem
     gains = ({} if design.settings.get("method") == "lmi" else
              {"K": design.K, "L": design.L, "P": design.P, "Y": design.Y})
@@ -411,6 +418,7 @@ _LMI_SETTINGS = {
     "solver": (lambda x: isinstance(x, str), True, "a solver name"),
     "tol": (_positive, True, "a number > 0"),
     "reconstruction_margin": (_nonneg, True, "a number >= 0"),
+    "reconstruction": (lambda x: x in ("exact", "observer"), False, '"exact" or "observer"'),
     "n_c": _DESIGN_SETTINGS["n_c"],
     "G_bp_dc_gain": _DESIGN_SETTINGS["G_bp_dc_gain"],
     "h2_bound": (_positive, True, "a number > 0"),

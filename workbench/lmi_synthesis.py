@@ -222,7 +222,11 @@ def design_lmi(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None,
         μ in ``X − Y⁻¹ ⪰ μX`` (the LMI ``[[(1 − μ)X, I], [I, Y]] ⪰ 0``), which keeps
         ``I − XY`` away from singular relative to X, so that the controller is rebuilt without
         inverting a nearly singular matrix and its first Markov parameter ``C_c B_c`` stays
-        bounded; it raises the H2 bound.  0 disables it.
+        bounded; it raises the H2 bound.  0 disables it.  The controller is rebuilt both
+        exactly (through ``(I − XY)⁻¹``) and in the observer form of the same variables
+        (state feedback ``Ĉ X⁻¹``, predictor gain ``−Y⁻¹B̂``, no inverse of ``I − XY``); of the
+        two, the one with the lower H2 norm among those that pass the numpy check (stable, in
+        the region, H2 ≤ bound) is returned, and ``settings["reconstruction"]`` says which.
 
     Returns
     -------
@@ -266,7 +270,8 @@ def design_lmi(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None,
                     eps=eps, force_noise=force_noise, variant=variant, tau_max=tau_max,
                     hinf=None if hinf is None else dict(hinf), solver=solver, tol=tol,
                     reconstruction_margin=reconstruction_margin,
-                    n_c=int(core["A_c"].shape[0]), G_bp_dc_gain=float(np.linalg.norm(g1)),
+                    reconstruction=core["reconstruction"], n_c=int(core["A_c"].shape[0]),
+                    G_bp_dc_gain=float(np.linalg.norm(g1)),
                     h2_bound=core["h2_bound"],
                     compliance_check=None if check is None else {
                         **check.as_dict(), "enforced": compliance_tol is not None})
@@ -484,15 +489,54 @@ def _synthesize_once(A, B1, B2, C1, C2, D11, D12, D21, D22, ts, rho, hinf, margi
     Cc = Ch.value @ Minv_T
     Bcd = Ninv @ Bd.value
     Acd = Ninv @ (Ad.value - Yv @ F @ Xv - Bd.value @ C2 @ Xv - Yv @ B2d @ Ch.value) @ Minv_T
-    Acd = Acd - Bcd @ D22 @ Cc  # designed for y − D22 u
+    candidates = {"exact": (Acd, Bcd, Cc)}
+    # The observer-based controller of the same LMI variables: state feedback Ĉ X⁻¹ and
+    # predictor gain −Y⁻¹B̂ (the H2 optimum of the unconstrained problem, where the LMI
+    # separates into the two Riccati problems).  It needs no inverse of I − XY, whose
+    # condition number reaches 1e12 when the optimal loop has a mode within 1e-8 of |z| = 1;
+    # it is kept only when it passes the same numpy check and reaches a lower H2 norm.
+    Kf = np.linalg.solve(Xv, Ch.value.T).T
+    Gd = -np.linalg.solve(Yv, Bd.value)
+    candidates["observer"] = (F + B2d @ Kf - Gd @ C2, Gd, Kf)
+    checks = {}
+    for key, (Acd_k, Bcd_k, Cc_k) in candidates.items():
+        Acd_k = Acd_k - Bcd_k @ D22 @ Cc_k  # designed for y − D22 u
+        candidates[key] = (Acd_k, Bcd_k, Cc_k)
+        checks[key] = _loop_check(A, B1, B2, C1, C2, D11, D12, D21, D22, np.eye(n) + h * Acd_k,
+                                  h * Bcd_k, Cc_k, hinf, h)
+    bound = float(np.sqrt(max(float(gamma.value), 0.0)) / zscale)  # type: ignore[arg-type]
+    passing = [k for k, (r, h2v, hinf_ok) in checks.items()
+               if r < 1 and (rho is None or r <= rho) and h2v <= bound * (1 + 1e-6) and hinf_ok]
+    choice = min(passing, key=lambda k: checks[k][1]) if passing else "exact"
+    Acd, Bcd, Cc = candidates[choice]
     return {"A_c": np.eye(n) + h * Acd, "B_c": h * Bcd, "C_c": Cc, "A_delta": Acd,
             "B_delta": Bcd, "X": Xv, "Y": Yv, "basis": T, "cost_scale": cost_scale,
-            "h2_bound": float(np.sqrt(max(float(gamma.value), 0.0)) / zscale),  # type: ignore[arg-type]
+            "reconstruction": choice,
+            "h2_bound": bound,
             "margins": margins,
             "status": status, "solve_s": solve_s,
             "conditioning": {"cond_X": float(np.linalg.cond(Xv)),
                              "cond_Y": float(np.linalg.cond(Yv)),
-                             "cond_I_minus_XY": float(S[0] / S[-1]), "z_scale": zscale}}
+                             "cond_I_minus_XY": float(S[0] / S[-1]), "z_scale": zscale,
+                             "reconstructions": {k: {"spectral_radius": r, "h2": h2v}
+                                                 for k, (r, h2v, _) in checks.items()}}}
+
+
+def _loop_check(A, B1, B2, C1, C2, D11, D12, D21, D22, Ac, Bc, Cc, hinf, ts):
+    """Spectral radius, H2 norm and H∞ verdict (`hinf` = (rows, cols, bound) or None) of the
+    loop closed by a candidate controller, in numpy."""
+    Acl = np.block([[A, B2 @ Cc], [Bc @ C2, Ac + Bc @ D22 @ Cc]])
+    radius = float(max(abs(np.linalg.eigvals(Acl))))
+    if not radius < 1:
+        return radius, float("inf"), False
+    Bcl = np.vstack([B1, Bc @ D21])
+    Ccl = np.hstack([C1, D12 @ Cc])
+    hinf_ok = True
+    if hinf is not None:
+        rows, cols, hbound = hinf
+        hinf_ok = bool(_hinf_norm(Acl, Bcl[:, cols], Ccl[rows], D11[np.ix_(rows, cols)], ts)
+                       <= hbound * (1 + 1e-6))
+    return radius, h2_norm(Acl, Bcl, Ccl, D11), hinf_ok
 
 
 def balanced_basis(A, B, C) -> tuple[np.ndarray, np.ndarray]:

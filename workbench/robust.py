@@ -40,7 +40,7 @@ from .errors import InputError
 from .lyapunov import balancing_scales_of, solve_stein
 
 __all__ = ["RobustStabilityCertificate", "GridCheck", "certify_robust_stability",
-           "grid_stability", "loop_matrix"]
+           "grid_stability", "loop_matrix", "common_block", "COMMON_BLOCK_TOL"]
 
 
 def loop_matrix(plant, design) -> np.ndarray:
@@ -72,6 +72,16 @@ class RobustStabilityCertificate(Result):
     solve_s : float
     scope : str
         What is certified (the matrix polytope, not the physical family).
+    common_states : int
+        States split off before the LMI: a block that every vertex loop shares and that no
+        other state drives (see :func:`certify_robust_stability`); 0 when there is none.
+    common_radius : float or None
+        Spectral radius of that common block (its eigenvalues are eigenvalues of every vertex
+        loop, whose radii are checked < 1 first).
+    dropped_coupling : float
+        Largest coupling into that block, or difference of it between vertices, that the split
+        treated as zero, relative to the largest vertex loop's norm (at most
+        :data:`COMMON_BLOCK_TOL`).
     """
 
     certified: bool
@@ -86,6 +96,9 @@ class RobustStabilityCertificate(Result):
                   "(parameter-dependent Lyapunov function); the physical family is not inside "
                   "that hull in general, see the grid check")
     settings: dict = field(default_factory=dict)
+    common_states: int = 0
+    common_radius: float | None = None
+    dropped_coupling: float = 0.0
 
     def __repr__(self) -> str:
         return (f"RobustStabilityCertificate({self.verdict}; {self.n_vertices} vertices, "
@@ -93,10 +106,64 @@ class RobustStabilityCertificate(Result):
                 f"max vertex radius={max(self.vertex_radii):.9f})")
 
 
+#: Relative size (of the largest vertex loop's norm) below which a coupling is round-off: the
+#: common block of :func:`certify_robust_stability` is split off only when every coupling into
+#: it and every difference of it between vertices is below this.
+COMMON_BLOCK_TOL = 1e-12
+
+
+def common_block(mats, A0, tol: float = COMMON_BLOCK_TOL):
+    """An orthonormal split ``[Q1, Q2]`` in which every matrix of `mats` is block upper
+    triangular with the same lower-right block.
+
+    Q1 spans the smallest A0-invariant subspace that contains the ranges of the differences
+    ``A_i − A0`` (the controllable subspace of ``(A0, [A_1 − A0, …])``): whatever the vertices
+    change, and whatever that drives.  Its complement Q2 carries states that evolve on their own,
+    identically at every vertex (for example an LQG's estimate of the command model, which the
+    accelerometers never reach).  Returns ``(Q1, Q2, dropped)``, dropped being the largest
+    ``‖Q2ᵀA_iQ1‖`` and ``‖Q2ᵀ(A_i − A0)Q2‖`` relative to the largest ``‖A_i‖``.
+    """
+    n = A0.shape[0]
+    scale = max(float(np.linalg.norm(M, 2)) for M in mats)
+    thresh = tol * scale
+
+    def new_directions(Z, W):
+        if W.shape[1]:
+            Z = Z - W @ (W.T @ Z)
+            Z = Z - W @ (W.T @ Z)  # twice: Gram-Schmidt loses orthogonality once
+        if not Z.size:
+            return Z[:, :0]
+        U, sv, _ = np.linalg.svd(Z, full_matrices=False)
+        return U[:, sv > thresh]
+
+    W = new_directions(np.hstack([M - A0 for M in mats]), np.zeros((n, 0)))
+    while W.shape[1] < n:
+        Z = new_directions(A0 @ W, W)
+        if not Z.shape[1]:
+            break
+        W = np.hstack([W, Z])
+    Qfull, _ = np.linalg.qr(np.hstack([W, np.eye(n)]))
+    Q1, Q2 = W, Qfull[:, W.shape[1]:n]
+    if not Q2.shape[1]:
+        return Q1, Q2, 0.0
+    A22 = Q2.T @ A0 @ Q2
+    dropped = max(max(float(np.linalg.norm(Q2.T @ M @ Q1, 2)) if Q1.shape[1] else 0.0,
+                      float(np.linalg.norm(Q2.T @ M @ Q2 - A22, 2))) for M in mats)
+    return Q1, Q2, dropped / scale
+
+
 def certify_robust_stability(vertex_loops, *, nominal=None, ts: float = 1e-3,
-                             tol: float = 1e-9, solver: str = "CLARABEL"
-                             ) -> RobustStabilityCertificate:
+                             tol: float = 1e-9, solver: str = "CLARABEL",
+                             split_common: bool = True) -> RobustStabilityCertificate:
     """Certify Schur stability of the matrix polytope co{A_i} by the extended LMI (1999).
+
+    A block that every vertex loop shares and that no other state drives (found by
+    :func:`common_block`; couplings below :data:`COMMON_BLOCK_TOL`, round-off, count as none)
+    is split off first: every matrix of the hull is then block triangular with that block on
+    its diagonal, so its eigenvalues are the block's (checked directly) and those of the hull of
+    the remaining blocks (certified by the LMI).  The split is exact; it matters because such a
+    block can hold a mode within 1e-8 of |z| = 1 (an LQG's estimate of a command model with a
+    zero at z = 1), which no SDP solver resolves inside the whole loop.
 
     Parameters
     ----------
@@ -110,6 +177,8 @@ def certify_robust_stability(vertex_loops, *, nominal=None, ts: float = 1e-3,
         Solver tolerances.
     solver : str
         cvxpy solver.
+    split_common : bool
+        Split off the common block first (default); False poses the LMI on the whole loops.
 
     Returns
     -------
@@ -140,6 +209,26 @@ def certify_robust_stability(vertex_loops, *, nominal=None, ts: float = 1e-3,
     A0 = np.mean(mats, axis=0) if nominal is None else np.asarray(nominal, dtype=float)
     if A0.shape != (n, n) or max(abs(np.linalg.eigvals(A0))) >= 1:
         A0 = mats[int(np.argmin(radii))]  # the basis only needs a stable member
+    if split_common:
+        Q1, Q2, dropped = common_block(mats, A0)
+        if Q2.shape[1] and dropped <= COMMON_BLOCK_TOL:
+            # its eigenvalues are eigenvalues of every vertex loop, checked < 1 above
+            r22 = float(max(abs(np.linalg.eigvals(Q2.T @ A0 @ Q2))))
+            if not Q1.shape[1]:
+                return RobustStabilityCertificate(
+                    True, "certified (every vertex loop is the same matrix)", len(mats), 1.0,
+                    1.0, radii, "not run", 0.0, common_states=Q2.shape[1], common_radius=r22,
+                    dropped_coupling=dropped)
+            sub = certify_robust_stability([Q1.T @ M @ Q1 for M in mats],
+                                           nominal=Q1.T @ A0 @ Q1, ts=ts, tol=tol,
+                                           solver=solver, split_common=False)
+            verdict = sub.verdict + (f" (after splitting off a block of {Q2.shape[1]} states "
+                                     f"common to every vertex, spectral radius {r22:.12f}; "
+                                     f"couplings dropped ≤ {dropped:.1e} relative)")
+            return RobustStabilityCertificate(
+                sub.certified, verdict, len(mats), sub.margin, sub.min_eig, radii, sub.status,
+                sub.solve_s, common_states=Q2.shape[1], common_radius=r22,
+                dropped_coupling=dropped)
     d = balancing_scales_of(A0)
     mats = [M * d[None, :] / d[:, None] for M in mats]
     A0 = A0 * d[None, :] / d[:, None]

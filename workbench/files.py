@@ -381,7 +381,7 @@ def save_design(path, design, model: InertanceModel, compliance: ComplianceModel
                          f"{type(design).__name__} (a RobustDesign of design_multi_model has no "
                          f"file format yet; its controller is design.controller).")
     pr = design.problem
-    gains = ({} if design.settings.get("method") == "lmi" else
+    gains = ({} if isinstance(design, LMIDesign) else
              {"K": design.K, "L": design.L, "P": design.P, "Y": design.Y})
     arrays = {"A": model.A, "B": model.B, "C_acc": model.C_acc, "D_acc": model.D_acc,
               "C_pos": compliance.C_pos, **gains, **_ss_arrays("controller", design.controller),

@@ -495,8 +495,9 @@ def _synthesize_once(A, B1, B2, C1, C2, D11, D12, D21, D22, ts, rho, hinf, margi
     # separates into the two Riccati problems).  It needs no inverse of I − XY, whose
     # condition number reaches 1e12 when the optimal loop has a mode within 1e-8 of |z| = 1;
     # it is kept only when it passes the same numpy check and reaches a lower H2 norm.
-    Kf = np.linalg.solve(Xv, Ch.value.T).T
-    Gd = -np.linalg.solve(Yv, Bd.value)
+    Chv, Bdv = np.asarray(Ch.value), np.asarray(Bd.value)
+    Kf = np.linalg.solve(Xv, Chv.T).T
+    Gd = -np.linalg.solve(Yv, Bdv)
     candidates["observer"] = (F + B2d @ Kf - Gd @ C2, Gd, Kf)
     checks = {}
     for key, (Acd_k, Bcd_k, Cc_k) in candidates.items():

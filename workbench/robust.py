@@ -161,9 +161,11 @@ def certify_robust_stability(vertex_loops, *, nominal=None, ts: float = 1e-3,
     :func:`common_block`; couplings below :data:`COMMON_BLOCK_TOL`, round-off, count as none)
     is split off first: every matrix of the hull is then block triangular with that block on
     its diagonal, so its eigenvalues are the block's (checked directly) and those of the hull of
-    the remaining blocks (certified by the LMI).  The split is exact; it matters because such a
-    block can hold a mode within 1e-8 of |z| = 1 (an LQG's estimate of a command model with a
-    zero at z = 1), which no SDP solver resolves inside the whole loop.
+    the remaining blocks (certified by the LMI).  The split is exact for the loops with the
+    dropped couplings set to zero (``dropped_coupling`` reports the largest, relative to the
+    loops' norm); it matters because such a block can hold a mode within 1e-8 of the unit
+    circle (an LQG's estimate of a command model with a zero at z = 1), which no SDP solver
+    resolves inside the whole loop.
 
     Parameters
     ----------

@@ -49,6 +49,8 @@ from ._results import Result
 from ._validation import as_int, as_positive_scalar
 from .errors import InputError
 from .lyapunov import balancing_scales_of, solve_stein
+from .robust import RobustStabilityCertificate
+from .standard_problem import StandardProblem
 from .synthesis import ControllerDesign
 
 __all__ = ["RobustDesign", "design_multi_model"]
@@ -82,11 +84,11 @@ class RobustDesign(Result, ControllerDesign):
     """
 
     controller: control.StateSpace
-    problem: object
+    problem: StandardProblem
     G_bp: control.StateSpace
     W_r: control.StateSpace | None
     W_b: control.StateSpace | None
-    certificate: object
+    certificate: RobustStabilityCertificate
     spread: float
     vary: list
     h2: float
@@ -184,7 +186,7 @@ def _step(loops, S, Si, h, G, variables, solver, tol, extra=()):
     status, _ = solve_problem(prob, solver, **opts)
     if t.value is None:
         return None, status
-    vals = {k: np.asarray(v.value) for k, v in variables.items()}
+    vals: dict = {k: np.asarray(v.value) for k, v in variables.items()}
     if free_G:
         vals["G"] = np.asarray(Gv.value)
     vals["t"] = float(t.value)
@@ -278,7 +280,7 @@ def design_multi_model(design, plant, spread: float, *, vary=None, iterations: i
     for it in range(iterations):
         A0 = _loop_blocks(*nominal, Gbp, Ac, Bcy, Cc, _np_bmat)
         S, Si = _basis(A0)
-        rec = {"iteration": it}
+        rec: dict = {"iteration": it}
         vals, status = _step(loops_np(Ac, Bcy, Cc), S, Si, h, None, {}, solver, tol)
         if vals is None:
             rec["status"] = status

@@ -599,3 +599,14 @@ def test_a_multi_model_design_is_refused_by_the_design_file_with_a_reason(
     with pytest.raises(InputError, match="RobustDesign of design_multi_model has no file"):
         wb.files.save_design(tmp_path / "d.npz", r, one_mass, one_mass)
     assert not (tmp_path / "d.npz").exists()
+
+
+def test_certify_design_checks_a_multi_model_design_and_its_claim(one_mass, one_mass_design):
+    from workbench.robust_synthesis import design_multi_model
+
+    r = design_multi_model(one_mass_design, one_mass, 0.1)
+    cert = wb.certify_design(r, one_mass, sdp=False)
+    assert cert.certified and cert.claims == {"robust_stability": True}
+    assert cert.control is None and cert.estimator is None  # no Riccati solutions
+    # without the nominal plant there is no family to check the claim on
+    assert wb.certify_design(r, sdp=False).claims is None

@@ -505,7 +505,7 @@ def plant_polytope(spread: float = 0.1, *, plant=None, vary=None, **nominal) -> 
 
 @dataclass(frozen=True, repr=False, eq=False)
 class DesignCertificate(Result):
-    """Everything certified about one LQG design.
+    """Everything certified about one design (LQG, LMI or multi-model).
 
     :attr:`certified` is the conjunction of :attr:`checks`, the parts that were run:
 
@@ -516,7 +516,9 @@ class DesignCertificate(Result):
       Lyapunov LMI;
     - ``h2`` (when ``h2=True``): the design loop's H2 norm certified by two of the workbench's own
       methods (:func:`certify_h2`; peers are reported, never counted);
-    - ``quadratic_stability`` (when a polytope was given): one Lyapunov matrix for every vertex.
+    - ``quadratic_stability`` (when a polytope was given): one Lyapunov matrix for every vertex;
+    - ``claims``: what an LMI design (``region``, ``h2_bound``) or a multi-model design
+      (``robust_stability``) says of itself, checked.
 
     A lighter call (``sdp=False``, ``h2=False``) checks less; :attr:`scope` says what.
     """
@@ -589,16 +591,19 @@ class DesignCertificate(Result):
 def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
                    polytope=None, time_limit: float | None = None,
                    progress=None) -> DesignCertificate:
-    """Certify an :class:`~workbench.synthesis.LQGDesign` or an
-    :class:`~workbench.lmi_synthesis.LMIDesign` in one call.
+    """Certify an :class:`~workbench.synthesis.LQGDesign`, an
+    :class:`~workbench.lmi_synthesis.LMIDesign` or a
+    :class:`~workbench.robust_synthesis.RobustDesign` in one call.
 
     An LMI design has no Riccati solutions: instead of the ``control`` and ``estimator``
     parts, its claims are checked: ``region`` (the design loop's eigenvalues inside its disk)
-    and, with `h2`, ``h2_bound`` (the certified H2 norm within the LMI's bound).
+    and, with `h2`, ``h2_bound`` (the certified H2 norm within the LMI's bound).  A multi-model
+    design's claim, ``robust_stability`` over its ±spread, is certified again when `plant`
+    (its nominal plant) is given.
 
     Parameters
     ----------
-    design : LQGDesign
+    design : LQGDesign, LMIDesign or RobustDesign
     plant : Plant, optional
         The true plant: closed-loop stability is certified for the loop with it (default: the
         design model's own loop, w → z).
@@ -650,11 +655,14 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
             progress(text)
 
     from .lmi_synthesis import LMIDesign
+    from .robust_synthesis import RobustDesign
+    from .synthesis import LQGDesign
 
     lmi = isinstance(design, LMIDesign)
+    multi = isinstance(design, RobustDesign)
     with limit(time_limit):
         ctrl = est = None
-        if not lmi:  # an LMI design has no Riccati solutions; its claims are checked below
+        if isinstance(design, LQGDesign):  # the others have no Riccati solutions
             stage("the control Riccati equation")
             ctrl = certify_dare(pr.A, pr.B, pr.Q, pr.R, pr.S, P=design.P, sdp=sdp,
                                 name="control")
@@ -681,5 +689,13 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
             if h2_cert is not None:
                 claims["h2_bound"] = bool(h2_cert.certified and h2_cert.value
                                           <= design.h2_bound * (1 + 1e-6))
+        if multi and plant is not None:
+            from .robust import certify_robust_stability
+
+            stage(f"robust stability over ±{100 * design.spread:g} % (the design's claim)")
+            verts = [close_loop(p, design).A_cl
+                     for p in plant_polytope(design.spread, plant=plant, vary=design.vary)]
+            claims = {"robust_stability": certify_robust_stability(
+                verts, nominal=A_nom, ts=pr.ts).certified}
         check_deadline("the verdict")
     return DesignCertificate(ctrl, est, stab, h2_cert, qs, sdp, claims)

@@ -144,8 +144,9 @@ def crosscheck(sc: Scenario, model, comp) -> dict | None:
 def _reconstructions(checks: dict) -> str:
     """How each controller reconstruction of the cross-check closed the design loop."""
     names = {"exact": "the exact one, through (I − XY)⁻¹", "observer": "the observer form"}
-    return "; ".join(f"{names.get(k, k)}: spectral radius {v['spectral_radius']:.10f}"
-                     + (f", H2 {v['h2']:.6g}" if np.isfinite(v["h2"]) else "")
+    # (summary.json stores a non-finite number as a string)
+    return "; ".join(f"{names.get(k, k)}: spectral radius {float(v['spectral_radius']):.10f}"
+                     + (f", H2 {float(v['h2']):.6g}" if np.isfinite(float(v["h2"])) else "")
                      for k, v in checks.items())
 
 
@@ -313,7 +314,7 @@ def _figures(out, sc, s):
                       f"{sc.force_seed})")
     save_figure(fig, out / "fig_disturbance.png")
 
-    fig, ax = plt.subplots(figsize=(9.5, 4.6), layout="constrained")
+    fig, ax = plt.subplots(figsize=(9.5, 7.2), layout="constrained")
     from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
     for i, row in enumerate(r for r in ds.values() if r.get("stable")):
@@ -332,7 +333,9 @@ def _figures(out, sc, s):
     ax.set_xlabel("worse tracking RMS with biases [5, 3] (% of amplitude)")
     ax.set_ylabel("worse position RMS, force disturbance (mm)")
     ax.set_title("Trade-off: tracking, disturbance rejection, bias settling")
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    # below the axes, one column: the labels are long, and beside the axes they squeeze
+    # the plot until its title and axis labels are cut off
+    fig.legend(fontsize=7, loc="outside lower center", ncols=1)
     save_figure(fig, out / "fig_tradeoff.png")
 
 
@@ -600,8 +603,9 @@ def _report(sc, s) -> str:
         "closes the loop for every point of a regular grid of the physical box, which can find "
         "an unstable member but proves nothing between its points. Before the LMI, a block that "
         "every vertex loop shares and that nothing else drives (an LQG's estimate of the command "
-        "model) is split off and checked on its own: exact, and it removes the LQGs' modes "
-        "within 3e-9 of z = 1 from the SDP." + _multi_model_text(ds))
+        "model) is split off and checked on its own (exact up to couplings below 1e-12 of the "
+        "loops' norm, round-off, which the verdicts give): it removes the LQGs' modes within "
+        "3e-9 of z = 1 from the SDP." + _certified_spread_text(ds) + _multi_model_text(ds))
     conclusion = _conclusion(ds, missed)
     return TEMPLATE.substitute(
         id_seed=sc.id_seed, order=sc.order, steady=f"{sc.steady_window_s:g}",
@@ -617,6 +621,25 @@ def _report(sc, s) -> str:
         robust_table=markdown_table(rhead, rrows) if rrows else "(not run)",
         robust_text=robust_text, conclusion=conclusion, elapsed=f"{s['elapsed_s']:.0f}",
         env=_env_line(s["environment"]))
+
+
+def _certified_spread_text(ds: dict) -> str:
+    """The largest spread certified in this run, by which designs, and what the grid says."""
+    best: dict = {}
+    for r in ds.values():
+        for row in r.get("robustness", []):
+            if row.get("certified"):
+                best.setdefault(row["spread"], []).append(r)
+    if not best:
+        return " No design is certified at any spread in this run."
+    sp = max(best)
+    names = "; ".join(
+        r["label"] + " (grid-stable up to ±"
+        + f"{100 * max(x['spread'] for x in r['robustness'] if x['grid_stable']):g} %)"
+        for r in best[sp])
+    return (f" Largest spread certified in this run: ±{100 * sp:g} %, for {names}. "
+            "Where the grid is stable beyond it, the certificate at the next spread was "
+            "rejected or ran out of time (table).")
 
 
 def _multi_model_text(ds: dict) -> str:

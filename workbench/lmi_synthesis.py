@@ -32,8 +32,10 @@ scaling by 1/√t_s, in the delta operator of Middleton & Goodwin (IEEE TAC 31(1
 ``A = I + t_s F``, ``ℬ = t_s ℬ_δ``, ``Â = I + t_s Â_δ``, ``B̂ = t_s B̂_δ``, so that the solver
 sees ``F X + XFᵀ``-like blocks of order one instead of ``P − AᵀPA``.  The controller is rebuilt
 in the same form (``A_c = I + t_s A_δ``), with M and N from the SVD of ``I − XY`` split evenly,
-and everything that comes back is checked by numpy: the closed-loop eigenvalues against the
-region, the H2 norm by the Lyapunov (Stein) equation against the bound, G_sens,v(1).
+and also in the observer form of the same variables (``Ĉ X⁻¹``, ``−Y⁻¹B̂``: no inverse of
+``I − XY``), the better of the two that passes being kept; everything that comes back is
+checked by numpy: the closed-loop eigenvalues against the region, the H2 norm by the Lyapunov
+(Stein) equation against the bound, G_sens,v(1).
 """
 
 from __future__ import annotations

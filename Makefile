@@ -20,7 +20,7 @@ venv: $(STAMP)
 reproduce: $(STAMP)
 	$(BIN)/python -m studies.paper_two_mass
 
-## Run every study (about an hour: the feedback-design and implementation studies, the Monte Carlo,
+## Run every study (over an hour: the feedback-design and implementation studies, the Monte Carlo,
 ## the DARE-vs-SDP comparison and the mass chain take the most)
 studies: reproduce
 	$(BIN)/python -m studies.dare_vs_sdp

@@ -610,3 +610,12 @@ def test_certify_design_checks_a_multi_model_design_and_its_claim(one_mass, one_
     assert cert.control is None and cert.estimator is None  # no Riccati solutions
     # without the nominal plant there is no family to check the claim on
     assert wb.certify_design(r, sdp=False).claims is None
+
+
+def test_vertex_loops_that_are_one_matrix_need_no_lmi():
+    A = np.array([[0.5, 0.2], [0.0, 0.7]])
+    cert = certify_robust_stability([A, A.copy()], ts=1.0)
+    assert cert.certified and cert.common_states == 2 and cert.status == "not run"
+    assert cert.common_radius == pytest.approx(0.7, abs=1e-15)
+    unstable = certify_robust_stability([1.5 * A, 1.5 * A], ts=1.0)  # radius 1.05
+    assert not unstable.certified and "not stable" in unstable.verdict

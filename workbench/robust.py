@@ -217,10 +217,11 @@ def certify_robust_stability(vertex_loops, *, nominal=None, ts: float = 1e-3,
             # its eigenvalues are eigenvalues of every vertex loop, checked < 1 above
             r22 = float(max(abs(np.linalg.eigvals(Q2.T @ A0 @ Q2))))
             if not Q1.shape[1]:
+                # one matrix (to round-off), stable by the radii above: no LMI to solve
                 return RobustStabilityCertificate(
-                    True, "certified (every vertex loop is the same matrix)", len(mats), 1.0,
-                    1.0, radii, "not run", 0.0, common_states=Q2.shape[1], common_radius=r22,
-                    dropped_coupling=dropped)
+                    True, "certified (every vertex loop is the same matrix, and it is stable)",
+                    len(mats), float("nan"), float("nan"), radii, "not run", 0.0,
+                    common_states=Q2.shape[1], common_radius=r22, dropped_coupling=dropped)
             sub = certify_robust_stability([Q1.T @ M @ Q1 for M in mats],
                                            nominal=Q1.T @ A0 @ Q1, ts=ts, tol=tol,
                                            solver=solver, split_common=False)

@@ -359,16 +359,8 @@ def _assemble(prob, controller, gbp, W_r, W_b, hsel, rho, h2_bound, margins, sta
     if Ac.shape[0] != Bc.shape[0] or Bc.shape[1] != pr.C.shape[0] or Cc.shape[0] != pr.B.shape[1]:
         raise InputError(f"the controller should take {pr.C.shape[0]} inputs and give "
                          f"{pr.B.shape[1]} outputs; got {Bc.shape[1]} and {Cc.shape[0]}.")
-    D11 = _d11(pr)
-    Acl = np.block([[pr.A, pr.B @ Cc], [Bc @ pr.C, Ac + Bc @ pr.D @ Cc]])
-    Bcl = np.vstack([pr.D1, Bc @ pr.D2])
-    Ccl = np.hstack([pr.E1, pr.E2 @ Cc])
-    radius = float(max(abs(np.linalg.eigvals(Acl))))
-    h2v = h2_norm(Acl, Bcl, Ccl, D11) if radius < 1 else float("inf")
-    hinf_val = None
-    if hsel is not None and radius < 1:
-        rows, cols, _ = hsel
-        hinf_val = _hinf_norm(Acl, Bcl[:, cols], Ccl[rows], D11[np.ix_(rows, cols)], pr.ts)
+    radius, h2v, hinf_val = _loop_check(pr.A, pr.D1, pr.B, pr.E1, pr.C, _d11(pr), pr.E2,
+                                        pr.D2, pr.D, Ac, Bc, Cc, hsel, pr.ts)
     design = LMIDesign(controller=controller, problem=prob, G_bp=gbp, W_r=W_r, W_b=W_b,
                        h2_bound=h2_bound, h2=h2v, hinf_bound=None if hsel is None else hsel[2],
                        hinf=hinf_val, spectral_radius=radius, region_radius=rho,
@@ -508,8 +500,9 @@ def _synthesize_once(A, B1, B2, C1, C2, D11, D12, D21, D22, ts, rho, hinf, margi
         checks[key] = _loop_check(A, B1, B2, C1, C2, D11, D12, D21, D22, np.eye(n) + h * Acd_k,
                                   h * Bcd_k, Cc_k, hinf, h)
     bound = float(np.sqrt(max(float(gamma.value), 0.0)) / zscale)  # type: ignore[arg-type]
-    passing = [k for k, (r, h2v, hinf_ok) in checks.items()
-               if r < 1 and (rho is None or r <= rho) and h2v <= bound * (1 + 1e-6) and hinf_ok]
+    passing = [k for k, (r, h2v, hv) in checks.items()
+               if r < 1 and (rho is None or r <= rho) and h2v <= bound * (1 + 1e-6)
+               and (hinf is None or (hv is not None and hv <= hinf[2] * (1 + 1e-6)))]
     choice = min(passing, key=lambda k: checks[k][1]) if passing else "exact"
     Acd, Bcd, Cc = candidates[choice]
     return {"A_c": np.eye(n) + h * Acd, "B_c": h * Bcd, "C_c": Cc, "A_delta": Acd,
@@ -526,20 +519,20 @@ def _synthesize_once(A, B1, B2, C1, C2, D11, D12, D21, D22, ts, rho, hinf, margi
 
 
 def _loop_check(A, B1, B2, C1, C2, D11, D12, D21, D22, Ac, Bc, Cc, hinf, ts):
-    """Spectral radius, H2 norm and H∞ verdict (`hinf` = (rows, cols, bound) or None) of the
-    loop closed by a candidate controller, in numpy."""
+    """Spectral radius, H2 norm and H∞ norm (of the channel `hinf` = (rows, cols, bound), None
+    without one) of the loop closed by a strictly proper controller, in numpy; the norms are
+    inf and None for an unstable loop."""
     Acl = np.block([[A, B2 @ Cc], [Bc @ C2, Ac + Bc @ D22 @ Cc]])
     radius = float(max(abs(np.linalg.eigvals(Acl))))
     if not radius < 1:
-        return radius, float("inf"), False
+        return radius, float("inf"), None
     Bcl = np.vstack([B1, Bc @ D21])
     Ccl = np.hstack([C1, D12 @ Cc])
-    hinf_ok = True
+    hinf_val = None
     if hinf is not None:
-        rows, cols, hbound = hinf
-        hinf_ok = bool(_hinf_norm(Acl, Bcl[:, cols], Ccl[rows], D11[np.ix_(rows, cols)], ts)
-                       <= hbound * (1 + 1e-6))
-    return radius, h2_norm(Acl, Bcl, Ccl, D11), hinf_ok
+        rows, cols, _ = hinf
+        hinf_val = _hinf_norm(Acl, Bcl[:, cols], Ccl[rows], D11[np.ix_(rows, cols)], ts)
+    return radius, h2_norm(Acl, Bcl, Ccl, D11), hinf_val
 
 
 def balanced_basis(A, B, C) -> tuple[np.ndarray, np.ndarray]:

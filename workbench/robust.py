@@ -186,9 +186,7 @@ def certify_robust_stability(vertex_loops, *, nominal=None, ts: float = 1e-3,
     -------
     RobustStabilityCertificate
     """
-    import cvxpy as cp
 
-    from .certificates import solve_problem
 
     try:
         mats = [np.asarray(M, dtype=float) for M in vertex_loops]
@@ -232,32 +230,11 @@ def certify_robust_stability(vertex_loops, *, nominal=None, ts: float = 1e-3,
                 sub.certified, verdict, len(mats), sub.margin, sub.min_eig, radii, sub.status,
                 sub.solve_s, common_states=Q2.shape[1], common_radius=r22,
                 dropped_coupling=dropped)
-    d = balancing_scales_of(A0)
-    mats = [M * d[None, :] / d[:, None] for M in mats]
-    A0 = A0 * d[None, :] / d[:, None]
-    X0 = solve_stein(A0.T, np.eye(n))
-    w, U = np.linalg.eigh((X0 + X0.T) / 2)
-    T = U / np.sqrt(w)  # x = T ξ whitens X0
-    Ti = (U * np.sqrt(w)).T
+    S, Si = whitening_basis(A0)
     h = float(ts)
     sq = np.sqrt(h)
-    Fs = [(Ti @ M @ T - np.eye(n)) / h for M in mats]
-    G = cp.Variable((n, n))
-    t = cp.Variable()
-    Ps, blocks, cons = [], [], []
-    for F in Fs:
-        P = cp.Variable((n, n), symmetric=True)
-        Ps.append(P)
-        # [[P, AG], [(AG)ᵀ, G + Gᵀ − P]] ≻ 0 after [a; b] ↦ [a − b; b] and 1/√h on block 2.
-        off = (G - P) / sq + sq * (F @ G)
-        B = cp.bmat([[P, off], [off.T, -(F @ G + (F @ G).T)]])
-        blocks.append(B)
-        cons.append((B + B.T) / 2 - t * np.eye(2 * n) >> 0)
-    cons += [cp.trace(G + G.T) == 2 * n, t <= 1.0]
-    prob = cp.Problem(cp.Maximize(t), cons)
-    opts = (dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, max_iter=400)
-            if solver == "CLARABEL" else {})
-    status, solve_s = solve_problem(prob, solver, **opts)
+    lmi = extended_lmi(mats, S, Si, h, solver=solver, tol=tol)
+    status, solve_s, G, Ps, Fs = lmi["status"], lmi["solve_s"], lmi["G"], lmi["Ps"], lmi["Fs"]
     if G.value is None:
         return RobustStabilityCertificate(False, f"rejected: the LMI returned no solution "
                                           f"({status})", len(mats), float("nan"),
@@ -272,7 +249,7 @@ def certify_robust_stability(vertex_loops, *, nominal=None, ts: float = 1e-3,
         Md = np.block([[Pv, off], [off.T, -(F @ Gv + (F @ Gv).T)]])
         Md = (Md + Md.T) / 2
         min_eig = min(min_eig, float(np.linalg.eigvalsh(Md)[0] / np.linalg.norm(Md, 2)))
-    margin = float(t.value)  # type: ignore[arg-type]  # set: G.value is not None
+    margin = float(lmi["t"].value)
     ok = bool(margin > 0 and min_eig > 0)
     verdict = ("certified" if ok else
                f"rejected: no parameter-dependent Lyapunov function found (margin {margin:.2e}, "
@@ -283,6 +260,56 @@ def certify_robust_stability(vertex_loops, *, nominal=None, ts: float = 1e-3,
 
 def _sym(M: np.ndarray) -> np.ndarray:
     return (M + M.T) / 2
+
+
+def whitening_basis(A0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``S, S⁻¹`` with ``S⁻¹A0S`` exactly balanced (powers of two) and its Lyapunov (Stein)
+    solution the identity: the basis the extended LMIs are posed in."""
+    d = balancing_scales_of(A0)
+    Ab = A0 * d[None, :] / d[:, None]
+    X0 = solve_stein(Ab.T, np.eye(A0.shape[0]))
+    w, U = np.linalg.eigh((X0 + X0.T) / 2)
+    return d[:, None] * (U / np.sqrt(w)), (U * np.sqrt(w)).T / d[None, :]
+
+
+def extended_lmi(loops, S, Si, h: float, G=None, extra=(), *, solver: str = "CLARABEL",
+                 tol: float = 1e-9) -> dict:
+    """Maximize t subject to the extended LMIs of de Oliveira, Bernussou & Geromel (1999),
+    ``[[P_i, A_i G], [(A_i G)ᵀ, G + Gᵀ − P_i]] ⪰ t I``, over the `loops` A_i.
+
+    The loops (arrays, or cvxpy expressions affine in other variables) are taken to the basis
+    `S`, and every block is posed after the congruence ``[a; b] ↦ [a − b; b]`` and a 1/√h
+    scaling (delta form).  `G` is a fixed slack (array) or None: a variable normalized by
+    ``trace(G + Gᵀ) = 2n``.  `extra` are further constraints.  Returns the cvxpy objects
+    ``t``, ``G``, ``Ps`` and the delta-form loops ``Fs``, with ``status`` and ``solve_s``.
+    """
+    import cvxpy as cp
+
+    from .certificates import solve_problem
+
+    n = S.shape[0]
+    sq = np.sqrt(h)
+    free_G = G is None
+    Gv = cp.Variable((n, n)) if free_G else G
+    t = cp.Variable()
+    Fs, Ps, cons = [], [], []
+    for Acl in loops:
+        F = (Si @ Acl @ S - np.eye(n)) / h
+        P = cp.Variable((n, n), symmetric=True)
+        Fs.append(F)
+        Ps.append(P)
+        # [[P, AG], [(AG)ᵀ, G + Gᵀ − P]] ≻ 0 after [a; b] ↦ [a − b; b] and 1/√h on block 2.
+        FG = F @ Gv
+        off = (Gv - P) / sq + sq * FG
+        Bm = cp.bmat([[P, off], [off.T, -(FG + FG.T)]])
+        cons.append((Bm + Bm.T) / 2 - t * np.eye(2 * n) >> 0)
+    cons += [t <= 1.0, *extra]
+    if free_G:
+        cons.append(cp.trace(Gv + Gv.T) == 2 * n)
+    opts = (dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, max_iter=400)
+            if solver == "CLARABEL" else {})
+    status, solve_s = solve_problem(cp.Problem(cp.Maximize(t), cons), solver, **opts)
+    return {"t": t, "G": Gv, "Ps": Ps, "Fs": Fs, "status": status, "solve_s": solve_s}
 
 
 @dataclass(frozen=True, repr=False, eq=False)
@@ -360,7 +387,6 @@ def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10)
     -------
     GridCheck
     """
-    import re
 
     from .plant import Plant
     from .synthesis import ControllerDesign
@@ -376,9 +402,9 @@ def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10)
     points = as_int(points, "points", minimum=2)
     if points < 2:
         raise InputError(f"points should be at least 2 per parameter; got {points}.")
-    if vary is None:
-        vary = [k for k in plant.parameters if re.fullmatch(r"[mk]\d+", k)] or ["M", "K"]
-    vary = list(vary)
+    from .stability import default_vary
+
+    vary = default_vary(plant) if vary is None else list(vary)
     if points ** len(vary) > 10 ** 6:
         raise InputError(f"{points}^{len(vary)} grid points are too many (at most 10⁶).")
     t0 = time.perf_counter()

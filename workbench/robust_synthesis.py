@@ -48,8 +48,7 @@ import numpy as np
 from ._results import Result
 from ._validation import as_int, as_positive_scalar
 from .errors import InputError
-from .lyapunov import balancing_scales_of, solve_stein
-from .robust import RobustStabilityCertificate
+from .robust import RobustStabilityCertificate, extended_lmi, whitening_basis
 from .standard_problem import StandardProblem
 from .synthesis import ControllerDesign
 
@@ -123,13 +122,6 @@ def _loop_blocks(A, B, C, D, Gbp, Ac, Bcy, Cc, bmat):
     return bmat([[A, B @ Ck], [Bky @ C, Ak + Bky @ D @ Ck]])
 
 
-def _varied(plant) -> list:
-    """The default parameters of :func:`~workbench.stability.plant_polytope`."""
-    import re
-
-    return [k for k in plant.parameters if re.fullmatch(r"[mk]\d+", k)] or ["M", "K"]
-
-
 def _np_bmat(rows):
     return np.block(rows)
 
@@ -144,53 +136,17 @@ def _design_h2(problem, Ac, Bc, Cc) -> tuple[float, float]:
     return radius, h2
 
 
-def _basis(A0):
-    """S, S⁻¹ with S⁻¹A0S balanced and its Lyapunov (Stein) solution whitened."""
-    d = balancing_scales_of(A0)
-    Ab = A0 * d[None, :] / d[:, None]
-    X0 = solve_stein(Ab.T, np.eye(A0.shape[0]))
-    w, U = np.linalg.eigh((X0 + X0.T) / 2)
-    S = d[:, None] * (U / np.sqrt(w))
-    Si = (U * np.sqrt(w)).T / d[None, :]
-    return S, Si
-
-
 def _step(loops, S, Si, h, G, variables, solver, tol, extra=()):
-    """Maximize t over the extended LMIs of `loops` (cvxpy expressions of A_i); G fixed (an
-    array) or free (None: a variable, normalized by trace(G + Gᵀ) = 2n)."""
-    import cvxpy as cp
-
-    from .certificates import solve_problem
-
-    n = S.shape[0]
-    sq = np.sqrt(h)
-    free_G = G is None
-    Gv = cp.Variable((n, n)) if free_G else G
-    t = cp.Variable()
-    Ps, cons = [], []
-    for Acl in loops:
-        F = (Si @ Acl @ S - np.eye(n)) / h
-        P = cp.Variable((n, n), symmetric=True)
-        Ps.append(P)
-        FG = F @ Gv
-        off = (Gv - P) / sq + sq * FG
-        Bm = cp.bmat([[P, off], [off.T, -(FG + FG.T)]])
-        cons.append((Bm + Bm.T) / 2 - t * np.eye(2 * n) >> 0)
-    cons.append(t <= 1.0)
-    cons += list(extra)
-    if free_G:
-        cons.append(cp.trace(Gv + Gv.T) == 2 * n)
-    prob = cp.Problem(cp.Maximize(t), cons)
-    opts = (dict(tol_gap_abs=tol, tol_gap_rel=tol, tol_feas=tol, max_iter=400)
-            if solver == "CLARABEL" else {})
-    status, _ = solve_problem(prob, solver, **opts)
-    if t.value is None:
-        return None, status
+    """:func:`~workbench.robust.extended_lmi` on `loops`; the values of `variables`, of G when
+    it was free, and t (None when the solver returned nothing)."""
+    lmi = extended_lmi(loops, S, Si, h, G, extra, solver=solver, tol=tol)
+    if lmi["t"].value is None:
+        return None, lmi["status"]
     vals: dict = {k: np.asarray(v.value) for k, v in variables.items()}
-    if free_G:
-        vals["G"] = np.asarray(Gv.value)
-    vals["t"] = float(t.value)
-    return vals, status
+    if G is None:
+        vals["G"] = np.asarray(lmi["G"].value)
+    vals["t"] = float(lmi["t"].value)
+    return vals, lmi["status"]
 
 
 def design_multi_model(design, plant, spread: float, *, vary=None, iterations: int = 8,
@@ -228,7 +184,7 @@ def design_multi_model(design, plant, spread: float, *, vary=None, iterations: i
     import cvxpy as cp
 
     from .robust import certify_robust_stability
-    from .stability import plant_polytope
+    from .stability import default_vary, plant_polytope
 
     start = time.perf_counter()
     if not isinstance(design, ControllerDesign):
@@ -260,26 +216,26 @@ def design_multi_model(design, plant, spread: float, *, vary=None, iterations: i
     _, h2_0 = _design_h2(design.problem, Ac, Bc, Cc)
     # the H2 budget grows only when the iterations stall inside it: 10 %, then doubled, up to
     # h2_slack, so that the certificate is bought with as little H2 cost as this method finds
-    budget = [min(0.1, h2_slack)]
+    budget = min(0.1, h2_slack)
 
     def loops_np(Ac_, Bcy_, Cc_):
         return [_loop_blocks(*m, Gbp, Ac_, Bcy_, Cc_, _np_bmat) for m in mats]
 
-    def accept(old, new):
-        """The new (Ac, Bcy, Cc) moved towards the old until the H2 cost is within bound."""
+    def accept(old, new, budget):
+        """The new (Ac, Bcy, Cc) moved towards the old until the H2 cost is within budget."""
         lam = 1.0
         for _ in range(6):
             cand = tuple(lam * b + (1 - lam) * a for a, b in zip(old, new, strict=True))
             r, h2v = _design_h2(design.problem, cand[0], np.hstack([cand[1], Bcr]), cand[2])
-            if r < 1 and h2v <= h2_0 * (1 + budget[0]):
-                return cand, lam, h2v
+            if r < 1 and h2v <= h2_0 * (1 + budget):
+                return cand, lam
             lam /= 2
-        return old, 0.0, None
+        return old, 0.0
 
     history = []
     for it in range(iterations):
         A0 = _loop_blocks(*nominal, Gbp, Ac, Bcy, Cc, _np_bmat)
-        S, Si = _basis(A0)
+        S, Si = whitening_basis(A0)
         rec: dict = {"iteration": it}
         vals, status = _step(loops_np(Ac, Bcy, Cc), S, Si, h, None, {}, solver, tol)
         if vals is None:
@@ -318,17 +274,17 @@ def design_multi_model(design, plant, spread: float, *, vary=None, iterations: i
             if vals is None:
                 continue
             new = (Ac + h * vals["dA"], Bcy + h * vals.get("dB", 0.0), Cc + vals.get("dC", 0.0))
-            (Ac, Bcy, Cc), rec[f"lambda_{tag}"], _ = accept((Ac, Bcy, Cc), new)
+            (Ac, Bcy, Cc), rec[f"lambda_{tag}"] = accept((Ac, Bcy, Cc), new, budget)
             rec[f"t_{tag}"] = vals["t"]
         rec["max_vertex_radius"] = max(float(max(abs(np.linalg.eigvals(M))))
                                        for M in loops_np(Ac, Bcy, Cc))
         rec["h2"] = _design_h2(design.problem, Ac, np.hstack([Bcy, Bcr]), Cc)[1]
-        rec["h2_budget"] = budget[0]
+        rec["h2_budget"] = budget
         if not (rec.get("lambda_B", 0.0) or rec.get("lambda_C", 0.0)):
-            if budget[0] >= h2_slack:
+            if budget >= h2_slack:
                 history.append(rec)
                 break  # stalled at the largest budget
-            budget[0] = min(2 * budget[0], h2_slack)
+            budget = min(2 * budget, h2_slack)
         history.append(rec)
         if verbose:
             print(rec, flush=True)
@@ -343,7 +299,7 @@ def design_multi_model(design, plant, spread: float, *, vary=None, iterations: i
     return RobustDesign(controller=controller, problem=design.problem, G_bp=g,
                         W_r=getattr(design, "W_r", None), W_b=getattr(design, "W_b", None),
                         certificate=cert, spread=spread,
-                        vary=_varied(plant) if vary is None else list(vary),
+                        vary=default_vary(plant) if vary is None else list(vary),
                         h2=h2v, h2_start=h2_0, spectral_radius=radius, history=history,
                         start=design,
                         settings=dict(method="multi_model", spread=spread, iterations=iterations,

@@ -454,6 +454,24 @@ def design_closed_loop(design) -> control.StateSpace:
     return control.ss(A, B, C, np.zeros((C.shape[0], B.shape[1])), pr.ts)
 
 
+def default_vary(plant) -> list:
+    """The parameters a plant family varies by default: every mass and spring (``m1, m2, …,
+    k1, k2, …``), or ``"M"`` and ``"K"`` for a plant of
+    :func:`~workbench.plant.mechanical_plant`.
+
+    Parameters
+    ----------
+    plant : Plant
+
+    Returns
+    -------
+    list of str
+    """
+    import re
+
+    return [k for k in plant.parameters if re.fullmatch(r"[mk]\d+", k)] or ["M", "K"]
+
+
 def plant_polytope(spread: float = 0.1, *, plant=None, vary=None, **nominal) -> list:
     """The vertex plants of ±`spread` on chosen physical parameters of a plant.
 
@@ -478,7 +496,6 @@ def plant_polytope(spread: float = 0.1, *, plant=None, vary=None, **nominal) -> 
         The 2^len(vary) vertices, in ``itertools.product((-1, +1), …)`` order of `vary`.
     """
     import itertools
-    import re
 
     from .plant import Plant, perturbed_plant, two_mass_plant
 
@@ -492,10 +509,7 @@ def plant_polytope(spread: float = 0.1, *, plant=None, vary=None, **nominal) -> 
                          f"{sorted(nominal)}.")
     if not isinstance(plant, Plant):
         raise InputError(f"plant should be a Plant; got {type(plant).__name__}.")
-    if vary is None:
-        names = [k for k in plant.parameters if re.fullmatch(r"[mk]\d+", k)]
-        vary = names or ["M", "K"]
-    vary = list(vary)
+    vary = default_vary(plant) if vary is None else list(vary)
     if len(vary) > 12:
         raise InputError(f"{len(vary)} varying parameters give 2^{len(vary)} vertices; vary at "
                          "most 12.")

@@ -10,7 +10,7 @@ each: tracking RMS on the paper's commands with the biases [5, 3] m/s² present 
 position RMS under a white force disturbance of 1 N per sample on both inputs (seeded); the
 response to the paper's biases appearing as a step (peak, and the time after which the
 position stays within 1 mm); a bias ramp; the slowest closed-loop modes and where they live;
-peak and RMS force; robust stability over ±1, ±5, ±10 % on m1, m2, k1, k2 (the
+peak and RMS force; robust stability over ±1, ±5, ±9, ±10 % on m1, m2, k1, k2 (the
 parameter-dependent certificate on the vertex loops, and a grid of the physical box); solve
 time.
 """
@@ -71,9 +71,12 @@ class Scenario:
     lmi_W_r_cutoff_hz: float = 5.0
     # the cross-check: unconstrained H2 synthesis against the LQG on the paper problem (σ_d)
     crosscheck_force_noise: float = 1.0
+    # ... at these control weights too (the paper's E_u first): how far the SDP gets with
+    # cheaper control
+    crosscheck_E_u: tuple = (1e-6, 1e-4, 1e-3, 1e-2, 1e-1)
     # robustness
-    spreads: tuple = (0.01, 0.05, 0.1)
-    grid_points: dict = field(default_factory=lambda: {0.01: 4, 0.05: 6, 0.1: 10})
+    spreads: tuple = (0.01, 0.05, 0.09, 0.1)
+    grid_points: dict = field(default_factory=lambda: {0.01: 4, 0.05: 6, 0.09: 8, 0.1: 10})
     certify: bool = True
     certificate_time_limit_s: float = 180.0
 
@@ -116,29 +119,49 @@ def designs(sc: Scenario, model, comp, ts) -> dict:
 
 
 def crosscheck(sc: Scenario, model, comp) -> dict | None:
-    """Unconstrained H2 synthesis against the LQG on the paper problem with σ_d."""
+    """Unconstrained H2 synthesis against the LQG on the paper problem with σ_d, at the paper's
+    E_u (the top-level entries) and at each E_u of ``crosscheck_E_u`` (``sweep``)."""
     if sc.crosscheck_force_noise is None:
         return None
     from workbench.lmi_synthesis import h2_norm
     from workbench.stability import design_closed_loop
 
-    lqg = wb.design_lqg(model, comp, E_u=sc.paper_E_u, force_noise=sc.crosscheck_force_noise)
-    loop = design_closed_loop(lqg)
-    h_lqg = h2_norm(loop.A, loop.B, loop.C)
-    out = {"force_noise": sc.crosscheck_force_noise, "lqg_h2": h_lqg,
-           "lqg_spectral_radius": float(max(abs(np.linalg.eigvals(np.asarray(loop.A)))))}
-    try:
-        t0 = time.perf_counter()
-        d = wb.design_lmi(model, comp, E_u=sc.paper_E_u, force_noise=sc.crosscheck_force_noise,
-                          reconstruction_margin=0.0)
-        out.update(lmi_h2=d.h2, lmi_bound=d.h2_bound, status=d.status,
-                   reconstruction=d.settings["reconstruction"],
-                   reconstructions=d.conditioning["reconstructions"],
-                   solve_s=time.perf_counter() - t0,
-                   h2_relative_gap=d.h2 / h_lqg - 1, bound_relative_gap=d.h2_bound / h_lqg - 1)
-    except wb.WorkbenchError as err:
-        out.update(error=str(err))
-    return out
+    sweep = []
+    for E_u in dict.fromkeys((sc.paper_E_u, *sc.crosscheck_E_u)):
+        lqg = wb.design_lqg(model, comp, E_u=E_u, force_noise=sc.crosscheck_force_noise)
+        loop = design_closed_loop(lqg)
+        h_lqg = h2_norm(loop.A, loop.B, loop.C)
+        row = {"E_u": E_u, "force_noise": sc.crosscheck_force_noise, "lqg_h2": h_lqg,
+               "lqg_spectral_radius": float(max(abs(np.linalg.eigvals(np.asarray(loop.A))))),
+               "lqg_C_c_norm": float(np.linalg.norm(lqg.C_c, 2))}
+        try:
+            t0 = time.perf_counter()
+            d = wb.design_lmi(model, comp, E_u=E_u, force_noise=sc.crosscheck_force_noise,
+                              reconstruction_margin=0.0)
+            row.update(lmi_h2=d.h2, lmi_bound=d.h2_bound, status=d.status,
+                       reconstruction=d.settings["reconstruction"],
+                       reconstructions=d.conditioning["reconstructions"],
+                       solve_s=time.perf_counter() - t0,
+                       h2_relative_gap=d.h2 / h_lqg - 1,
+                       bound_relative_gap=d.h2_bound / h_lqg - 1)
+        except wb.WorkbenchError as err:
+            row.update(error=str(err))
+        sweep.append(row)
+    return {**sweep[0], "sweep": sweep}
+
+
+def _crosscheck_table(sweep: list) -> str:
+    head = ["E_u", "LQG H2", "LQG loop: 1 − radius", "LQG ‖C_c‖", "LMI bound", "LMI controller",
+            "solver", "solve (s)"]
+    rows = []
+    for r in sweep:
+        lmi = (["failed: " + r["error"], "", "", ""] if "error" in r else
+               [f"{r['lmi_bound']:.8g} ({r['bound_relative_gap']:+.2e})",
+                f"{r['lmi_h2']:.8g} ({r['h2_relative_gap']:+.2e})", r["status"],
+                f"{r['solve_s']:.0f}"])
+        rows.append([f"{r['E_u']:g}", f"{r['lqg_h2']:.8g}",
+                     f"{1 - r['lqg_spectral_radius']:.2e}", f"{r['lqg_C_c_norm']:.3g}", *lmi])
+    return markdown_table(head, rows) if rows else ""
 
 
 def _reconstructions(checks: dict) -> str:
@@ -578,10 +601,14 @@ def _report(sc, s) -> str:
             f"{cc['status']!r}, {cc['solve_s']:.0f} s, rebuilt in the "
             f"{cc['reconstruction']} form ({_reconstructions(cc['reconstructions'])}). On "
             f"random systems the two agree to {100 * 2e-3:g} % (tests/test_lmi_synthesis.py); "
-            "on this problem they do not: the LQG optimum has a "
-            "mode within 3e-9 of z = 1, which the LMI can only approach through a Lyapunov "
-            "matrix of unbounded condition number, but this run does not show that to be the "
-            "cause.")
+            "on this problem they do not at the paper's E_u. The same problem at other control "
+            "weights (below) says where they part: the gap grows as the control gets cheaper, "
+            "with the LQG's gain, while the LQG's loop keeps its mode within 3e-9 of z = 1 at "
+            "every E_u (so that mode alone is not the cause). Clarabel stops 'optimal_inaccurate' "
+            "above the optimum; CVXOPT, tried outside this run, stops without a solution. "
+            "The agreement at E_u = 0.1 is a test "
+            "(tests/test_lmi_synthesis.py, on the test suite's identified model).\n\n"
+            + _crosscheck_table(cc.get("sweep", [])))
     rhead = ["design", "spread", "grid points", "grid: stable", "grid: max radius",
              "certificate", "certificate (s)"]
     rrows = []

@@ -79,6 +79,10 @@ class Scenario:
     grid_points: dict = field(default_factory=lambda: {0.01: 4, 0.05: 6, 0.09: 8, 0.1: 10})
     certify: bool = True
     certificate_time_limit_s: float = 180.0
+    # random members of the vertex loops' hull where a certificate is not found (a search for
+    # an unstable member, which would show that no certificate of that hull exists)
+    hull_samples: int = 4000
+    hull_seed: int = 0
 
 
 QUICK = dict(track_duration_s=20.0, steady_window_s=5.0, force_duration_s=30.0,
@@ -264,6 +268,10 @@ def robustness(sc: Scenario, plant, design) -> list:
                        " reached", certificate_s=time.perf_counter() - t0)
         if row["certified"]:
             break
+        # not certified: is the matrix polytope itself unstable somewhere?
+        hull = wb.sample_hull(verts, samples=sc.hull_samples, seed=sc.hull_seed)
+        row.update(hull_stable=hull.stable, hull_max_radius=hull.max_radius,
+                   hull_samples=hull.n_samples, hull_unstable=hull.n_unstable)
     return rows
 
 
@@ -610,7 +618,7 @@ def _report(sc, s) -> str:
             "(tests/test_lmi_synthesis.py, on the test suite's identified model).\n\n"
             + _crosscheck_table(cc.get("sweep", [])))
     rhead = ["design", "spread", "grid points", "grid: stable", "grid: max radius",
-             "certificate", "certificate (s)"]
+             "certificate", "certificate (s)", "hull sample: max radius"]
     rrows = []
     for r in ds.values():
         for row in r["robustness"]:
@@ -621,7 +629,10 @@ def _report(sc, s) -> str:
             rrows.append([r["label"], f"±{100 * row['spread']:g} %", str(row["grid_points"]),
                           "yes" if row["grid_stable"] else f"no ({row['grid_unstable']})",
                           f"{row['grid_max_radius']:.9f}", cert,
-                          fmt(row.get("certificate_s", float("nan")))])
+                          fmt(row.get("certificate_s", float("nan"))),
+                          f"{row['hull_max_radius']:.9f} ({row['hull_samples']} members, "
+                          f"{row['hull_unstable']} unstable)" if "hull_max_radius" in row
+                          else ""])
     robust_text = (
         "The certificate is the parameter-dependent Lyapunov test of de Oliveira, Bernussou & "
         "Geromel (1999) on the 16 vertex loops (every combination of m1, m2, k1, k2 at its "
@@ -632,7 +643,8 @@ def _report(sc, s) -> str:
         "every vertex loop shares and that nothing else drives (an LQG's estimate of the command "
         "model) is split off and checked on its own (exact up to couplings below 1e-12 of the "
         "loops' norm, round-off, which the verdicts give): it removes the LQGs' modes within "
-        "3e-9 of z = 1 from the SDP." + _certified_spread_text(ds) + _multi_model_text(ds))
+        "3e-9 of z = 1 from the SDP." + _certified_spread_text(ds) + _hull_text(ds)
+        + _multi_model_text(ds))
     conclusion = _conclusion(ds, missed)
     return TEMPLATE.substitute(
         id_seed=sc.id_seed, order=sc.order, steady=f"{sc.steady_window_s:g}",
@@ -667,6 +679,32 @@ def _certified_spread_text(ds: dict) -> str:
     return (f" Largest spread certified in this run: ±{100 * sp:g} %, for {names}. "
             "Where the grid is stable beyond it, the certificate at the next spread was "
             "rejected or ran out of time (table).")
+
+
+def _hull_text(ds: dict) -> str:
+    """What the hull samples say where a certificate was not found (from the summary)."""
+    rows = [(r["label"], row) for r in ds.values() for row in r.get("robustness", [])
+            if "hull_max_radius" in row]
+    if not rows:
+        return ""
+    bad = [f"{lab} at ±{100 * row['spread']:g} % ({row['hull_unstable']} of "
+           f"{row['hull_samples']} members unstable, radius up to {row['hull_max_radius']:.6f})"
+           for lab, row in rows if not row["hull_stable"]]
+    good = [f"{lab} at ±{100 * row['spread']:g} % (largest radius {row['hull_max_radius']:.9f})"
+            for lab, row in rows if row["hull_stable"]]
+    n = rows[0][1]["hull_samples"]
+    out = (f" Where no certificate was found, {n} members of the vertex loops' hull (the "
+           "vertices, half the rest on edges, half with Dirichlet(0.3) weights) were searched "
+           "for an unstable one.")
+    if bad:
+        out += (" The hull holds an unstable member, so that no certificate of it can exist, "
+                "for " + "; ".join(bad) + ".")
+    if good:
+        out += (" None was found for " + "; ".join(good) + ": there the rejection is the "
+                "test's (one affine P(α) with one slack G is only sufficient) or the solver's, "
+                "and a finer test (or a parameter-dependent slack) might certify it; the sample "
+                "proves nothing either way.")
+    return out
 
 
 def _multi_model_text(ds: dict) -> str:

@@ -182,6 +182,45 @@ def test_parameter_dependent_certificate_is_not_fooled_by_stable_vertices():
     assert not cert.certified and "vertex 1" in cert.verdict
 
 
+def test_the_hull_sample_finds_the_unstable_member_between_stable_vertices():
+    # Nilpotent vertices; the member λ A1 + (1 − λ) A2 has eigenvalues ±3√(λ(1 − λ)): unstable
+    # for λ in [0.127, 0.873], worst at λ = 1/2 (radius 1.5).
+    A1 = np.array([[0.0, 3.0], [0.0, 0.0]])
+    hull = wb.sample_hull([A1, A1.T], samples=400, seed=2)
+    assert not hull.stable and hull.n_samples == 402
+    lam = np.array(hull.worst_weights)
+    assert lam.sum() == pytest.approx(1.0, abs=1e-12) and lam.min() >= 0
+    assert hull.max_radius == pytest.approx(3 * np.sqrt(lam[0] * lam[1]), rel=1e-9)
+    assert hull.max_radius > 1.49  # 400 members land within 1 % of λ = 1/2
+    # expected unstable fraction (0.745 + 0.389) / 2 = 0.567: λ uniform on the edge half,
+    # Beta(0.3, 0.3) (Dirichlet on two vertices) on the other; measured 0.592 (seed 2)
+    assert 0.5 < hull.n_unstable / hull.n_samples < 0.65
+    # A contraction family: every member stable, the largest radius at most the vertices'
+    # bound (a convex combination of matrices of norm ≤ 0.9 has norm ≤ 0.9).
+    rng = np.random.default_rng(0)
+    verts = []
+    for _ in range(5):
+        M = rng.standard_normal((4, 4))
+        verts.append(0.9 * M / np.linalg.norm(M, 2))
+    hull = wb.sample_hull(verts, samples=200, seed=0)
+    radii = [max(abs(np.linalg.eigvals(M))) for M in verts]
+    assert hull.stable and hull.n_unstable == 0
+    assert max(radii) <= hull.max_radius <= 0.9  # the vertices are members
+    # the same seed gives the same members
+    assert wb.sample_hull(verts, samples=200, seed=0).max_radius == hull.max_radius
+
+
+@pytest.mark.parametrize("bad,match", [
+    ([np.eye(2), np.eye(3)], "one size"),
+    ([np.array([[np.nan]])], "finite"),
+    ([], "one size"),
+    ("not matrices", "square real matrices|one size"),
+])
+def test_the_hull_sample_refuses_bad_vertices(bad, match):
+    with pytest.raises(InputError, match=match):
+        wb.sample_hull(bad)
+
+
 def test_a_robust_lmi_without_solution_is_rejected_with_the_vertex_radii(monkeypatch):
     # the solver returns nothing: rejected, and the vertex radii (computed before) still there
     from workbench import certificates

@@ -96,7 +96,14 @@ from .multirate import (
 from .pem import refine_pem
 from .plant import Plant, chain_plant, mechanical_plant, perturbed_plant, two_mass_plant
 from .riccati import RiccatiSolution, solve_dare
-from .robust import GridCheck, RobustStabilityCertificate, certify_robust_stability, grid_stability
+from .robust import (
+    GridCheck,
+    HullSample,
+    RobustStabilityCertificate,
+    certify_robust_stability,
+    grid_stability,
+    sample_hull,
+)
 from .robust_synthesis import RobustDesign, design_multi_model
 from .simulation import (
     PAPER_COMMANDS,
@@ -123,7 +130,8 @@ __version__: str
 __all__ = [
     "AssumptionError", "BiasDisturbanceLimit", "ClosedLoop", "ComplianceCheck", "ComplianceModel",
     "DEFAULT_EPS", "DEFAULT_E_U", "DareCertificate", "DesignCertificate", "ExperimentData",
-    "FileFormatError", "GridCheck", "H2Certificate", "InertanceModel", "InputError", "LMIDesign",
+    "FileFormatError", "GridCheck", "H2Certificate", "HullSample", "InertanceModel", "InputError",
+    "LMIDesign",
     "LQGDesign", "LyapunovCertificate", "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant",
     "ResourceError", "RiccatiSolution", "RobustDesign", "RobustStabilityCertificate", "Sinusoid",
     "SlowMode",
@@ -143,7 +151,8 @@ __all__ = [
     "mechanical_plant", "model_matrices", "multirate", "noise_model", "paper_backward_path_filter",
     "paper_reference_filter", "pem", "perturbed_plant", "plant", "plant_polytope", "pole_error",
     "quality", "realization", "records", "refine_pem", "relative_markov_error", "reporting",
-    "resample_model", "resources", "riccati", "robust", "robust_synthesis", "simulate_experiment",
+    "resample_model", "resources", "riccati", "robust", "robust_synthesis", "sample_hull",
+    "simulate_experiment",
     "simulate_tracking",
     "simulation", "smoothed_reference_filter", "solve_dare", "solve_stein", "stability",
     "standard_problem", "suggest_order", "synthesis", "two_mass_plant", "validate_model",

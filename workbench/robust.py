@@ -19,6 +19,9 @@ Two different statements, kept apart on purpose:
   is **not** inside that hull in general: the certificate is about the matrix polytope.
 - **Grid (physical family).**  The closed-loop eigenvalues for every point of a grid of the
   physical box: a falsification check that can find an unstable plant, never a proof.
+- **Hull sample (matrix polytope).**  The eigenvalues of random members of co{A_i}
+  (:func:`sample_hull`): when the certificate is rejected, an unstable member found there shows
+  that no certificate of the hull can exist; finding none proves nothing.
 
 Conditioning: at t_s = 1 ms the vertex loops have eigenvalues within 1e-4 of z = 1; the LMI is
 posed after the exact congruence ``[a; b] ↦ [a − b; b]`` and a 1/√t_s scaling (delta form), in
@@ -39,8 +42,8 @@ from ._validation import as_int, as_positive_scalar
 from .errors import InputError
 from .lyapunov import balancing_scales_of, solve_stein
 
-__all__ = ["RobustStabilityCertificate", "GridCheck", "certify_robust_stability",
-           "grid_stability", "loop_matrix", "common_block", "COMMON_BLOCK_TOL"]
+__all__ = ["RobustStabilityCertificate", "GridCheck", "HullSample", "certify_robust_stability",
+           "grid_stability", "sample_hull", "loop_matrix", "common_block", "COMMON_BLOCK_TOL"]
 
 
 def loop_matrix(plant, design) -> np.ndarray:
@@ -427,3 +430,98 @@ def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10)
             max_r, worst, worst_ev = r, f, complex(ev[k])
     return GridCheck(bool(n_bad == 0), count, max_r, worst, worst_ev, int(n_bad), spread, vary,
                      time.perf_counter() - t0)
+
+
+@dataclass(frozen=True, repr=False, eq=False)
+class HullSample(Result):
+    """Spectral radii of random members of the convex hull of the vertex loops.
+
+    Attributes
+    ----------
+    stable : bool
+        Every sampled member is Schur stable (a falsification check, not a proof).
+    n_samples : int
+    max_radius : float
+        Largest spectral radius over the samples (the vertices included).
+    worst_weights : list of float
+        The convex weights of the worst member.
+    n_unstable : int
+    seed : int
+    elapsed_s : float
+    scope : str
+    """
+
+    stable: bool
+    n_samples: int
+    max_radius: float
+    worst_weights: list
+    n_unstable: int
+    seed: int
+    elapsed_s: float
+    scope: str = ("random members of the convex hull of the vertex closed loops (the matrix "
+                  "polytope the certificate is about); an unstable member shows that no "
+                  "certificate of that hull exists, none found proves nothing")
+
+    def __repr__(self) -> str:
+        return (f"HullSample(stable={self.stable}, {self.n_samples} members, "
+                f"max radius={self.max_radius:.9f}, unstable={self.n_unstable})")
+
+
+def sample_hull(vertex_loops, *, samples: int = 4000, seed: int = 0,
+                batch: int = 500) -> HullSample:
+    """Spectral radii of the vertices and of `samples` random members of their convex hull.
+
+    Half of the members lie on edges (two vertices, a uniform weight between them), where the
+    hull of stable vertices most often leaves the unit disk; the other half have Dirichlet(0.3)
+    weights over every vertex (sparse, spread over the faces and the interior).
+
+    Parameters
+    ----------
+    vertex_loops : sequence of (n, n) array_like
+        The closed-loop matrices at the vertices (see :func:`loop_matrix`).
+    samples : int
+        Random members besides the vertices.
+    seed : int
+        Seed of the weights (numpy's default generator).
+    batch : int
+        Members whose eigenvalues are computed in one call.
+
+    Returns
+    -------
+    HullSample
+    """
+    try:
+        mats = np.asarray([np.asarray(M, dtype=float) for M in vertex_loops])
+    except (TypeError, ValueError):
+        raise InputError("vertex_loops should be a sequence of square real matrices of one "
+                         "size (the closed-loop A of each vertex plant).") from None
+    if mats.ndim != 3 or mats.shape[0] < 1 or mats.shape[1] != mats.shape[2]:
+        raise InputError(f"vertex_loops should hold (n, n) matrices of one size; got an array "
+                         f"of shape {mats.shape}.")
+    if not np.all(np.isfinite(mats)):
+        raise InputError("vertex_loops should be finite.")
+    samples = as_int(samples, "samples", minimum=0)
+    seed = as_int(seed, "seed", minimum=0)
+    batch = as_int(batch, "batch", minimum=1)
+    t0 = time.perf_counter()
+    N = mats.shape[0]
+    rng = np.random.default_rng(seed)
+    n_edge = samples // 2 if N > 1 else 0
+    W = np.zeros((N + samples, N))
+    W[np.arange(N), np.arange(N)] = 1.0
+    if n_edge:
+        pairs = np.array([rng.choice(N, 2, replace=False) for _ in range(n_edge)])
+        lam = rng.random(n_edge)
+        rows = N + np.arange(n_edge)
+        W[rows, pairs[:, 0]] = lam
+        W[rows, pairs[:, 1]] += 1 - lam
+    W[N + n_edge:] = rng.dirichlet(np.full(N, 0.3), size=samples - n_edge)
+    radii = np.empty(W.shape[0])
+    flat = mats.reshape(N, -1)
+    for k in range(0, W.shape[0], batch):
+        members = (W[k:k + batch] @ flat).reshape(-1, *mats.shape[1:])
+        radii[k:k + batch] = np.abs(np.linalg.eigvals(members)).max(axis=1)
+    worst = int(np.argmax(radii))
+    n_bad = int(np.count_nonzero(radii >= 1))
+    return HullSample(n_bad == 0, int(W.shape[0]), float(radii[worst]), W[worst].tolist(), n_bad,
+                      seed, time.perf_counter() - t0)

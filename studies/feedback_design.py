@@ -64,7 +64,7 @@ class Scenario:
     # LMI designs: (tau_max s, σ_d N, W_b gain, W_b pole, E_u, ε); the command model shared
     lmi: tuple = ((10.0, 1.0, 0.1, 0.999, 1e-6, 1e-3), (10.0, 30.0, 0.03, 0.9995, 1e-6, 1e-3),
                   (3.0, 30.0, 0.03, 0.9995, 1e-6, 1e-3), (10.0, 1.0, 0.1, 0.999, 1e-4, 0.1),
-                  (10.0, 1.0, 0.1, 0.999, 1e-1, 0.1))
+                  (10.0, 1.0, 0.1, 0.999, 1e-1, 0.1), (3.0, 1.0, 0.1, 0.999, 1e-1, 0.1))
     # multi-model synthesis (workbench.robust_synthesis): (key of the design it starts from,
     # spread on m1, m2, k1, k2, at most this many iterations, H2 budget)
     multi_model: tuple = (("lmi_tau10_sd1_Eu0.1", 0.1, 2, 4.0),)
@@ -78,7 +78,7 @@ class Scenario:
     spreads: tuple = (0.01, 0.05, 0.09, 0.1)
     grid_points: dict = field(default_factory=lambda: {0.01: 4, 0.05: 6, 0.09: 8, 0.1: 10})
     certify: bool = True
-    certificate_time_limit_s: float = 180.0
+    certificate_time_limit_s: float = 400.0
     # random members of the vertex loops' hull where a certificate is not found (a search for
     # an unstable member, which would show that no certificate of that hull exists)
     hull_samples: int = 4000
@@ -303,8 +303,27 @@ def run(sc: Scenario) -> tuple[dict, dict]:
     summary = {"scenario": asdict(sc) | {"grid_points": {str(k): v for k, v in
                                                          sc.grid_points.items()}},
                "designs": out, "crosscheck": crosscheck(sc, model, comp),
-               "environment": environment()}
+               "open_loop": open_loop_polytope(sc, plant), "environment": environment()}
     return summary, ds
+
+
+def open_loop_polytope(sc: Scenario, plant) -> dict:
+    """The same certificate and hull sample on the plant alone (its vertex A matrices, no
+    controller): how far lightly damped modes whose frequency moves with the parameters are
+    from what a Lyapunov function affine in the vertex weights can certify."""
+    lam = np.log(np.linalg.eigvals(plant.A).astype(complex)) / plant.ts
+    modes = sorted({(round(float(abs(v.imag)) / (2 * np.pi), 6), round(float(-1 / v.real), 6))
+                    for v in lam})
+    rows = []
+    for spread in sc.spreads:
+        verts = [pl.A for pl in wb.plant_polytope(spread, plant=plant)]
+        cert = wb.certify_robust_stability(verts, nominal=plant.A, ts=plant.ts)
+        hull = wb.sample_hull(verts, samples=sc.hull_samples, seed=sc.hull_seed)
+        rows.append(dict(spread=spread, certified=cert.certified, margin=cert.margin,
+                         min_eig=cert.min_eig, hull_stable=hull.stable,
+                         hull_max_radius=hull.max_radius))
+    return {"modes": [{"frequency_hz": f, "time_constant_s": t} for f, t in modes],
+            "spreads": rows}
 
 
 def _figures(out, sc, s):
@@ -515,6 +534,26 @@ def _targets(sc, ds, alone=None) -> tuple[list, list]:
             rows.append([r["label"], name, value, _yes(ok)])
             if not ok:
                 missed.append(name)
+    # robust stability over ±10 %: any design, and the multi-model ones
+    for name, pick in (("certified over ±10 % and grid-stable on ≥ 10⁴ points (any design)",
+                        lambda r: True),
+                       ("multi-model design certified over ±10 %",
+                        lambda r: "multi_model_certified" in r)):
+        hits, tried = [], []
+        for r in ds.values():
+            if not pick(r):
+                continue
+            for row in r.get("robustness", []):
+                if abs(row["spread"] - 0.1) < 1e-12:
+                    tried.append(r["label"])
+                    if (row.get("certified") and row["grid_stable"]
+                            and row["grid_points"] >= 10 ** 4):
+                        hits.append(r["label"])
+        value = ("; ".join(hits) if hits else "none certified at ±10 % (" + (
+            ", ".join(tried) if tried else "no design tried") + ")")
+        rows.append(["—", name, value, _yes(bool(hits))])
+        if not hits:
+            missed.append(name)
     return rows, missed
 
 
@@ -644,6 +683,7 @@ def _report(sc, s) -> str:
         "model) is split off and checked on its own (exact up to couplings below 1e-12 of the "
         "loops' norm, round-off, which the verdicts give): it removes the LQGs' modes within "
         "3e-9 of z = 1 from the SDP." + _certified_spread_text(ds) + _hull_text(ds)
+        + _open_loop_text(s.get("open_loop"))
         + _multi_model_text(ds))
     conclusion = _conclusion(ds, missed)
     return TEMPLATE.substitute(
@@ -679,6 +719,32 @@ def _certified_spread_text(ds: dict) -> str:
     return (f" Largest spread certified in this run: ±{100 * sp:g} %, for {names}. "
             "Where the grid is stable beyond it, the certificate at the next spread was "
             "rejected or ran out of time (table).")
+
+
+def _open_loop_text(ol: dict | None) -> str:
+    """The plant-alone certificate, in words (from the summary)."""
+    if not ol:
+        return ""
+    modes = ", ".join(f"{m['frequency_hz']:.3g} Hz (decay time {m['time_constant_s']:.3g} s)"
+                      for m in ol["modes"])
+    rows = ", ".join(f"±{100 * r['spread']:g} %: "
+                     + ("certified" if r["certified"] else f"margin {r['margin']:.2e}")
+                     + (", hull sample stable" if r["hull_stable"] else
+                        ", hull sample unstable")
+                     for r in ol["spreads"])
+    slow = max(ol["modes"], key=lambda m: m["time_constant_s"])
+    w = 2 * np.pi * slow["frequency_hz"]
+    shifts = ", ".join(f"{w * r['spread']:.3g} rad/s at ±{100 * r['spread']:g} % ("
+                       + ("certified" if r["certified"] else "rejected") + ")"
+                       for r in ol["spreads"])
+    return (f" The same test on the plant alone (its 16 vertex A matrices, modes at {modes}): "
+            f"{rows}. A Lyapunov function affine in the vertex weights follows a lightly "
+            "damped mode whose frequency moves with the parameters only while the mode's decay "
+            "rate is of the order of the frequency change or larger: the "
+            f"{slow['frequency_hz']:.3g} Hz mode decays at {1 / slow['time_constant_s']:.3g} "
+            f"s⁻¹, and its frequency moves by up to about ω·x = {shifts}. In the loop that "
+            "damping has to come from the controller: the certified spread of a design grows "
+            "with the decay rate it gives the plant's modes.")
 
 
 def _hull_text(ds: dict) -> str:

@@ -199,6 +199,9 @@ EQUIVALENT_CHANGES = {
      "R, info = scipy.linalg.lapack.dpotrf(gram, lower=None, clean=1)"):
         "f2py's optional integer argument: None selects its default, lower=0 (the upper "
         "Cholesky factor); the same call",
+    ("R, info = scipy.linalg.lapack.dpotrf(gram, lower=0, clean=1)",
+     "R, info = scipy.linalg.lapack.dpotrf(gram, clean=1)"):
+        "lower=0 is dpotrf's default (the upper Cholesky factor): dropping it is the same call",
     ("return x if info == 0 and info_t == 0 else None",
      "return x if info == 0 or info_t == 0 else None"):
         "both are 0 whenever this line is reached: dormqr's info is non-zero only for an "

@@ -303,3 +303,20 @@ def test_a_gain_moved_within_the_riccati_tolerance_is_refused(tmp_path, small_fi
     path = _design_file_with(tmp_path, small_files, "K", 1e-8)
     with pytest.raises(wb.FileFormatError, match="the stored K does not match"):
         files.load_design(path)
+
+
+def test_the_provenance_names_the_checkout_commit():
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    from workbench import files
+
+    root = Path(files.__file__).resolve().parent.parent
+    git = shutil.which("git")
+    head = (subprocess.run([git, "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                           text=True, check=False) if git else None)
+    if head is None or head.returncode != 0:
+        pytest.skip("the package is not in a git checkout here (an installed copy)")
+    commit = files.provenance()["git_commit"]
+    assert commit == head.stdout.strip() and len(commit) == 40

@@ -1284,3 +1284,39 @@ def test_memory_limit_variable_is_checked(monkeypatch):
     monkeypatch.setenv("WORKBENCH_MEMORY_LIMIT", "lots")
     with pytest.raises(wb.ResourceError, match="WORKBENCH_MEMORY_LIMIT should be"):
         memory_budget()
+
+
+@pytest.fixture(scope="module")
+def model_file_with_k(tmp_path_factory):
+    """A model file with every optional member: a compliance and an innovation gain K."""
+    plant = wb.two_mass_plant()
+    data = wb.simulate_experiment(plant, duration=2.0, seed=3)
+    model = wb.identify_inertance(data.u, data.y_acc, plant.ts, 4, block_rows=20,
+                                  noise_model=True)
+    assert model.K is not None
+    return files.save_model(tmp_path_factory.mktemp("k") / "model.npz", model,
+                            wb.compliance_from_inertance(model))
+
+
+@pytest.mark.parametrize("member", ["A", "B", "C_acc", "D_acc", "v", "x0", "C_pos", "K"])
+def test_a_model_file_with_a_non_finite_member_is_refused_naming_it(model_file_with_k, tmp_path,
+                                                                    member):
+    # every numeric member the reader uses, each alone, in a file rehashed as an editor who
+    # knows the format would (so that only the finiteness check can refuse it)
+    arrays, _ = _arrays_meta(model_file_with_k)
+    assert member in arrays
+    path = _edit(model_file_with_k, tmp_path / "m.npz",
+                 lambda a, m: a[member].__setitem__((0,) * a[member].ndim, np.inf))
+    with pytest.raises(wb.FileFormatError) as err:
+        files.load_model(path)
+    assert f"['{member}'] contain NaN or Inf" in str(err.value)
+
+
+def test_the_order_limit_of_a_model_file_is_inclusive(golden, monkeypatch):
+    # the golden model has order 4: readable with the limit at 4, refused with it at 3
+    monkeypatch.setattr(files, "MAX_ORDER", 4)
+    model, *_ = files.load_model(golden.model)
+    assert model.A.shape == (4, 4)
+    monkeypatch.setattr(files, "MAX_ORDER", 3)
+    with pytest.raises(wb.FileFormatError, match="expected a square matrix of order 1 to 3"):
+        files.load_model(golden.model)

@@ -595,6 +595,65 @@ def test_a_block_common_to_every_vertex_is_split_off_before_the_lmi():
     assert sub.certified and sub.common_states == 0
 
 
+def test_the_dropped_coupling_is_relative_to_the_largest_spectral_norm():
+    # A coupling E = 5e-13 [1, 1] into the shared block is round-off to common_block (below
+    # 1e-12 of the loops' norm): split off, and reported as ‖E‖₂ / max ‖A_i‖₂ (known answer:
+    # the blocks are written in an orthonormal basis, which keeps both norms).
+    from workbench.robust import common_block
+
+    mats = _with_common_block(5e-13)
+    Q1, Q2, dropped = common_block(mats, np.mean(mats, axis=0))
+    assert Q2.shape[1] == 1
+    expected = 5e-13 * np.sqrt(2) / max(np.linalg.norm(M, 2) for M in mats)
+    assert dropped == pytest.approx(expected, rel=1e-3)  # round-off of 1e-16 on 7e-13
+    assert certify_robust_stability(mats, ts=1.0).dropped_coupling == pytest.approx(
+        expected, rel=1e-3)
+
+
+def test_a_reconstruction_outside_the_region_is_not_kept_for_its_lower_h2(monkeypatch):
+    # The choice between the exact and the observer-form controller: a candidate that is
+    # stable but outside the pole region must not be returned, however low its H2 norm.
+    import workbench.lmi_synthesis as ls
+
+    rng = np.random.default_rng(5)
+    ts = 1e-3
+    A, B1, B2, C1, C2, D12, D21 = _random_plant(rng, 4, ts)
+    args = (A, B1, B2, C1, C2, np.zeros((3, 3)), D12, D21, np.zeros((2, 2)), ts)
+    free = synthesize(*args, margin=0.0)
+    Acl, *_ = _loop(A, B1, B2, C1, C2, D12, D21, free["A_c"], free["B_c"], free["C_c"])
+    rho = 1 - (1 - max(abs(np.linalg.eigvals(Acl)))) * 3
+    real = ls._loop_check
+
+    def exact_outside(A_, B1_, B2_, C1_, C2_, D11_, D12_, D21_, D22_, Ac, Bc, Cc, hinf, h):
+        radius, h2v, hv = real(A_, B1_, B2_, C1_, C2_, D11_, D12_, D21_, D22_, Ac, Bc, Cc,
+                               hinf, h)
+        calls.append(radius)
+        if len(calls) == 1:  # the exact reconstruction comes first: made to miss the region
+            return (1 + rho) / 2, 0.0, hv
+        return radius, h2v, hv
+
+    calls: list = []
+    monkeypatch.setattr(ls, "_loop_check", exact_outside)
+    reg = synthesize(*args, margin=0.0, rho=rho)
+    assert len(calls) == 2
+    assert reg["reconstruction"] == "observer"
+    assert reg["conditioning"]["reconstructions"]["exact"]["spectral_radius"] > rho
+
+
+def test_the_lqg_optimum_says_which_riccati_equation_has_no_solution():
+    # a mode at 1.5 that the measurement does not see: the control equation is solvable, the
+    # estimator's has no stabilizing solution, and the error says it is the estimator's
+    from workbench.errors import WorkbenchError
+    from workbench.lmi_synthesis import lqg_h2
+
+    A = np.diag([1.5, 0.5])
+    B1, B2 = np.eye(2), np.ones((2, 1))
+    C1, D12 = np.vstack([np.eye(2), np.zeros((1, 2))]), np.vstack([np.zeros((2, 1)), [[1.0]]])
+    C2, D21 = np.array([[0.0, 1.0]]), np.array([[0.0, 1.0]])
+    with pytest.raises(WorkbenchError, match="^estimator: no DARE solution"):
+        lqg_h2(A, B1, B2, C1, C2, np.zeros((3, 2)), D12, D21, np.zeros((1, 1)))
+
+
 def test_a_coupled_block_is_not_split_off():
     # E = 1e-6 (far above round-off) makes the slow state driven by the others: no split
     from workbench.robust import common_block

@@ -147,6 +147,15 @@ def test_stability_margin_is_checked_and_favours_the_delta_form(paper):
     assert m_delta["radius_at_10x"] > m_delta["radius_at_margin"]
 
 
+def test_a_loop_unstable_as_stored_tolerates_no_perturbation(paper):
+    # float32 rounds the shift form's slow poles onto z = 1 (radius 1 + 9.6e-9, above)
+    plant, d = paper
+    m = rz.stability_margin(plant, rz.implement(d, "as-designed", "float32"))
+    assert m["margin"] == 0.0 and m["bits"] == float("inf")
+    assert not m["checked_stable"]
+    assert np.isnan(m["radius_at_margin"]) and np.isnan(m["radius_at_10x"])
+
+
 def _compile(source, tmp_path):
     so = tmp_path / "libctrl.so"
     subprocess.run([CC, "-O2", "-std=c99", "-Wall", "-Werror", "-shared", "-fPIC", "-o",

@@ -320,3 +320,14 @@ def test_the_provenance_names_the_checkout_commit():
         pytest.skip("the package is not in a git checkout here (an installed copy)")
     commit = files.provenance()["git_commit"]
     assert commit == head.stdout.strip() and len(commit) == 40
+
+
+def test_the_configuration_hash_is_of_compact_sorted_json():
+    import hashlib
+
+    from workbench import files
+
+    # known answer: the SHA-256 of the compact, key-sorted JSON text
+    text = '{"a":[1,2.5],"b":{"c":"x"}}'
+    assert files.config_hash({"b": {"c": "x"}, "a": [1, 2.5]}) == hashlib.sha256(
+        text.encode("utf-8")).hexdigest()

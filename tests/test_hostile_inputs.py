@@ -1320,3 +1320,17 @@ def test_the_order_limit_of_a_model_file_is_inclusive(golden, monkeypatch):
     monkeypatch.setattr(files, "MAX_ORDER", 3)
     with pytest.raises(wb.FileFormatError, match="expected a square matrix of order 1 to 3"):
         files.load_model(golden.model)
+
+
+def test_a_corrupted_member_quotes_at_most_120_characters_of_the_reason(golden, monkeypatch):
+    # whatever numpy's reader says about a corrupted member is quoted, on one line, cut at 120
+    from workbench import _npz
+
+    def broken(fh):
+        raise ValueError("w" * 100 + "\n" + "v" * 100)
+
+    monkeypatch.setattr(_npz.npformat, "read_magic", broken)
+    with pytest.raises(wb.FileFormatError) as err:
+        files.load_model(golden.model)
+    quoted = "w" * 100 + " " + "v" * 19
+    assert f"is corrupted ({quoted})." in str(err.value)

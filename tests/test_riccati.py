@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -165,6 +167,9 @@ def test_ill_conditioned_paper_equations_reach_the_40_digit_reference():
                                 ((pr.A.T, pr.C.T, pr.V, pr.W, pr.N), 1e-8, False)):
         sol = riccati.solve_dare(*args)
         assert ("extended-precision Newton step" in sol.method) is extended
+        if extended:  # the method says which solver came first, then the extended steps
+            m = re.fullmatch(r"(.+) \+ (\d+) extended-precision Newton step\(s\)", sol.method)
+            assert m and m.group(1).startswith(("scipy", "slycot")) and int(m.group(2)) >= 1
         ref, _ = riccati.dare_reference(*args, X0=sol.X)
         assert np.linalg.norm(sol.X - ref) < tol * np.linalg.norm(ref)
         assert sol.spectral_radius < 1

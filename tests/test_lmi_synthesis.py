@@ -58,6 +58,11 @@ def test_unconstrained_h2_synthesis_reaches_the_lqg_optimum(seed, ts):
     h_lmi = h2_norm(*_loop(A, B1, B2, C1, C2, D12, D21, r["A_c"], r["B_c"], r["C_c"]))
     assert abs(r["h2_bound"] / h_lqg - 1) < H2_AGREEMENT
     assert h_lqg * (1 - 1e-9) <= h_lmi <= r["h2_bound"] * (1 + 1e-6)
+    # the LMI margins (λmin / ‖M‖ of each LMI at the solver's answer): at the optimum the
+    # Lyapunov LMI is active, its margin within the solver's tolerance of 0 from either side
+    # (measured: at most 3.0e-9 in magnitude on these four systems)
+    assert set(r["margins"]) == {"h2_lyapunov", "h2_input"}
+    assert all(isinstance(v, float) and abs(v) < 1e-7 for v in r["margins"].values())
     # of the two reconstructions (exact, observer form) the better one that passes is returned
     passing = [v["h2"] for v in r["conditioning"]["reconstructions"].values()
                if v["spectral_radius"] < 1 and v["h2"] <= r["h2_bound"] * (1 + 1e-6)]

@@ -280,3 +280,15 @@ def test_balanced_basis_equalizes_and_diagonalizes_the_gramians():
     with pytest.raises(AssumptionError, match="minimal controller") as err:
         rz._balanced_basis(np.diag([0.5, 0.2]), np.array([[1.0], [0.0]]), np.ones((1, 2)))
     assert err.value.assumption == "minimal controller"
+
+
+@pytest.mark.parametrize("y_shape,r_shape,match", [
+    ((5, 2), (5, 3), r"^r should have 2 channel\(s\)"),
+    ((5, 3), (5, 2), r"^y_acc should have 2 channel\(s\)"),
+    ((5, 2), (4, 2), "y_acc and r should have the same number of samples; got 5 and 4"),
+])
+def test_run_controller_names_the_signal_that_is_wrong(paper, y_shape, r_shape, match):
+    _, d = paper
+    impl = rz.implement(d, "delta", "float64")
+    with pytest.raises(InputError, match=match):
+        rz.run_controller(impl, np.zeros(y_shape), np.zeros(r_shape))

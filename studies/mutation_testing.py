@@ -202,6 +202,8 @@ EQUIVALENT_CHANGES = {
     ("R, info = scipy.linalg.lapack.dpotrf(gram, lower=0, clean=1)",
      "R, info = scipy.linalg.lapack.dpotrf(gram, clean=1)"):
         "lower=0 is dpotrf's default (the upper Cholesky factor): dropping it is the same call",
+    ("n_p = plant.A.shape[0]", "n_p = plant.A.shape[1]"):
+        "a Plant's A is square (n, n), checked when the plant is built: both are n",
     ("return x if info == 0 and info_t == 0 else None",
      "return x if info == 0 or info_t == 0 else None"):
         "both are 0 whenever this line is reached: dormqr's info is non-zero only for an "

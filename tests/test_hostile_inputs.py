@@ -295,8 +295,11 @@ case("record archive named .csv", E_IN, "holds an .npz (zip) archive but is name
                                       ts=1e-3).rename(t / "r.csv") or t / "r.csv"))
 case("record line longer than 64 KiB", E_IN, "longer than 65536 characters")(
     lambda t, g: identify(_csv(t / "r.csv", g.header, _set(g.rows, 3, 4, "1" * 70000))))
-case("record column chosen that does not exist", E_IN, "no column 'F3'")(
+case("record column chosen that does not exist", E_IN, "no column 'F3' (the force)")(
     lambda t, g: identify(g.record, "--inputs", "u1,F3", "--outputs", "y1,y2"))
+case("record output column chosen that does not exist", E_IN,
+     "no column 'a9' (the acceleration)")(
+    lambda t, g: identify(g.record, "--inputs", "u1,u2", "--outputs", "y1,a9"))
 case("record column chosen twice", E_IN, "a column is chosen twice")(
     lambda t, g: identify(g.record, "--inputs", "u1,u1", "--outputs", "y1,y2"))
 case("record inputs chosen without outputs", E_IN, "needs both")(
@@ -362,6 +365,8 @@ case("npz record ts True", E_IN, "member 'ts' has dtype bool")(
     lambda t, g: identify(_npz_record(t / "r.npz", u=g.data.u, y_acc=g.data.y_acc, ts=True)))
 case("npz record ts negative", E_IN, "ts should be one positive number")(
     lambda t, g: identify(_npz_record(t / "r.npz", u=g.data.u, y_acc=g.data.y_acc, ts=-1e-3)))
+case("npz record ts zero", E_IN, "ts should be one positive number of seconds; got 0.0")(
+    lambda t, g: identify(_npz_record(t / "r.npz", u=g.data.u, y_acc=g.data.y_acc, ts=0.0)))
 case("npz record two ts", E_IN, "ts should be one positive number")(
     lambda t, g: identify(_npz_record(t / "r.npz", u=g.data.u, y_acc=g.data.y_acc,
                                       ts=[1e-3, 2e-3])))

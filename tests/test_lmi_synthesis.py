@@ -8,6 +8,8 @@ the bound is asked to lie within 2e-3 of the LQG cost, and the controller rebuil
 between the LQG cost (it cannot beat the optimum) and the bound.
 """
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -757,3 +759,23 @@ def test_vertex_loops_that_are_one_matrix_need_no_lmi():
     assert cert.common_radius == pytest.approx(0.7, abs=1e-15)
     unstable = certify_robust_stability([1.5 * A, 1.5 * A], ts=1.0)  # radius 1.05
     assert not unstable.certified and "not stable" in unstable.verdict
+
+
+def test_a_stored_controller_of_the_wrong_size_is_refused_with_its_sizes(one_mass):
+    from workbench.lmi_synthesis import verified_design
+
+    model = wb.as_inertance_model(one_mass.inertance)
+    d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0,
+                   compliance_tol=None)
+    c = d.controller
+    A, B, C = (np.asarray(M, dtype=float) for M in (c.A, c.B, c.C))
+    n = A.shape[0]
+    for bad, got in (((A, np.hstack([B, B[:, :1]]), C), f"B_c ({n}, 3)"),  # an input too many
+                     ((A, B, np.vstack([C, C])), f"C_c (2, {n})"),  # an output too many
+                     ((A[:, :-1], B, C), f"A_c ({n}, {n - 1})"),  # not square
+                     ((A, B[:-1], C), f"B_c ({n - 1}, 2)")):  # not of the controller's order
+        stored = SimpleNamespace(A=bad[0], B=bad[1], C=bad[2])
+        with pytest.raises(InputError, match=r"should take 2 inputs and give 1 outputs") as err:
+            verified_design(model, one_mass.C_pos, stored, G_bp=d.G_bp, W_r=d.W_r, W_b=d.W_b,
+                            settings=d.settings)
+        assert got in str(err.value)

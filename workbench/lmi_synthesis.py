@@ -305,9 +305,16 @@ def verified_design(inertance, compliance, controller, *, G_bp, W_r, W_b, settin
     prob, gbp, _, _, ts, p, W_r, W_b = _prepare(inertance, compliance, G_bp, W_r, W_b, s["E_u"],
                                                 s["eps"], s["force_noise"], s["variant"], tol)
     rho = None if s.get("tau_max") is None else float(np.exp(-ts / s["tau_max"]))
-    c = controller
-    ctrl = _controller(np.asarray(c.A, dtype=float), np.asarray(c.B, dtype=float),
-                       np.asarray(c.C, dtype=float), ts, p)
+    Ac, Bc, Cc = (np.asarray(M, dtype=float) for M in (controller.A, controller.B,
+                                                        controller.C))
+    n_c = Ac.shape[0] if Ac.ndim == 2 else -1
+    if (Ac.shape != (n_c, n_c) or Bc.ndim != 2 or Cc.ndim != 2 or Bc.shape[0] != n_c
+            or Cc.shape[1] != n_c or Bc.shape[1] != prob.C.shape[0]
+            or Cc.shape[0] != prob.B.shape[1]):
+        raise InputError(f"the controller should take {prob.C.shape[0]} inputs and give "
+                         f"{prob.B.shape[1]} outputs (A_c square, B_c and C_c of its order); "
+                         f"got A_c {Ac.shape}, B_c {Bc.shape}, C_c {Cc.shape}.")
+    ctrl = _controller(Ac, Bc, Cc, ts, p)
     return _assemble(prob, ctrl, gbp, W_r, W_b, _hinf_channel(prob, s.get("hinf")), rho,
                      float(s["h2_bound"]), {}, "verified (stored controller)", 0.0, {},
                      dict(s), start)
@@ -356,9 +363,6 @@ def _assemble(prob, controller, gbp, W_r, W_b, hsel, rho, h2_bound, margins, sta
     Ac, Bc, Cc = (np.asarray(M, dtype=float) for M in (controller.A, controller.B,
                                                         controller.C))
     pr = prob
-    if Ac.shape[0] != Bc.shape[0] or Bc.shape[1] != pr.C.shape[0] or Cc.shape[0] != pr.B.shape[1]:
-        raise InputError(f"the controller should take {pr.C.shape[0]} inputs and give "
-                         f"{pr.B.shape[1]} outputs; got {Bc.shape[1]} and {Cc.shape[0]}.")
     radius, h2v, hinf_val = _loop_check(pr.A, pr.D1, pr.B, pr.E1, pr.C, _d11(pr), pr.E2,
                                         pr.D2, pr.D, Ac, Bc, Cc, hsel, pr.ts)
     design = LMIDesign(controller=controller, problem=prob, G_bp=gbp, W_r=W_r, W_b=W_b,

@@ -372,7 +372,8 @@ def _figures(out, sc, s):
         y = 1e3 * max(row["disturbance_position_rms"])
         w = row["step_within_s"]
         settle = f"{w:.0f} s" if w is not None else "not settled"
-        ax.scatter(x, y, s=60, label=f"{i + 1}: {row['label']} (bias step: {settle})")
+        ax.scatter(x, y, s=60, marker="os^"[i // 10 % 3],
+                   label=f"{i + 1}: {row['label']} (bias step: {settle})")
         ax.annotate(str(i + 1), (x, y), fontsize=8, xytext=(5, 3), textcoords="offset points")
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -716,9 +717,17 @@ def _certified_spread_text(ds: dict) -> str:
         r["label"] + " (grid-stable up to ±"
         + f"{100 * max(x['spread'] for x in r['robustness'] if x['grid_stable']):g} %)"
         for r in best[sp])
+    each = sorted(((max(x["spread"] for x in r["robustness"] if x.get("certified")),
+                    r["slow_modes"][0]["time_constant_s"], r["one_step_gain"], r["label"])
+                   for r in ds.values()
+                   if any(x.get("certified") for x in r.get("robustness", []))),
+                  key=lambda e: (-e[0], e[1]))
     return (f" Largest spread certified in this run: ±{100 * sp:g} %, for {names}. "
             "Where the grid is stable beyond it, the certificate at the next spread was "
-            "rejected or ran out of time (table).")
+            "rejected or ran out of time (table). Largest certified spread of each design, with "
+            "its slowest closed-loop time constant and one-step gain: "
+            + "; ".join(f"{lab}: ±{100 * c:g} % ({tau:.3g} s, {g:.3g})"
+                        for c, tau, g, lab in each) + ".")
 
 
 def _open_loop_text(ol: dict | None) -> str:
@@ -743,8 +752,8 @@ def _open_loop_text(ol: dict | None) -> str:
             "rate is of the order of the frequency change or larger: the "
             f"{slow['frequency_hz']:.3g} Hz mode decays at {1 / slow['time_constant_s']:.3g} "
             f"s⁻¹, and its frequency moves by up to about ω·x = {shifts}. In the loop that "
-            "damping has to come from the controller: the certified spread of a design grows "
-            "with the decay rate it gives the plant's modes.")
+            "damping has to come from the controller (compare, among the designs with a small "
+            "one-step gain, the certified spreads above with their slowest time constants).")
 
 
 def _hull_text(ds: dict) -> str:
@@ -880,6 +889,15 @@ def time_alone(sc: Scenario, repeats: int = 2) -> dict:
     return {"design": list(sc.lmi[0]), "total_s": times, "solver_s": solver}
 
 
+def _style():
+    """Ten colours, then the same ten dashed: a distinct line for each of up to 20 designs (the
+    default cycle repeats after ten)."""
+    from cycler import cycler
+
+    tab10 = plt.get_cmap("tab10").colors
+    return plt.rc_context({"axes.prop_cycle": cycler(linestyle=["-", "--"]) * cycler(color=tab10)})
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=None, help="output folder (default reports/feedback_design)")
@@ -902,7 +920,8 @@ def main(argv=None) -> int:
         s = json.loads((out / "summary.json").read_text())
         if ap_timing:
             s["solve_alone"] = time_alone(sc)
-        _figures(out, sc, s)
+        with _style():
+            _figures(out, sc, s)
         write_outputs(out, s, _report(sc, s))
         return 0
     t0 = time.perf_counter()
@@ -911,8 +930,9 @@ def main(argv=None) -> int:
     from workbench.reporting import write_json
 
     write_json(out / "summary.json", s)  # first, so that --from-summary can re-render
-    _figures(out, sc, s)
-    sensitivity_figure(out, wb.two_mass_plant(), ds)
+    with _style():
+        _figures(out, sc, s)
+        sensitivity_figure(out, wb.two_mass_plant(), ds)
     write_outputs(out, s, _report(sc, s))
     return 0
 

@@ -6,11 +6,36 @@ import os
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 import pytest
 
 matplotlib.use("Agg")
 
 import workbench as wb  # noqa: E402
+
+_APPROX = pytest.approx
+
+
+def _approx_with_teeth(expected, rel=None, abs=None, nan_ok=False):  # noqa: A002 - pytest's names
+    """pytest.approx, refusing a comparison its default absolute tolerance (1e-12) would decide
+    loosely: with ``rel`` given and no ``abs``, a non-zero expected value so small that ±1e-12 is
+    more than max(rel, 1 %) of it (below 1e-10) passes whatever is of its size (a test that
+    cannot fail). Such a test must say ``abs=0`` (or the absolute tolerance it means)."""
+    if rel is not None and abs is None:
+        try:
+            vals = np.abs(np.asarray(expected, dtype=float)).ravel()
+        except (TypeError, ValueError):
+            vals = np.zeros(0)
+        small = vals[(vals > 0) & np.isfinite(vals)]
+        if small.size and float(small.min()) * max(rel, 1e-2) < 1e-12:
+            raise AssertionError(
+                f"pytest.approx(..., rel={rel}) of a value {small.min():.3g}: the default "
+                "abs=1e-12 decides this comparison; pass abs=0 (or the absolute tolerance "
+                "meant)")
+    return _APPROX(expected, rel=rel, abs=abs, nan_ok=nan_ok)
+
+
+pytest.approx = _approx_with_teeth
 
 #: The identification record of the paper study (studies/paper_two_mass.py, Scenario defaults).
 ID_DURATION_S = 20.0

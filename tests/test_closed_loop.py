@@ -126,4 +126,6 @@ def test_stability_verdict_on_a_known_spectrum(lam, verdict):
     sys = control.ss(Q @ A @ Q.T, np.zeros((3, 1)), np.zeros((1, 3)), 0, 1.0)
     cl = ClosedLoop(sys, sys, sys, max(abs(lam), 0.5), [], {})
     assert cl.stability == verdict
-    assert cl.roundoff == pytest.approx(3 * np.finfo(float).eps * abs(lam), rel=1e-6)
+    # abs=0: the value is 6.7e-16 (pytest's default abs=1e-12 would pass anything this size)
+    assert cl.roundoff == pytest.approx(3 * np.finfo(float).eps * max(abs(lam), 0.5), rel=1e-6,
+                                        abs=0)

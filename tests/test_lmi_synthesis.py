@@ -612,9 +612,11 @@ def test_the_dropped_coupling_is_relative_to_the_largest_spectral_norm():
     Q1, Q2, dropped = common_block(mats, np.mean(mats, axis=0))
     assert Q2.shape[1] == 1
     expected = 5e-13 * np.sqrt(2) / max(np.linalg.norm(M, 2) for M in mats)
-    assert dropped == pytest.approx(expected, rel=1e-3)  # round-off of 1e-16 on 7e-13
+    # rel 1e-3: round-off of 1e-16 on 7e-13 (measured 1.7e-4); abs=0, or pytest's default
+    # abs=1e-12 would pass anything of this size
+    assert dropped == pytest.approx(expected, rel=1e-3, abs=0)
     assert certify_robust_stability(mats, ts=1.0).dropped_coupling == pytest.approx(
-        expected, rel=1e-3)
+        expected, rel=1e-3, abs=0)
 
 
 def test_a_reconstruction_outside_the_region_is_not_kept_for_its_lower_h2(monkeypatch):

@@ -328,3 +328,13 @@ def test_the_structured_sdp_handles_a_problem_with_no_state_cost():
                               formulation="structured")
     assert r.P is not None
     np.testing.assert_allclose(r.P, 0.0, atol=1e-12)
+
+
+def test_approx_refuses_a_comparison_its_default_absolute_tolerance_would_decide():
+    # tests/conftest.py: pytest.approx(5e-13, rel=1e-3) passes anything from 0 to 1.5e-12
+    # (pytest's default abs=1e-12); the suite's approx refuses it and asks for abs
+    with pytest.raises(AssertionError, match="the default abs=1e-12 decides"):
+        assert 4e-13 == pytest.approx(5e-13, rel=1e-3)
+    assert 4e-13 != pytest.approx(5e-13, rel=1e-3, abs=0)
+    assert 0.0 == pytest.approx(0.0, rel=1e-3)  # zero: the absolute tolerance is the point
+    assert 0.5 == pytest.approx(0.5 + 1e-14, rel=1e-15)  # abs 1e-12 is still 2e-12 relative

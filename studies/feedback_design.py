@@ -311,9 +311,8 @@ def open_loop_polytope(sc: Scenario, plant) -> dict:
     """The same certificate and hull sample on the plant alone (its vertex A matrices, no
     controller): how far lightly damped modes whose frequency moves with the parameters are
     from what a Lyapunov function affine in the vertex weights can certify."""
-    lam = np.log(np.linalg.eigvals(plant.A).astype(complex)) / plant.ts
     modes = sorted({(round(float(abs(v.imag)) / (2 * np.pi), 6), round(float(-1 / v.real), 6))
-                    for v in lam})
+                    for v in plant.continuous_poles()})
     rows = []
     for spread in sc.spreads:
         verts = [pl.A for pl in wb.plant_polytope(spread, plant=plant)]

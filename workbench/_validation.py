@@ -195,3 +195,22 @@ def as_dare_data(A, B, Q, R, S=None):
     R = as_matrix(R, "R", shape=(m, m))
     S = np.zeros((n, m)) if S is None else as_matrix(S, "S", shape=(n, m))
     return A, B, Q, R, S, n, m
+
+
+def require_plant(plant, role: str = "") -> None:
+    """Raise InputError unless `plant` is a :class:`~workbench.plant.Plant`; `role` (e.g. "the
+    true system") is said in parentheses."""
+    from .plant import Plant
+
+    if not isinstance(plant, Plant):
+        raise InputError(f"plant should be a Plant{f' ({role})' if role else ''}; got "
+                         f"{type(plant).__name__}.")
+
+
+def require_design(design) -> None:
+    """Raise InputError unless `design` is a controller design (LQG, LMI or multi-model)."""
+    from .synthesis import ControllerDesign
+
+    if not isinstance(design, ControllerDesign):
+        raise InputError(f"design should be an LQGDesign or an LMIDesign; got "
+                         f"{type(design).__name__}.")

@@ -19,11 +19,12 @@ import numpy as np
 import scipy.linalg
 
 from ._results import Result
+from ._validation import require_design, require_plant
 from .errors import InputError
 from .filters import dc_gain
 from .lyapunov import eigenvalue_roundoff
 from .plant import Plant
-from .synthesis import ControllerDesign, LQGDesign
+from .synthesis import LQGDesign
 
 __all__ = ["ClosedLoop", "SlowMode", "bias_dc_gain", "close_loop", "slowest_modes"]
 
@@ -203,12 +204,8 @@ def close_loop(plant: Plant, design, *, n_slow_modes: int = 5) -> ClosedLoop:
     -------
     ClosedLoop
     """
-    if not isinstance(plant, Plant):
-        raise InputError(f"plant should be a Plant (the true system); got "
-                         f"{type(plant).__name__}.")
-    if not isinstance(design, ControllerDesign):
-        raise InputError(f"design should be an LQGDesign or an LMIDesign; got "
-                         f"{type(design).__name__}.")
+    require_plant(plant, "the true system")
+    require_design(design)
     ts = plant.ts
     p, m = plant.n_outputs, plant.n_inputs
     pd, md = design.G_bp.ninputs, design.controller.noutputs

@@ -31,6 +31,7 @@ import numpy as np
 import scipy.linalg
 
 from ._results import Result
+from ._validation import require_plant
 from .errors import AssumptionError, InputError, SolverError
 from .plant import Plant
 
@@ -54,8 +55,7 @@ DEFAULT_FUNCTIONS = 6
 
 
 def _check_plant(plant) -> None:
-    if not isinstance(plant, Plant):
-        raise InputError(f"plant should be a Plant; got {type(plant).__name__}.")
+    require_plant(plant)
     if plant.n_inputs != plant.n_outputs:
         raise InputError(f"the limit needs as many forces as accelerometers (P_acc square); the "
                          f"plant has {plant.n_inputs} and {plant.n_outputs}.")

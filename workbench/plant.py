@@ -24,7 +24,7 @@ import scipy.linalg
 import scipy.signal
 
 from ._results import Result
-from ._validation import as_matrix, as_positive_scalar
+from ._validation import as_matrix, as_positive_scalar, require_plant
 from .errors import AssumptionError, InputError
 
 __all__ = ["Plant", "mechanical_plant", "two_mass_plant", "chain_plant", "perturbed_plant"]
@@ -301,8 +301,7 @@ def perturbed_plant(plant: Plant, factors: dict) -> Plant:
 
     from .errors import InputError
 
-    if not isinstance(plant, Plant):
-        raise InputError(f"plant should be a Plant; got {type(plant).__name__}.")
+    require_plant(plant)
     params = dict(plant.parameters)
     builder = params.pop("builder", None)
     for name, f in factors.items():

@@ -52,7 +52,7 @@ import numpy as np
 
 from ._choices import FORMS
 from ._results import Result
-from ._validation import as_signal
+from ._validation import as_signal, require_design
 from .errors import AssumptionError, InputError
 from .lyapunov import balancing_scales_of, solve_stein
 
@@ -64,11 +64,7 @@ __all__ = ["FORMS", "Implementation", "implementation_system", "implement", "qua
 
 def implementation_system(design) -> control.StateSpace:
     """G_c([G_bp y_acc; r]): the controller with G_bp, inputs ``[y_acc; r]``, output u."""
-    from .synthesis import ControllerDesign
-
-    if not isinstance(design, ControllerDesign):
-        raise InputError(f"design should be an LQGDesign or an LMIDesign; got "
-                         f"{type(design).__name__}.")
+    require_design(design)
     c, g = design.controller, design.G_bp
     Ac, Bc, Cc, Dc = (np.asarray(M, dtype=float) for M in (c.A, c.B, c.C, c.D))
     Ab, Bb, Cb, Db = (np.asarray(M, dtype=float) for M in (g.A, g.B, g.C, g.D))

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._results import Result
-from ._validation import as_int, as_positive_scalar
+from ._validation import as_int, as_positive_scalar, require_design, require_plant
 from .errors import InputError
 from .lyapunov import balancing_scales_of, solve_stein
 
@@ -391,14 +391,8 @@ def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10)
     GridCheck
     """
 
-    from .plant import Plant
-    from .synthesis import ControllerDesign
-
-    if not isinstance(plant, Plant):
-        raise InputError(f"plant should be a Plant; got {type(plant).__name__}.")
-    if not isinstance(design, ControllerDesign):
-        raise InputError(f"design should be an LQGDesign or an LMIDesign; got "
-                         f"{type(design).__name__}.")
+    require_plant(plant)
+    require_design(design)
     spread = as_positive_scalar(spread, "spread", allow_zero=True)
     if not 0 <= spread < 1:
         raise InputError(f"spread should be in [0, 1); got {spread}.")

@@ -46,7 +46,7 @@ import control
 import numpy as np
 
 from ._results import Result
-from ._validation import as_int, as_positive_scalar
+from ._validation import as_int, as_positive_scalar, require_design, require_plant
 from .errors import InputError
 from .robust import RobustStabilityCertificate, extended_lmi, whitening_basis
 from .standard_problem import StandardProblem
@@ -187,14 +187,8 @@ def design_multi_model(design, plant, spread: float, *, vary=None, iterations: i
     from .stability import default_vary, plant_polytope
 
     start = time.perf_counter()
-    if not isinstance(design, ControllerDesign):
-        raise InputError(f"design should be an LQGDesign or an LMIDesign; got "
-                         f"{type(design).__name__}.")
-    from .plant import Plant
-
-    if not isinstance(plant, Plant):
-        raise InputError(f"plant should be a Plant (the nominal physical plant); got "
-                         f"{type(plant).__name__}.")
+    require_design(design)
+    require_plant(plant, "the nominal physical plant")
     if np.abs(np.asarray(design.controller.D, dtype=float)).max(initial=0.0) != 0.0:
         raise InputError("the controller should be strictly proper (D_c = 0), as (4.1).")
     spread = as_positive_scalar(spread, "spread")

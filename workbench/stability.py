@@ -25,7 +25,7 @@ import control
 import numpy as np
 
 from ._results import Result
-from ._validation import as_positive_scalar
+from ._validation import as_positive_scalar, require_plant
 from .certificates import (
     DareCertificate,
     _complement,
@@ -497,7 +497,7 @@ def plant_polytope(spread: float = 0.1, *, plant=None, vary=None, **nominal) -> 
     """
     import itertools
 
-    from .plant import Plant, perturbed_plant, two_mass_plant
+    from .plant import perturbed_plant, two_mass_plant
 
     spread = float(spread)
     if not 0 <= spread < 1:
@@ -507,8 +507,7 @@ def plant_polytope(spread: float = 0.1, *, plant=None, vary=None, **nominal) -> 
     elif nominal:
         raise InputError(f"pass either plant= or the two-mass keywords, not both; got "
                          f"{sorted(nominal)}.")
-    if not isinstance(plant, Plant):
-        raise InputError(f"plant should be a Plant; got {type(plant).__name__}.")
+    require_plant(plant)
     vary = default_vary(plant) if vary is None else list(vary)
     if len(vary) > 12:
         raise InputError(f"{len(vary)} varying parameters give 2^{len(vary)} vertices; vary at "

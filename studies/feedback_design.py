@@ -67,7 +67,8 @@ class Scenario:
                   (10.0, 1.0, 0.1, 0.999, 1e-1, 0.1), (3.0, 1.0, 0.1, 0.999, 1e-1, 0.1))
     # multi-model synthesis (workbench.robust_synthesis): (key of the design it starts from,
     # spread on m1, m2, k1, k2, at most this many iterations, H2 budget)
-    multi_model: tuple = (("lmi_tau10_sd1_Eu0.1", 0.1, 2, 4.0),)
+    multi_model: tuple = (("lmi_tau10_sd1_Eu0.1", 0.1, 2, 4.0),
+                          ("lmi_tau3_sd1_Eu0.1", 0.175, 2, 4.0))
     lmi_W_r_cutoff_hz: float = 5.0
     # the cross-check: unconstrained H2 synthesis against the LQG on the paper problem (σ_d)
     crosscheck_force_noise: float = 1.0
@@ -76,7 +77,9 @@ class Scenario:
     crosscheck_E_u: tuple = (1e-6, 1e-4, 1e-3, 1e-2, 1e-1)
     # robustness
     spreads: tuple = (0.01, 0.05, 0.09, 0.1)
+    # a multi-model design is also tried at its own spread (10 points a side there)
     grid_points: dict = field(default_factory=lambda: {0.01: 4, 0.05: 6, 0.09: 8, 0.1: 10})
+    issue_spread: float = 0.1  # always certified when the grid finds it stable
     certify: bool = True
     certificate_time_limit_s: float = 400.0
     # random members of the vertex loops' hull where a certificate is not found (a search for
@@ -241,8 +244,10 @@ def evaluate(sc: Scenario, plant, design) -> dict:
 def robustness(sc: Scenario, plant, design) -> list:
     rows = []
     nominal = wb.robust.loop_matrix(plant, design)
-    for spread in sc.spreads:
-        grid = wb.grid_stability(design, plant, spread, points=sc.grid_points[spread])
+    spreads = sorted(set(sc.spreads) | ({design.spread} if isinstance(design, wb.RobustDesign)
+                                        else set()))
+    for spread in spreads:
+        grid = wb.grid_stability(design, plant, spread, points=sc.grid_points.get(spread, 10))
         rows.append(dict(spread=spread, grid_stable=grid.stable, grid_points=grid.n_points,
                          grid_max_radius=grid.max_radius, grid_unstable=grid.n_unstable,
                          grid_worst=grid.worst,
@@ -252,27 +257,40 @@ def robustness(sc: Scenario, plant, design) -> list:
     stable = [row for row in rows if row["grid_stable"]]
     # Certificates (16 vertex loops of 18-20 states: minutes each with Clarabel, under a time
     # limit) from the largest spread the grid found stable down, until one is certified: the
-    # largest certified spread of the design (at most two tried).
-    for row in (reversed(stable[-2:]) if sc.certify else ()):
-        verts = [wb.robust.loop_matrix(pl, design)
-                 for pl in wb.plant_polytope(row["spread"], plant=plant)]
-        t0 = time.perf_counter()
-        try:
-            with wb.certificates.time_limit(sc.certificate_time_limit_s):
-                cert = wb.certify_robust_stability(verts, nominal=nominal, ts=plant.ts)
-            row.update(certified=cert.certified, verdict=cert.verdict, margin=cert.margin,
-                       min_eig=cert.min_eig, certificate_s=cert.solve_s,
-                       common_states=cert.common_states)
-        except wb.TimeLimitError:
-            row.update(certified=False, verdict=f"time limit ({sc.certificate_time_limit_s:g} s)"
-                       " reached", certificate_s=time.perf_counter() - t0)
+    # largest certified spread of the design (at most two tried), and the issue's ±10 % when
+    # the grid finds it stable and a larger spread was certified (a multi-model design's own).
+    if not sc.certify:
+        return rows
+    for row in reversed(stable[-2:]):
+        _certify(sc, plant, design, nominal, row)
         if row["certified"]:
             break
-        # not certified: is the matrix polytope itself unstable somewhere?
+    for row in stable:
+        if abs(row["spread"] - sc.issue_spread) < 1e-12 and "certified" not in row:
+            _certify(sc, plant, design, nominal, row)
+    return rows
+
+
+def _certify(sc: Scenario, plant, design, nominal, row: dict) -> None:
+    """The parameter-dependent certificate at `row`'s spread (under the time limit) and, where
+    it is not found, a sample of the vertex loops' hull; written into `row`."""
+    verts = [wb.robust.loop_matrix(pl, design)
+             for pl in wb.plant_polytope(row["spread"], plant=plant)]
+    t0 = time.perf_counter()
+    try:
+        with wb.certificates.time_limit(sc.certificate_time_limit_s):
+            cert = wb.certify_robust_stability(verts, nominal=nominal, ts=plant.ts)
+        row.update(certified=cert.certified, verdict=cert.verdict, margin=cert.margin,
+                   min_eig=cert.min_eig, certificate_s=cert.solve_s,
+                   common_states=cert.common_states)
+    except wb.TimeLimitError:
+        row.update(certified=False, verdict=f"time limit ({sc.certificate_time_limit_s:g} s)"
+                   " reached", certificate_s=time.perf_counter() - t0)
+    if not row["certified"]:
+        # is the matrix polytope itself unstable somewhere?
         hull = wb.sample_hull(verts, samples=sc.hull_samples, seed=sc.hull_seed)
         row.update(hull_stable=hull.stable, hull_max_radius=hull.max_radius,
                    hull_samples=hull.n_samples, hull_unstable=hull.n_unstable)
-    return rows
 
 
 def run(sc: Scenario) -> tuple[dict, dict]:

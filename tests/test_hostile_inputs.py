@@ -859,7 +859,8 @@ case("identify 10 million samples (memory refused before allocation)", E_IN,
      "would need about")(
     lambda t, g: identify(_npz_record(t / "big.npz", u=np.random.default_rng(0)
                                       .standard_normal((10_000_000, 1)),
-                                      y_acc=np.zeros((10_000_000, 1)), ts=1e-3)))
+                                      y_acc=np.zeros((10_000_000, 1)), ts=1e-3),
+                      "--block-rows", "40"))  # the QR route's 22 GB, over any 2-core CI's half
 
 
 # --- helpers used by the cases (defined after use is fine: they run at test time) -----------

@@ -329,3 +329,46 @@ def test_memory_estimate_is_the_real_peak_within_a_small_factor(monkeypatch, dur
     finally:
         tracemalloc.stop()
     assert 0.8 * peak <= estimate["bytes"] <= 3.0 * peak
+
+
+def test_identification_times_itself(plant, id_data):
+    # elapsed_s is the wall time of the call: positive and within the time measured around it
+    import time
+
+    t0 = time.perf_counter()
+    m = wb.identify_inertance(id_data.u, id_data.y_acc, plant.ts, 4)
+    wall = time.perf_counter() - t0
+    assert 0 < m.elapsed_s <= wall
+
+
+@pytest.mark.parametrize("noise_std, route", [(0.0, "QR"), (0.01, "Gram")])
+def test_the_memory_guard_covers_what_identification_allocates(plant, monkeypatch, noise_std,
+                                                               route):
+    # The estimates that refuse a record before any allocation (check_memory), against the
+    # peak tracemalloc measures over the whole identification (numpy reports its arrays to
+    # it): above the peak, with a margin, and not so far above that records which fit are
+    # refused. Measured (20 000 samples): noise-free, the QR route, 2240 against 1314
+    # B/sample (1.70×); noisy, the Gram route and the output least squares, 1920 against 1097
+    # (1.75×).
+    import tracemalloc
+
+    from workbench import identification as idm
+
+    data = wb.simulate_experiment(plant, duration=20.0, seed=1, noise_std=noise_std)
+    estimates = []
+    real = idm.check_memory
+
+    def spy(nbytes, what, advice):
+        estimates.append(nbytes)
+        return real(nbytes, what, advice)
+
+    monkeypatch.setattr(idm, "check_memory", spy)
+    tracemalloc.start()
+    try:
+        base = tracemalloc.get_traced_memory()[0]
+        wb.identify_inertance(data.u, data.y_acc, plant.ts, 4)
+        peak = tracemalloc.get_traced_memory()[1] - base
+    finally:
+        tracemalloc.stop()
+    assert len(estimates) == (2 if route == "QR" else 1)
+    assert 1.5 * peak <= max(estimates) <= 3.0 * peak

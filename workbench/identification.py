@@ -106,13 +106,12 @@ class InertanceModel(Result):
                 f"N={self.settings.get('n_samples')}, {self.elapsed_s * 1e3:.0f} ms)")
 
 
-def _block_hankel(x: np.ndarray, start: int, rows: int, cols: int) -> np.ndarray:
-    """Block-Hankel matrix with `rows` block rows from samples ``start..start+rows+cols-2``."""
-    n_ch = x.shape[1]
-    out = np.empty((rows * n_ch, cols))
+def _block_hankel(x: np.ndarray, start: int, rows: int, out: np.ndarray) -> None:
+    """Write into `out` (``rows · channels`` × cols) the block-Hankel matrix with `rows` block
+    rows from samples ``start..start+rows+cols-2``."""
+    n_ch, cols = x.shape[1], out.shape[1]
     for i in range(rows):
         out[i * n_ch:(i + 1) * n_ch, :] = x[start + i:start + i + cols, :].T
-    return out
 
 
 def _projected_svd(u: np.ndarray, y: np.ndarray, s: int,
@@ -285,20 +284,31 @@ def _qr_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray:
     """Upper triangular factor of the QR of the centered, scaled Hankel matrix's transpose."""
     n_samples, m = u.shape
     p = y.shape[1]
-    check_memory(2 * 8.0 * (2 * m + 2 * p) * s * n_samples,
+    # one copy of the Hankel data, factored in place (measured peak: 1.03 copies), and the
+    # margin of the other estimates (≥ 1.5× the measured peak) for the allocator and platform
+    check_memory(1.75 * 8.0 * (2 * m + 2 * p) * s * n_samples,
                  f"the QR of the Hankel matrices of {n_samples} samples of {m} force(s) and {p} "
                  f"acceleration(s) with block_rows={s} (the record's Gram matrix is too "
                  f"ill-conditioned for the faster Cholesky route)",
                  "Use fewer samples (a shorter record), decimate it (identify_decimated, "
                  "--decimate), or fewer block rows.")
     cols = n_samples - 2 * s + 1
-    H = np.vstack([_block_hankel(u, s, s, cols), _block_hankel(u, 0, s, cols),
-                   _block_hankel(y, 0, s, cols), _block_hankel(y, s, s, cols)])
+    # [U_f; U_p; Y_p; Y_f] written into one array (one copy of the Hankel data; stacking
+    # separate blocks held two), factored in place by LAPACK's dgeqrf (scipy.linalg.qr copies
+    # its argument and returns a cols × rows R: three copies at its peak)
+    k = (2 * m + 2 * p) * s
+    H = np.empty((k, cols))
+    row = 0
+    for x, start in ((u, s), (u, 0), (y, 0), (y, s)):
+        _block_hankel(x, start, s, H[row:row + x.shape[1] * s])
+        row += x.shape[1] * s
     # Projecting out the single ones row of the constant input = centering every Hankel row.
     H -= H.mean(axis=1, keepdims=True)
     H /= np.sqrt(cols)
-    R = scipy.linalg.qr(H.T, mode="r", check_finite=False)[0]
-    return R[: H.shape[0], :]
+    qr, _, _, info = scipy.linalg.lapack.dgeqrf(H.T, overwrite_a=1)  # H.T: Fortran order
+    if info != 0:  # pragma: no cover - only for an illegal argument
+        raise np.linalg.LinAlgError(f"dgeqrf returned info = {info}")
+    return np.triu(qr[:k, :k])
 
 
 def hankel_singular_values(u, y_acc, *, block_rows: int = 20) -> np.ndarray:

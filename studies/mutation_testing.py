@@ -215,6 +215,29 @@ EQUIVALENT_CHANGES = {
         "the extended-precision steps are kept only when their result is stabilizing "
         "(rho_ext < 1); a solution with 1 ≤ rho < 2 (require_stabilizing=False) is refined to "
         "itself, which is not stabilizing either, so the same solution is returned",
+    ("ext_steps, rho_ext, rel_ext = 0, np.inf, np.inf",
+     "ext_steps, rho_ext, rel_ext = 1, np.inf, np.inf"):
+        "after a singular R + BᵀXB in the extended steps, rho_ext = inf fails the rho_ext < 1 "
+        "that taking the extended result also needs: the double-precision X is kept whatever "
+        "ext_steps is",
+    ("if best is None or candidate[:2] > best[:2]:",
+     "if best is None or candidate[:2] >= best[:2]:"):
+        "differs only for two attempts equal in both entries (both stabilizing or not, "
+        "bitwise-equal relative residuals): the later is kept instead of the earlier, and the "
+        "same check is applied to either (as for the [:3] mutant above)",
+    ("if slack <= 0:  # unstable as stored: no perturbation is tolerated",
+     "if slack < 0:  # unstable as stored: no perturbation is tolerated"):
+        "differs only for |λ| = 1.0 exactly; with a stored coefficient that moves the mode "
+        "(total > 0) the next branch gives slack / total = 0 as well, and a mode no stored "
+        "coefficient moves is a mode of the plant alone, which is asymptotically stable "
+        "(checked when a Plant is built)",
+    ("size = float(np.linalg.norm(delta)) / max(float(np.linalg.norm(X)), 1e-300)",
+     "size = float(np.linalg.norm(delta)) * max(float(np.linalg.norm(X)), 1e-300)"):
+        "the size of a Newton step is compared with the previous step's (‖X‖, the same to a "
+        "part in 1e15 from one step to the next, cancels) and with 1e-15, which only decides "
+        "whether one more step smaller than X's round-off is taken; the result is checked by "
+        "its residual either way (measured: 1 extended step on a DARE scaled by 1e-8, 1 and "
+        "1e8 alike)",
     ("tol_feas=tol, max_iter=400)", "tol_feas=tol, max_iter=401)"):
         "the solver's iteration cap moved by one: the two differ only for a solve that "
         "converges at exactly its 401st iteration, and the answer is checked independently "

@@ -341,3 +341,30 @@ def test_sdp_dare_verbose_shows_the_solver_log(capfd):
     assert "Clarabel" not in capfd.readouterr().out
     certificates.sdp_dare(A, B, np.eye(2), np.eye(1), P_ref=P, verbose=True)
     assert "Clarabel" in capfd.readouterr().out
+
+
+def test_a_solver_that_stops_without_a_solution_gives_a_status_not_an_exception():
+    import cvxpy as cp
+
+    class Problem:
+        status = None
+
+        def solve(self, **kw):
+            raise cp.error.SolverError("Solver 'CLARABEL' failed.")
+
+    status, wall = certificates.solve_problem(Problem(), "CLARABEL")
+    assert status == "solver_error (CLARABEL stopped without a solution)" and wall >= 0
+
+
+def test_centered_sdp_adds_the_solver_time_of_every_step(equation, monkeypatch):
+    # with the step tolerance at zero the centering runs all its steps (or stops where the
+    # solver returns nothing); the time is the sum over the steps, not the last one's
+    from workbench import certificates
+
+    A, B, Q, R, S, P = equation
+    monkeypatch.setattr(certificates, "_solver_stats", lambda prob: (0.01, 3))
+    monkeypatch.setattr(certificates, "CENTERED_STEP_TOL", 0.0)
+    res = certificates.sdp_dare(A, B, Q, R, S, P_ref=P, formulation="centered")
+    steps = int(res.formulation.split("; ")[1].split(" step")[0])
+    assert steps >= 2
+    assert res.solve_time_s == pytest.approx(0.01 * steps) and res.iterations == 3 * steps

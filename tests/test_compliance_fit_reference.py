@@ -192,3 +192,14 @@ def test_eliminate_known_answers(E, e, rank, resid):
     if resid == 0:
         np.testing.assert_allclose(E @ y_p, e, atol=1e-15)
         assert np.linalg.norm(y_p) == pytest.approx(np.linalg.norm(np.linalg.pinv(E) @ e))
+
+
+def test_the_refusal_at_the_fixed_point_names_the_elimination_not_a_solver():
+    # no QP was run: the SolverError says the elimination found it infeasible
+    model, F, G = _problem()
+    fixed, _ = casadi_fit(model, F, G, continuous="hard")
+    con = [(np.array([[1.0, 0.0]]), np.array([[1.0], [0.0], [0.0]]), ">=",
+            [[fixed[0, 0] + 0.1]])]
+    with pytest.raises(wb.SolverError) as info:
+        casadi_fit(model, F, G, continuous="hard", linear_constraints=con)
+    assert (info.value.solver, info.value.status) == ("elimination", "infeasible")

@@ -105,3 +105,18 @@ def test_frontier_refuses_what_it_cannot_compute():
                           (dict(horizon_s=float("nan")), "horizon_s")):
         with pytest.raises(InputError, match=match):
             bias_disturbance_frontier(plant, [10.0], bias=[1.0, 1.0], **kwargs)
+
+
+def test_a_settling_time_the_solver_cannot_answer_is_recorded_not_dropped(monkeypatch):
+    # the solver returns nothing for every settling time: each keeps its row, with its status,
+    # NaN ratios and one NaN RMS per position, and no answer to check
+    from workbench import certificates
+
+    monkeypatch.setattr(certificates, "solve_problem",
+                        lambda prob, solver: ("solver_error", 0.125))
+    plant = wb.two_mass_plant()
+    f = bias_disturbance_frontier(plant, [20.0, 60.0], bias=[5.0, 3.0], n_functions=2,
+                                  time_constants=(0.1, 1.0), n_freq=300, horizon_s=100.0)
+    assert f.status == ["solver_error", "solver_error"] and f.solve_s == [0.125, 0.125]
+    assert np.isnan(f.ratio).all() and np.isnan(f.program_ratio).all()
+    assert np.shape(f.rms_m) == (2, 2) and np.isnan(np.asarray(f.rms_m, dtype=float)).all()

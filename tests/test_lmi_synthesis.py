@@ -232,13 +232,22 @@ def test_a_robust_lmi_without_solution_is_rejected_with_the_vertex_radii(monkeyp
     # the solver returns nothing: rejected, and the vertex radii (computed before) still there
     from workbench import certificates
 
-    monkeypatch.setattr(certificates, "solve_problem",
-                        lambda prob, *a, **k: ("solver_error", 0.0))
+    seen = {}
+
+    def no_solution(prob, solver, **opts):
+        seen.update(opts, solver=solver)
+        return "solver_error", 0.25
+
+    monkeypatch.setattr(certificates, "solve_problem", no_solution)
     verts = [0.5 * np.eye(3), np.diag([0.4, 0.6, 0.2])]
     cert = certify_robust_stability(verts, ts=1.0)
     assert not cert.certified
     assert cert.verdict == "rejected: the LMI returned no solution (solver_error)"
     assert cert.vertex_radii == pytest.approx([0.5, 0.6], rel=1e-15)
+    assert cert.solve_s == 0.25  # the time the solver took, reported with the rejection
+    # Clarabel with the tolerances asked for and 400 iterations (its default stops at 200)
+    assert seen == dict(solver="CLARABEL", tol_gap_abs=1e-9, tol_gap_rel=1e-9, tol_feas=1e-9,
+                        max_iter=400)
 
 
 def test_parameter_dependent_certificate_on_a_fast_sampled_loop(one_mass, one_mass_design):
@@ -264,6 +273,10 @@ def test_grid_agrees_with_close_loop_and_finds_instability(one_mass, one_mass_de
              .spectral_radius for fm in (0.7, 1.0, 1.3) for fk in (0.7, 1.0, 1.3)]
     assert g.n_points == 9
     assert g.max_radius == pytest.approx(max(radii), rel=1e-9)
+    worst = int(np.argmax(radii))  # the grid's worst point and its eigenvalue, reported
+    assert g.worst == pytest.approx({"m1": (0.7, 1.0, 1.3)[worst // 3],
+                                     "k1": (0.7, 1.0, 1.3)[worst % 3]}, rel=1e-12)
+    assert abs(g.worst_eigenvalue) == pytest.approx(max(radii), rel=1e-9)
     assert g.n_unstable == sum(r >= 1 for r in radii)
     assert g.n_unstable > 0 and not g.stable
     with pytest.raises(InputError, match="spread"):
@@ -781,3 +794,25 @@ def test_a_stored_controller_of_the_wrong_size_is_refused_with_its_sizes(one_mas
             verified_design(model, one_mass.C_pos, stored, G_bp=d.G_bp, W_r=d.W_r, W_b=d.W_b,
                             settings=d.settings)
         assert got in str(err.value)
+
+
+def test_the_grid_has_ten_points_a_side_by_default(one_mass, one_mass_design):
+    # (the study's 10⁴ points over m1, m2, k1, k2 of the paper's plant)
+    g = grid_stability(one_mass_design, one_mass, 0.1)
+    assert g.n_points == 10 ** len(g.vary) and list(g.vary) == ["m1", "k1"]
+
+
+def test_a_stored_design_is_verified_with_its_own_backward_path_filter(one_mass):
+    # G_bp = (z − 1)/(z − 0.9), not the paper's 0.99: the check rebuilds the problem with the
+    # design's filter; the paper's filter would give another loop and another H2 cost
+    from workbench.lmi_synthesis import verified_design
+
+    gbp = wb.paper_backward_path_filter(1, 1e-3, pole=0.9)
+    d = design_lmi(one_mass, E_u=1e-2, eps=1e-2, force_noise=1.0, G_bp=gbp)
+    model = wb.as_inertance_model(one_mass.inertance)
+    v = verified_design(model, one_mass.C_pos, d.controller, G_bp=d.G_bp, W_r=d.W_r,
+                        W_b=d.W_b, settings=d.settings)
+    assert v.h2 == pytest.approx(d.h2, rel=1e-9)
+    assert np.allclose(np.asarray(v.G_bp.A), 0.9, rtol=0, atol=1e-15)
+    paper = design_lmi(one_mass, E_u=1e-2, eps=1e-2, force_noise=1.0)
+    assert abs(paper.h2 - d.h2) > 1e-3 * d.h2  # the filter matters to the cost

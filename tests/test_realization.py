@@ -292,3 +292,33 @@ def test_run_controller_names_the_signal_that_is_wrong(paper, y_shape, r_shape, 
     impl = rz.implement(d, "delta", "float64")
     with pytest.raises(InputError, match=match):
         rz.run_controller(impl, np.zeros(y_shape), np.zeros(r_shape))
+
+
+def test_an_implementation_for_another_plant_is_refused_with_both_sizes(paper):
+    # the paper's 2 × 2 controller around a one-mass plant: the message gives the plant's
+    # forces and accelerometers and what the controller drives and reads
+    _, d = paper
+    impl = rz.implement(d, "delta", "float64")
+    one = wb.chain_plant([2.0], [3.0], [0.2], ts=1e-3)
+    with pytest.raises(InputError, match=r"^the plant has 1 force\(s\) and 1 accelerometer\(s\); "
+                                         r"the controller drives 2 and reads 2\.$"):
+        rz.simulate_implementation(one, impl, np.zeros((5, 2)), np.zeros((5, 2)))
+
+
+def test_run_controller_is_the_controller_s_state_space_response(paper):
+    # out[k] = C x(k + 1) with x(k + 1) = A x(k) + B [y_acc(k); r(k)] (the step of the
+    # generated C code), against the controller with G_bp as a state-space system, simulated
+    # by scipy; the delta form in float64 has other coordinates, the same input-output map
+    import scipy.signal
+
+    _, d = paper
+    rng = np.random.default_rng(4)
+    y, r = rng.standard_normal((400, 2)), rng.standard_normal((400, 2))
+    out = rz.run_controller(rz.implement(d, "delta", "float64"), y, r)
+    k = rz.implementation_system(d)
+    A, B, C = (np.asarray(M, dtype=float) for M in (k.A, k.B, k.C))
+    _, ref, _ = scipy.signal.dlsim((A, B, C, np.zeros((C.shape[0], B.shape[1])), 1.0),
+                                   np.vstack([np.hstack([y, r]), np.zeros((1, 4))]))
+    assert out.shape == (400, 2)
+    # measured 2.5e-14 of the largest force (round-off of two bases)
+    np.testing.assert_allclose(out, ref[1:], rtol=0, atol=1e-12 * np.abs(ref).max())

@@ -122,3 +122,36 @@ def test_a_drifting_clock_is_located_by_file_line(tmp_path):
     with pytest.raises(wb.InputError, match=rf"^{path}: the time column 't' should increase in "
                                             r"equal steps; at line 152 it is "):
         read_record(path)
+
+
+def test_a_quoted_column_name_after_a_space_keeps_its_delimiter():
+    # "t, u1, "y1, m/s²"": the space after the comma does not stop the quote from being one
+    from workbench import records
+
+    index, delim, names = records._header("r.csv", ['# a comment', 't, u1, "y1, m/s²", y2'])
+    assert (index, delim) == (1, ",") and names == ["t", "u1", "y1, m/s²", "y2"]
+
+
+@pytest.mark.parametrize("lines, col, expected", [
+    (["0,1", "1,2"], 0, 0.5),            # whole seconds: rounded to ±0.5
+    (["0.000021,1", "0.5,2"], 0, 5e-7),   # the most decimals printed
+    (["0,1"], 3, 0.0),                   # no such column in the lines: unknown
+    (["1e-3,1"], 0, 0.0),                # exponent notation: its own significant digits
+])
+def test_printed_resolution_of_the_time_column(lines, col, expected):
+    from workbench import records
+
+    assert records._printed_resolution(lines, ",", col) == pytest.approx(expected, rel=1e-12)
+
+
+def test_an_indented_comment_among_the_rows_is_skipped_when_locating_a_bad_value(tmp_path):
+    rows = _rows()
+    rows.insert(50, "   # an indented note in the data")
+    fields = rows[120].split(",")
+    fields[1] = "n/a"
+    rows[120] = ",".join(fields)
+    path = _write(tmp_path, "\n".join(["t,u1,u2,y1,y2"] + rows) + "\n")
+    # header line 1, rows from line 2: rows[120] is line 122 (the note is line 52)
+    with pytest.raises(wb.InputError, match=rf"^{path}: line 122, column 'u1': 'n/a' is not a "
+                                            rf"real number\.$"):
+        read_record(path)

@@ -129,3 +129,44 @@ def test_dare_reference_history_and_its_starting_point():
     assert hist[0] == pytest.approx(np.linalg.norm(res0) / np.linalg.norm(X0), rel=1e-6)
     assert hist[0] > 1e-7 > hist[-1]
     np.testing.assert_allclose(X, X_ref, rtol=0, atol=1e-13 * np.abs(X_ref).max())
+
+
+def test_a_failure_in_the_extended_steps_keeps_the_double_precision_solution(monkeypatch):
+    # the extended-precision steps are asked for (accuracy target 0) and fail on a singular
+    # R + BᵀXB: the Newton solution in double precision is returned, with its own residual
+    A, B, Q, R, S = _cross_weighted_dare()
+    plain = riccati.solve_dare(A, B, Q, R, S, refine=True)
+    monkeypatch.setattr(riccati, "EXTENDED_ACCURACY", 0.0)
+
+    def singular(*args):
+        raise np.linalg.LinAlgError("singular matrix")
+
+    monkeypatch.setattr(riccati, "_refine_extended", singular)
+    sol = riccati.solve_dare(A, B, Q, R, S, refine=True)
+    assert "extended" not in sol.method and sol.spectral_radius < 1
+    assert "extended" not in plain.method
+    np.testing.assert_array_equal(sol.X, plain.X)
+    assert sol.relative_residual == plain.relative_residual
+
+
+def test_a_slicot_warning_is_noted_in_the_method(monkeypatch):
+    # SG02AD warns (rather than fails) on an inaccurate solution: the warning is caught and
+    # said in the method's note, and the solution is refined afterwards either way
+    import warnings
+
+    import slycot
+
+    A, B, Q, R, S = _cross_weighted_dare()
+    X, note = riccati._slicot(A, B, Q, R, S)
+    assert note == "" and dare_residual(A, B, Q, R, S, X)[1] < 1e-10
+    real = slycot.sg02ad
+
+    def warns(*args):
+        warnings.warn("SG02AD: the computed solution may be inaccurate", UserWarning,
+                      stacklevel=2)
+        return real(*args)
+
+    monkeypatch.setattr(slycot, "sg02ad", warns)
+    X2, note = riccati._slicot(A, B, Q, R, S)
+    assert note == " (warned: inaccurate, refined below)"
+    np.testing.assert_array_equal(X2, X)

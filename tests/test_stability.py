@@ -267,3 +267,25 @@ def test_the_sdp_memory_estimate_is_that_of_the_dense_kkt_matrix(paper_design, m
                paper_design.problem.A.shape[0] + paper_design.problem.B.shape[1])
     assert seen == [(8.0 * 4 * (size * (size + 1) / 2) ** 2,
                      f"the SDPs of an order-{size} closed loop")]
+
+
+def test_an_unstable_nominal_still_reports_every_spectral_radius():
+    # the verdict is reached before the SDP, and the radii of the nominal and of each vertex
+    # are in the certificate all the same
+    V = np.diag([0.3, 0.2])
+    cert = certify_stability(np.diag([1.01, 0.5]), [V])
+    assert cert.sdp_status == "not run" and cert.n_vertices == 2
+    assert cert.spectral_radii == pytest.approx([1.01, 0.3], rel=1e-12)
+
+
+def test_certify_design_certifies_the_designs_own_riccati_solutions(paper_design):
+    # the control and estimator certificates are about the P and Y the design holds, not a
+    # DARE solved again: a design whose P is 0.1 % off is refused on the control equation
+    import dataclasses
+
+    cert = certify_design(paper_design, sdp=False, h2=False)
+    assert np.array_equal(cert.control.P, paper_design.P)
+    assert np.array_equal(cert.estimator.P, paper_design.Y)
+    wrong = dataclasses.replace(paper_design, P=1.001 * paper_design.P)
+    bad = certify_design(wrong, sdp=False, h2=False)
+    assert not bad.checks["control"] and bad.checks["estimator"] and not bad.certified

@@ -41,3 +41,26 @@ def test_feedback_rejects_the_force_disturbance_better_than_the_paper_design(sum
     for k, r in ds.items():
         if k.startswith("lmi"):
             assert max(r["disturbance_position_rms"]) < paper
+
+
+def test_robustness_certifies_the_issue_spread_even_after_a_larger_one():
+    """The study certifies from the largest grid-stable spread down until one is certified, and
+    the issue's spread as well when the grid finds it stable (a multi-model design is certified
+    at its own, larger spread first): both verdicts in the rows, each from its own run."""
+    import workbench as wb
+
+    sc = feedback_design.Scenario(spreads=(0.005, 0.01), grid_points={0.005: 2, 0.01: 2},
+                                  issue_spread=0.005, hull_samples=10)
+    plant = wb.two_mass_plant()
+    model, comp = feedback_design.identified_model(sc, plant)
+    rows = feedback_design.robustness(sc, plant, wb.design_lqg(model, comp))
+    assert [r["spread"] for r in rows] == [0.005, 0.01]
+    assert all(r["grid_stable"] and r["grid_points"] == 16 for r in rows)
+    assert all(r["certified"] and r["verdict"].startswith("certified") for r in rows)
+    assert rows[0]["margin"] > 0 and rows[1]["margin"] > 0
+    # without the rule only the larger spread would be tried
+    rows = feedback_design.robustness(
+        feedback_design.Scenario(spreads=(0.005, 0.01), grid_points={0.005: 2, 0.01: 2},
+                                 issue_spread=0.1, hull_samples=10), plant,
+        wb.design_lqg(model, comp))
+    assert "certified" in rows[1] and "certified" not in rows[0]

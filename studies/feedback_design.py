@@ -682,7 +682,9 @@ def _report(sc, s) -> str:
             cert = ("not run (the grid found an unstable plant)" if not row["grid_stable"]
                     else "certified" if row.get("certified") else
                     row.get("verdict", "not run (certificates from the largest stable spread "
-                                       "down, until one is certified)"))
+                                       "down, until one is certified, and at "
+                                       f"±{100 * sc.issue_spread:g} % when the grid is "
+                                       "stable there)"))
             rrows.append([r["label"], f"±{100 * row['spread']:g} %", str(row["grid_points"]),
                           "yes" if row["grid_stable"] else f"no ({row['grid_unstable']})",
                           f"{row['grid_max_radius']:.9f}", cert,
@@ -813,10 +815,15 @@ def _multi_model_text(ds: dict) -> str:
             + ("certified by construction" if r["multi_model_certified"] else
                f"not certified ({r['multi_model_verdict']})")
             + f"; its design-loop H2 cost went from {r['h2_start']:.4g} to {r['h2']:.4g}; "
-            "margins t per iteration (analysis) "
+            "the analysis margin t at the start of each iteration (the controller it starts "
+            "from; negative: not yet certified) "
             + ", ".join(f"{x['t_analysis']:.2e}" for x in h if "t_analysis" in x)
             + "; largest vertex radius after each iteration "
             + ", ".join(f"{x['max_vertex_radius']:.9f}" for x in h if "max_vertex_radius" in x)
+            + "".join(f"; the certificate of the final controller at ±{100 * x['spread']:g} % "
+                      f"(table): margin {x['margin']:.2e}"
+                      for x in r.get("robustness", [])
+                      if abs(x["spread"] - r["spread"]) < 1e-12 and "margin" in x)
             + ".")
     return (" Multi-model synthesis (`workbench.robust_synthesis`; a local method: the "
             "change of variables is not linear over an uncertain plant, so it alternates convex "

@@ -294,8 +294,8 @@ def _qr_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray:
                  "--decimate), or fewer block rows.")
     cols = n_samples - 2 * s + 1
     # [U_f; U_p; Y_p; Y_f] written into one array (one copy of the Hankel data; stacking
-    # separate blocks held two), factored in place by LAPACK's dgeqrf (scipy.linalg.qr copies
-    # its argument and returns a cols × rows R: three copies at its peak)
+    # separate blocks held two), factored in place (mode="r" copied it and returned a
+    # cols × rows R: three copies at its peak); the same LAPACK call, the same R to the bit
     k = (2 * m + 2 * p) * s
     H = np.empty((k, cols))
     row = 0
@@ -305,10 +305,7 @@ def _qr_factor(u: np.ndarray, y: np.ndarray, s: int) -> np.ndarray:
     # Projecting out the single ones row of the constant input = centering every Hankel row.
     H -= H.mean(axis=1, keepdims=True)
     H /= np.sqrt(cols)
-    qr, _, _, info = scipy.linalg.lapack.dgeqrf(H.T, overwrite_a=1)  # H.T: Fortran order
-    if info != 0:  # pragma: no cover - only for an illegal argument
-        raise np.linalg.LinAlgError(f"dgeqrf returned info = {info}")
-    return np.triu(qr[:k, :k])
+    return scipy.linalg.qr(H.T, mode="raw", overwrite_a=True, check_finite=False)[1]
 
 
 def hankel_singular_values(u, y_acc, *, block_rows: int = 20) -> np.ndarray:

@@ -368,3 +368,17 @@ def test_centered_sdp_adds_the_solver_time_of_every_step(equation, monkeypatch):
     steps = int(res.formulation.split("; ")[1].split(" step")[0])
     assert steps >= 2
     assert res.solve_time_s == pytest.approx(0.01 * steps) and res.iterations == 3 * steps
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(S=np.array([[0.0], [1j]])), "S should be real"),
+    (dict(Q=np.eye(3)), r"^Incompatible dimensions of Q; expected \(2, 2\) but found \(3, 3\)"),
+    (dict(A=np.array([[np.nan, 0.0], [0.0, 0.5]])), "^A contains NaN or Inf entries"),
+])
+def test_the_dare_sdp_refuses_data_the_certificate_refuses(bad, match):
+    # sdp_dare validates as certify_dare does: a complex S is not cut to its real part
+    args = dict(A=np.array([[0.9, 0.1], [0.0, 0.8]]), B=np.array([[0.0], [1.0]]), Q=np.eye(2),
+                R=np.eye(1), S=None)
+    args.update(bad)
+    with pytest.raises(wb.InputError, match=match):
+        certificates.sdp_dare(args["A"], args["B"], args["Q"], args["R"], args["S"])

@@ -333,9 +333,7 @@ def sdp_dare(A, B, Q, R, S=None, *, P_ref=None, formulation: str = "auto",
     -------
     SdpResult
     """
-    A, B, Q, R = (np.asarray(x, dtype=float) for x in (A, B, Q, R))
-    n, m = B.shape
-    S = np.zeros((n, m)) if S is None else np.asarray(S, dtype=float)
+    A, B, Q, R, S, n, m = as_dare_data(A, B, Q, R, S)  # real, finite, of matching sizes
     res = _sdp_plan(A, B, Q, R, S, P_ref, formulation, solver, tol, floor, max_iter, verbose)
     if res.status == "optimal" or formulation == "naive" or P_ref is None:
         return res

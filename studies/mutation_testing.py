@@ -227,10 +227,11 @@ EQUIVALENT_CHANGES = {
         "same check is applied to either (as for the [:3] mutant above)",
     ("if slack <= 0:  # unstable as stored: no perturbation is tolerated",
      "if slack < 0:  # unstable as stored: no perturbation is tolerated"):
-        "differs only for |λ| = 1.0 exactly; with a stored coefficient that moves the mode "
-        "(total > 0) the next branch gives slack / total = 0 as well, and a mode no stored "
-        "coefficient moves is a mode of the plant alone, which is asymptotically stable "
-        "(checked when a Plant is built)",
+        "differs only for a mode of modulus exactly 1.0: when a stored coefficient moves it "
+        "(total > 0) the next branch gives slack / total = 0 as well; the two differ only if "
+        "no coefficient moves it either (total = 0), as for a mode of the plant that the "
+        "controller neither sees nor drives, and a plant is asymptotically stable (checked "
+        "when it is built)",
     ("size = float(np.linalg.norm(delta)) / max(float(np.linalg.norm(X)), 1e-300)",
      "size = float(np.linalg.norm(delta)) * max(float(np.linalg.norm(X)), 1e-300)"):
         "the size of a Newton step is compared with the previous step's (‖X‖, the same to a "

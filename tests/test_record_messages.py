@@ -146,7 +146,8 @@ def test_printed_resolution_of_the_time_column(lines, col, expected):
 
 def test_an_indented_comment_among_the_rows_is_skipped_when_locating_a_bad_value(tmp_path):
     rows = _rows()
-    rows.insert(50, "   # an indented note in the data")
+    # (csv's skipinitialspace already drops the spaces before a first field, not a tab)
+    rows.insert(50, "\t # an indented note in the data")
     fields = rows[120].split(",")
     fields[1] = "n/a"
     rows[120] = ",".join(fields)

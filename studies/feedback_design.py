@@ -77,8 +77,8 @@ class Scenario:
     crosscheck_E_u: tuple = (1e-6, 1e-4, 1e-3, 1e-2, 1e-1)
     # robustness
     spreads: tuple = (0.01, 0.05, 0.09, 0.1)
-    # a multi-model design is also tried at its own spread (10 points a side there)
     grid_points: dict = field(default_factory=lambda: {0.01: 4, 0.05: 6, 0.09: 8, 0.1: 10})
+    own_spread_points: int = 10  # a multi-model design is also gridded at its own spread
     issue_spread: float = 0.1  # always certified when the grid finds it stable
     certify: bool = True
     certificate_time_limit_s: float = 400.0
@@ -247,7 +247,8 @@ def robustness(sc: Scenario, plant, design) -> list:
     spreads = sorted(set(sc.spreads) | ({design.spread} if isinstance(design, wb.RobustDesign)
                                         else set()))
     for spread in spreads:
-        grid = wb.grid_stability(design, plant, spread, points=sc.grid_points.get(spread, 10))
+        points = sc.grid_points.get(spread, sc.own_spread_points)
+        grid = wb.grid_stability(design, plant, spread, points=points)
         rows.append(dict(spread=spread, grid_stable=grid.stable, grid_points=grid.n_points,
                          grid_max_radius=grid.max_radius, grid_unstable=grid.n_unstable,
                          grid_worst=grid.worst,

@@ -53,7 +53,8 @@ def test_robustness_certifies_the_issue_spread_even_after_a_larger_one():
                                   issue_spread=0.005, hull_samples=10)
     plant = wb.two_mass_plant()
     model, comp = feedback_design.identified_model(sc, plant)
-    rows = feedback_design.robustness(sc, plant, wb.design_lqg(model, comp))
+    design = wb.design_lqg(model, comp)
+    rows = feedback_design.robustness(sc, plant, design)
     assert [r["spread"] for r in rows] == [0.005, 0.01]
     assert all(r["grid_stable"] and r["grid_points"] == 16 for r in rows)
     assert all(r["certified"] and r["verdict"].startswith("certified") for r in rows)
@@ -61,6 +62,5 @@ def test_robustness_certifies_the_issue_spread_even_after_a_larger_one():
     # without the rule only the larger spread would be tried
     rows = feedback_design.robustness(
         feedback_design.Scenario(spreads=(0.005, 0.01), grid_points={0.005: 2, 0.01: 2},
-                                 issue_spread=0.1, hull_samples=10), plant,
-        wb.design_lqg(model, comp))
+                                 issue_spread=0.1, hull_samples=10), plant, design)
     assert "certified" in rows[1] and "certified" not in rows[0]

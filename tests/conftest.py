@@ -1,8 +1,10 @@
 """Shared fixtures: the default plant and one noise-free identification, computed once."""
 
+import dataclasses
 import functools
 import json
 import os
+import time
 from pathlib import Path
 
 import matplotlib
@@ -12,6 +14,7 @@ import pytest
 matplotlib.use("Agg")
 
 import workbench as wb  # noqa: E402
+from workbench._results import Result  # noqa: E402
 
 _APPROX = pytest.approx
 
@@ -36,6 +39,32 @@ def _approx_with_teeth(expected, rel=None, abs=None, nan_ok=False):  # noqa: A00
 
 
 pytest.approx = _approx_with_teeth
+
+#: Every result the suite builds is checked for its durations (below): none can be negative or
+#: longer than this process has run. Fields ending in ``_s`` that are not durations of work:
+NOT_DURATIONS = frozenset({"time_constant_s", "steady_window_s", "settle_s"})
+_PROCESS_START = time.perf_counter()  # conftest is imported before any test runs
+_unchecked_post_init = Result.__post_init__
+
+
+def _durations_checked(self):
+    """Result.__post_init__, then every duration field (a solve, wall or elapsed time, in s)
+    is checked: NaN (not run) or 0 <= t <= the time since this test process started. A wrong
+    clock expression (``perf_counter() + start``, a sign, a dropped subtraction) gives a value
+    of the machine's uptime or a negative one, which no test asserting on the result would see."""
+    _unchecked_post_init(self)
+    limit = time.perf_counter() - _PROCESS_START + 1e-3
+    for f in dataclasses.fields(self):
+        if not f.name.endswith("_s") or f.name in NOT_DURATIONS:
+            continue
+        values = getattr(self, f.name)
+        for t in values if isinstance(values, list) else [values]:
+            if not (np.isnan(t) or 0.0 <= t <= limit):
+                raise AssertionError(f"{type(self).__name__}.{f.name} = {t!r} s is not a "
+                                     f"duration of this process (0 to {limit:.3g} s)")
+
+
+Result.__post_init__ = _durations_checked
 
 #: The identification record of the paper study (studies/paper_two_mass.py, Scenario defaults).
 ID_DURATION_S = 20.0

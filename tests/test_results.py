@@ -100,3 +100,97 @@ def test_refine_pem_reports_the_refined_fit():
     assert np.all(refined.residual_rms <= start.residual_rms * (1 + 1e-9))
     np.testing.assert_allclose(refined.settings["pem"]["fit_percent_before"], start.fit_percent)
     assert refined.elapsed_s > start.elapsed_s
+
+
+# -- declared field types (workbench._results.check_fields) ------------------------------------
+
+def _result_classes():
+    import dataclasses
+    import importlib
+    import pkgutil
+
+    from workbench._results import Result
+    out = []
+    for info in pkgutil.iter_modules(wb.__path__):
+        mod = importlib.import_module(f"workbench.{info.name}")
+        out += [v for v in vars(mod).values() if isinstance(v, type) and issubclass(v, Result)
+                and dataclasses.is_dataclass(v) and v.__module__ == mod.__name__]
+    return out
+
+
+@pytest.mark.parametrize("cls", _result_classes(), ids=lambda c: c.__name__)
+def test_every_declared_field_type_is_one_the_check_resolves(cls):
+    """A name the check cannot resolve is skipped silently, so none may be left: every field's
+    declared type is a scalar kind, an array, a StateSpace or a class of the package."""
+    import sys
+
+    from workbench._results import _SCALARS, _declared
+    module = sys.modules[cls.__module__]
+    for name, (kinds, _optional) in _declared(cls).items():
+        for kind in kinds:
+            assert (kind in _SCALARS or kind == "control.StateSpace"
+                    or isinstance(getattr(module, kind, None), type)), (cls.__name__, name, kind)
+
+
+def test_a_field_of_the_wrong_type_is_refused_where_the_result_is_built(model):
+    fields = dict(A=model.A, B=model.B, C_acc=model.C_acc, D_acc=model.D_acc, v=model.v,
+                  x0=model.x0, ts=model.ts, singular_values=model.singular_values)
+    # numpy scalars and ints are numbers of their kind
+    ok = wb.InertanceModel(**{**fields, "ts": np.float32(0.01), "elapsed_s": np.int64(0)})
+    assert ok.ts == np.float32(0.01)
+    for field, value, declared in [("ts", None, "float"), ("ts", True, "float"),
+                                   ("A", model.A.tolist(), "np.ndarray"),
+                                   ("elapsed_s", "0.1", "float")]:
+        with pytest.raises(TypeError, match=rf"InertanceModel\.{field} should be {declared}; "
+                                            rf"got {type(value).__name__}"):
+            wb.InertanceModel(**{**fields, field: value})
+
+
+def test_an_optional_field_takes_none_and_a_package_class_is_checked(paper_design):
+    from workbench.robust import GridCheck
+    grid = GridCheck(True, 1, 0.5, {"m1": 1.0}, 0.5 + 0j, 0, 0.1, ["m1"], 0.0)
+    assert grid.stable
+    with pytest.raises(TypeError, match=r"GridCheck\.worst should be dict; got NoneType"):
+        GridCheck(True, 1, 0.5, None, 0.5 + 0j, 0, 0.1, ["m1"], 0.0)
+    assert replace(paper_design, W_r=None).W_r is None  # declared StateSpace | None
+    with pytest.raises(TypeError, match=r"LQGDesign\.problem should be StandardProblem; "
+                                        r"got RiccatiSolution"):
+        replace(paper_design, problem=paper_design.control_riccati)
+
+
+# -- the exception classes' messages -----------------------------------------------------------
+
+@pytest.mark.parametrize("build, what", [
+    (lambda: wb.InputError(None), "a message"),
+    (lambda: wb.NumericalError("   "), "a message"),
+    (lambda: wb.FileFormatError(3), "a message"),
+    (lambda: wb.AssumptionError(None, "M should be symmetric."), "the name of the assumption"),
+    (lambda: wb.AssumptionError("M symmetric", ""), "a message"),
+    (lambda: wb.SolverError(None, "infeasible", "no solution."), "the solver's name"),
+    (lambda: wb.SolverError("clarabel", None, "no solution."), "the solver's status"),
+])
+def test_an_error_without_its_text_is_a_bug_caught_where_it_is_built(build, what):
+    with pytest.raises(TypeError, match=f"a workbench error needs {what} as a non-empty"):
+        build()
+
+
+def test_an_error_keeps_its_message_and_attributes():
+    err = wb.SolverError("clarabel", "infeasible", "the LMIs have no solution.")
+    assert (str(err), err.solver, err.status) == ("the LMIs have no solution.", "clarabel",
+                                                  "infeasible")
+    assert str(wb.AssumptionError("M > 0", "M should be positive definite.")) == \
+        "M should be positive definite."
+    assert wb.InputError("bad ts", "extra").args == ("bad ts", "extra")
+
+
+def test_the_suites_duration_check_sees_a_wrong_clock(model):
+    """conftest checks every duration field of every result the suite builds (0 to the
+    process's own run time): a clock expression gone wrong cannot pass unseen."""
+    fields = dict(A=model.A, B=model.B, C_acc=model.C_acc, D_acc=model.D_acc, v=model.v,
+                  x0=model.x0, ts=model.ts, singular_values=model.singular_values)
+    import time
+    for bad in (-1e-3, time.perf_counter() + 1.0):
+        with pytest.raises(AssertionError, match=r"InertanceModel\.elapsed_s = .* is not a "
+                                                 r"duration of this process"):
+            wb.InertanceModel(**fields, elapsed_s=bad)
+    assert np.isnan(wb.InertanceModel(**fields, elapsed_s=float("nan")).elapsed_s)

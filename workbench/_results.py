@@ -19,11 +19,12 @@ of an array is ambiguous").
 from __future__ import annotations
 
 import dataclasses
+import numbers
 import sys
 
 import numpy as np
 
-__all__ = ["Result", "values_equal"]
+__all__ = ["Result", "check_fields", "values_equal"]
 
 
 def values_equal(a, b) -> bool:
@@ -63,10 +64,68 @@ def values_equal(a, b) -> bool:
     result = a == b
     return bool(result) if isinstance(result, (bool, np.bool_)) else False
 
+_SCALARS = {
+    "float": (numbers.Real,), "int": (numbers.Integral,), "complex": (numbers.Complex,),
+    "bool": (bool, np.bool_), "str": (str,), "dict": (dict,), "list": (list,),
+    "tuple": (tuple,), "np.ndarray": (np.ndarray,), "object": (object,),
+}
+_NOT_BOOL = ("float", "int", "complex")  # True is an int to Python, never a number here
+_FIELD_TYPES: dict[type, dict[str, tuple[tuple[str, ...], bool]]] = {}
+
+
+def _declared(cls) -> dict[str, tuple[tuple[str, ...], bool]]:
+    """Each field's declared type names (generic arguments dropped) and whether None is allowed,
+    read once per class from its annotations (strings under ``from __future__ import
+    annotations``)."""
+    if cls not in _FIELD_TYPES:
+        table = {}
+        for f in dataclasses.fields(cls):
+            names = [part.strip().split("[", 1)[0] for part in str(f.type).split("|")]
+            table[f.name] = (tuple(n for n in names if n != "None"), "None" in names)
+        _FIELD_TYPES[cls] = table
+    return _FIELD_TYPES[cls]
+
+
+def _matches(value, name: str, module) -> bool:
+    if name in _SCALARS:
+        if name in _NOT_BOOL and isinstance(value, (bool, np.bool_)):
+            return False
+        return isinstance(value, _SCALARS[name])
+    if name == "control.StateSpace":
+        control = sys.modules.get("control")
+        return control is not None and isinstance(value, control.StateSpace)
+    kind = getattr(module, name, None)  # another result class of the package
+    return not isinstance(kind, type) or isinstance(value, kind)  # unresolvable: not checked
+
+
+def check_fields(result) -> None:
+    """Raise TypeError when a field of ``result`` does not hold its declared type.
+
+    A result promises its reader the types its class declares (a float, not ``None``; an
+    array, not a list): a mismatch is a bug of the workbench, caught where the result is built
+    instead of in the caller's arithmetic.  Numbers are checked by kind (any real for
+    ``float``, numpy scalars included; never a bool), classes by ``isinstance``; a name that does
+    not resolve at run time is not checked.
+    """
+    cls = type(result)
+    module = sys.modules.get(cls.__module__)
+    for name, (kinds, optional) in _declared(cls).items():
+        value = getattr(result, name)
+        if value is None and optional:
+            continue
+        if not kinds or any(_matches(value, kind, module) for kind in kinds):
+            continue
+        declared = " | ".join(kinds + (("None",) if optional else ()))
+        raise TypeError(f"{cls.__name__}.{name} should be {declared}; got "
+                        f"{type(value).__name__} {value!r:.80}")
+
+
 class Result:
-    """Mixin of the frozen result dataclasses: read-only arrays, equality by value."""
+    """Mixin of the frozen result dataclasses: read-only arrays, equality by value, fields
+    checked against their declared types (:func:`check_fields`)."""
 
     def __post_init__(self):
+        check_fields(self)
         for f in dataclasses.fields(self):  # type: ignore[arg-type]  # subclasses are dataclasses
             value = getattr(self, f.name)
             if isinstance(value, np.ndarray):

@@ -29,8 +29,23 @@ __all__ = ["WorkbenchError", "WorkbenchWarning", "InputError", "AssumptionError"
            "NumericalError", "SolverError", "ResourceError", "FileFormatError", "TimeLimitError"]
 
 
+def _require_text(value, what: str) -> str:
+    """``value`` if it is a non-empty string; a TypeError naming ``what`` otherwise."""
+    if not isinstance(value, str) or not value.strip():
+        raise TypeError(f"a workbench error needs {what} as a non-empty string; got {value!r}")
+    return value
+
+
 class WorkbenchError(Exception):
-    """Base class of every error the workbench raises on purpose."""
+    """Base class of every error the workbench raises on purpose.
+
+    Its first argument is the message, a non-empty string (the contract above: it names what
+    was wrong and what was expected); an error built without one is a bug of the workbench and
+    raises TypeError where it is built, instead of reaching the caller with nothing to read.
+    """
+
+    def __init__(self, message: str, *args):
+        super().__init__(_require_text(message, "a message"), *args)
 
 
 class InputError(WorkbenchError, ValueError):
@@ -48,7 +63,7 @@ class AssumptionError(InputError):
 
     def __init__(self, assumption: str, message: str):
         super().__init__(message)
-        self.assumption = assumption
+        self.assumption = _require_text(assumption, "the name of the assumption")
 
 
 class NumericalError(WorkbenchError, np.linalg.LinAlgError):
@@ -68,8 +83,8 @@ class SolverError(WorkbenchError):
 
     def __init__(self, solver: str, status: str, message: str):
         super().__init__(message)
-        self.solver = solver
-        self.status = status
+        self.solver = _require_text(solver, "the solver's name")
+        self.status = _require_text(status, "the solver's status")
 
 
 class ResourceError(InputError):

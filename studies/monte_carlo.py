@@ -31,6 +31,7 @@ os.environ.setdefault("MKL_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
+from collections import Counter  # noqa: E402
 from dataclasses import asdict, dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -45,8 +46,6 @@ from workbench.reporting import (  # noqa: E402
     fmt,
     markdown_table,
     save_figure,
-    write_html_report,
-    write_text,
 )
 
 try:
@@ -147,11 +146,21 @@ def run_all(sc: Scenario, *, scheduler: str | None = None, workers: int = 2) -> 
     return sorted(results, key=lambda r: r["index"])
 
 
+def refused(r) -> bool:
+    """The workbench declined to design (an AssumptionError: for these runs, a compliance it
+    cannot trust): an answer of the method, not a failure of the run."""
+    return bool(r["error"]) and r["error"].startswith("AssumptionError")
+
+
 def _stats(results):
     ok = [r for r in results if not r["error"]]
-    out = {"runs": len(results), "failed": len(results) - len(ok),
+    n_refused = sum(refused(r) for r in results)
+    out = {"runs": len(results), "refused": n_refused,
+           "failed": len(results) - len(ok) - n_refused,
            "stable_share": float(np.mean([r["stable"] for r in results])),
-           "certified_share": float(np.mean([r["certified"] for r in results]))}
+           "certified_share": float(np.mean([r["certified"] for r in results])),
+           "stable_share_designed": (float(np.mean([r["stable"] for r in ok])) if ok
+                                     else float("nan"))}
     for key in ("pole_error_rad_s", "compliance_error", "bias_error"):
         v = np.array([r[key] for r in ok if key in r])
         out[key] = {q: float(np.quantile(v, x)) for q, x in (("median", 0.5), ("p90", 0.9),
@@ -204,10 +213,23 @@ def _figure(out, results):
 
 def _report(sc, s) -> str:
     st, rows = s["stats"], s["by_condition"]
+    worst = [r for r in s["results"] if refused(r)]
+    refusal_note = ""
+    if worst:
+        cells = Counter((f"{100 * r['noise']:g} %", fmt(r["duration_s"])) for r in worst)
+        where = ", ".join(f"{n} with {noise} noise and {dur} s" for (noise, dur), n
+                          in sorted(cells.items()))
+        errs = [r["compliance_error"] for r in worst if "compliance_error" in r]
+        refusal_note = (f": {where}; their compliance errors over 10 000 samples "
+                        f"{fmt(min(errs))} to {fmt(max(errs))}, against a median of "
+                        f"{fmt(st['compliance_error'].get('median', np.nan))} over the "
+                        "designed runs"
+                        if errs else f": {where}")
     table = [[f"{100 * r['noise']:g} %", fmt(r["duration_s"]), r["runs"],
               fmt(r["pole_error_rad_s"].get("median", np.nan)),
               fmt(r["compliance_error"].get("median", np.nan)),
-              f"{100 * r['stable_share']:.1f} %", f"{100 * r['certified_share']:.1f} %",
+              r["refused"], f"{100 * r['stable_share_designed']:.1f} %",
+              f"{100 * r['certified_share']:.1f} %",
               fmt(100 * r["worse_tracking"].get("median", np.nan)) + " %",
               f"{100 * r['tracking_within_3pct_share']:.1f} %"] for r in rows]
     return "\n".join([
@@ -217,13 +239,18 @@ def _report(sc, s) -> str:
         f"{list(sc.durations_s)} s, held 100 samples; every number is in `summary.json`. "
         f"Wall time {fmt(s['wall_time_s'])} s on {s['workers']} worker(s) "
         f"({'scheduler ' + s['scheduler'] if s['scheduler'] else 'local Dask cluster'}).", "",
-        f"- stable closed loops: {100 * st['stable_share']:.1f} % of the runs; certified by the "
-        f"Lyapunov LMI of the run's loop: {100 * st['certified_share']:.1f} %; failed runs: "
-        f"{st['failed']}.",
+        f"- refused: {st['refused']} run(s), where the workbench declined to design because "
+        f"it cannot trust the identified compliance (`AssumptionError`{refusal_note}); failed "
+        f"(any other error): {st['failed']}.",
+        f"- stable closed loops: {100 * st['stable_share_designed']:.1f} % of the "
+        f"{st['runs'] - st['refused'] - st['failed']} designed loops "
+        f"({100 * st['stable_share']:.1f} % of all runs); certified by the Lyapunov LMI of the "
+        f"run's loop: {100 * st['certified_share']:.1f} % of all runs.",
         f"- tracking within 3 % on both masses: {100 * st['tracking_within_3pct_share']:.1f} %; "
         f"median worse error {fmt(100 * st['worse_tracking'].get('median', np.nan))} %.", "",
         markdown_table(["noise", "record (s)", "runs", "median pole error (rad/s)",
-                        "median compliance error", "stable", "certified",
+                        "median compliance error", "refused", "stable (designed)",
+                        "certified (all)",
                         "median worse tracking", "tracking ≤ 3 %"], table), "",
         "![distributions](fig_distributions.png)", "",
         "*Distributions of the identification's pole error (left, log scale) and of the worse "
@@ -241,16 +268,18 @@ def _report(sc, s) -> str:
 
 
 def redraw(out) -> None:
-    """Redraw the figure and the report from an existing ``summary.json`` (no new runs)."""
+    """Redraw the figure and the report from an existing ``summary.json`` (no new runs; its
+    statistics are computed again from the runs, so a change in how they are counted reaches
+    the summary too)."""
     import json
 
     out = Path(out)
     s = json.loads((out / "summary.json").read_text())
     sc = Scenario(**{k: tuple(v) if isinstance(v, list) else v
                      for k, v in s["scenario"].items()})
+    s["stats"], s["by_condition"] = _stats(s["results"]), _by_condition(sc, s["results"])
     _figure(out, s["results"])
-    write_text(out / "report.md", _report(sc, s))
-    write_html_report(out / "report.md")
+    write_outputs(out, s, _report(sc, s))
 
 
 def main(argv=None) -> int:

@@ -40,3 +40,22 @@ def test_runs_are_seeded_per_run_not_per_worker():
     b = mc.one_run(2, sc.seed, mc.asdict(sc))
     a.pop("time_s"), b.pop("time_s")
     assert a == b
+
+
+def test_a_refusal_is_counted_apart_from_a_failure():
+    """A run the workbench declines to design (AssumptionError) is a refusal, not a failure,
+    and stability is also given over the runs that produced a loop."""
+    base = {"noise": 0.05, "duration_s": 100.0, "pole_error_rad_s": 1e-3, "bias_error": 1e-3,
+            "compliance_error": 0.01}
+    results = [
+        {**base, "error": None, "stable": True, "certified": True, "steady_rms_relative": [0.01]},
+        {**base, "error": None, "stable": False, "certified": False},
+        {**base, "error": "AssumptionError: the compliance cannot be trusted: ...",
+         "stable": False, "certified": False},
+        {**base, "error": "NumericalError: no stabilizing solution", "stable": False,
+         "certified": False},
+    ]
+    st = mc._stats(results)
+    assert (st["runs"], st["refused"], st["failed"]) == (4, 1, 1)
+    assert st["stable_share"] == 0.25 and st["stable_share_designed"] == 0.5
+    assert st["certified_share"] == 0.25 and st["tracking_within_3pct_share"] == 1.0

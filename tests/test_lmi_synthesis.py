@@ -428,6 +428,14 @@ def test_default_cost_scale_is_the_lqg_optimum_with_its_direct_term():
     h_lqg = float(np.sqrt(h_loop**2 + np.sum(D11**2)))
     assert r["cost_scale"] == pytest.approx(h_lqg, rel=1e-9)
     assert abs(r["h2_bound"] / h_lqg - 1) < H2_AGREEMENT
+    # the numpy check of the returned controller counts D11 too: its H2 against scipy's
+    # Lyapunov solver on the rebuilt loop plus ‖D11‖²_F (measured: equal to 2e-15; without
+    # the direct term it would be 0.18 lower here)
+    Acl, Bcl, Ccl = _loop(A, B1, B2, C1, C2, D12, D21, r["A_c"], r["B_c"], r["C_c"])
+    W = scipy.linalg.solve_discrete_lyapunov(Acl, Bcl @ Bcl.T)
+    h_ref = float(np.sqrt(np.trace(Ccl @ W @ Ccl.T) + np.sum(D11**2)))
+    checked = r["conditioning"]["reconstructions"][r["reconstruction"]]["h2"]
+    assert checked == pytest.approx(h_ref, rel=1e-10)
 
 
 def test_robust_certificate_margin_does_not_depend_on_the_dimension():

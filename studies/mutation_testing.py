@@ -239,6 +239,12 @@ EQUIVALENT_CHANGES = {
         "whether one more step smaller than X's round-off is taken; the result is checked by "
         "its residual either way (measured: 1 extended step on a DARE scaled by 1e-8, 1 and "
         "1e8 alike)",
+    ("if np.min(np.abs(lam - 1)) < 1e-14:", "if np.min(np.abs(lam - 1)) <= 1e-14:"):
+        "differs only when an eigenvalue's distance from 1 is 1e-14 to the last bit: for a "
+        "real eigenvalue near 1, λ − 1 is exact and a multiple of 2⁻⁵³, which 1e-14 is not, so "
+        "the two never differ there; a complex pair would have to land on that one double, "
+        "where the threshold (a guard against inverting A − I, not a property of the model) "
+        "has no meaning at that resolution",
     ("tol_feas=tol, max_iter=400)", "tol_feas=tol, max_iter=401)"):
         "the solver's iteration cap moved by one: the two differ only for a solve that "
         "converges at exactly its 401st iteration, and the answer is checked independently "

@@ -128,3 +128,20 @@ def test_every_casadi_option_reaches_the_fit(monkeypatch, model):
     for key, value in options.items():
         assert np.array_equal(seen[key], value) if key == "weights" else seen[key] == value
     assert comp.settings["continuous"] == "weighted" and comp.settings["exact_markov"] == 1
+
+
+@pytest.mark.parametrize("stats, status", [({"return_status": "odd"}, "odd"),
+                                           ({"success": False}, "unknown")])
+def test_a_qp_the_solver_does_not_report_solved_is_refused(monkeypatch, model, stats, status):
+    """Only a solver that says success is believed: no "success" entry (a plugin that does not
+    report it) is a failure too, with the solver's return status or "unknown"."""
+    import casadi
+
+    monkeypatch.setattr(casadi.Opti, "stats", lambda self: dict(stats))
+    N = np.linalg.solve(np.eye(model.A.shape[0]) - model.A, model.B)[:, :1]
+    with pytest.raises(wb.SolverError, match=f"did not solve the compliance fit \\(return "
+                                             f"status '{status}'\\)") as info:
+        wb.compliance_from_inertance(model, method="casadi", continuous=None,
+                                     linear_constraints=[(np.array([[1.0, 0.0]]), N, ">=",
+                                                          [[-1e9]])])
+    assert info.value.status == status

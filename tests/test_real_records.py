@@ -288,3 +288,17 @@ def test_a_line_of_exactly_max_line_characters_is_read_and_one_more_is_refused(t
     long.write_text("t,u,y\n#" + "x" * MAX_LINE + newline, encoding="utf-8")
     with pytest.raises(FileFormatError, match=f"line 2 is longer than {MAX_LINE}"):
         _scan_text(long)
+
+
+def test_an_npz_record_of_one_force_and_one_accelerometer_may_hold_1d_arrays(tmp_path):
+    """u and y_acc of shape (N,) are one channel each, read as (N, 1), with the file's ts;
+    integer samples are read as floats."""
+    rng = np.random.default_rng(4)
+    u, y = rng.integers(-5, 5, 400), rng.standard_normal(400)
+    path = tmp_path / "one.npz"
+    np.savez(path, u=u, y_acc=y, ts=np.array(0.01))
+    record = wb.records.read_record(path)
+    assert record.u.shape == (400, 1) and record.y_acc.shape == (400, 1)
+    assert record.u.dtype == np.float64 and np.array_equal(record.u[:, 0], u)
+    assert np.array_equal(record.y_acc[:, 0], y) and record.ts == 0.01
+    assert record.columns["u"] == ["u[:, 0]"] and record.columns["y_acc"] == ["y_acc[:, 0]"]

@@ -245,6 +245,17 @@ EQUIVALENT_CHANGES = {
         "the two never differ there; a complex pair would have to land on that one double, "
         "where the threshold (a guard against inverting A − I, not a property of the model) "
         "has no meaning at that resolution",
+    ("ok = bool(margin > 0 and min_eig > 0)", "ok = bool(margin >= 0 and min_eig > 0)"):
+        "differs only for a solver margin of exactly 0.0 (a double the interior-point method "
+        "does not land on: its t is a ratio of iterates); the verdict also needs the "
+        "independent numpy check min_eig > 0 on the returned P_i and G, which shows the "
+        "vertex LMIs strictly satisfied by itself",
+    ('comment = "\\n".join(" * " + line for line in provenance.splitlines()) if provenance '
+     'else ""',
+     'comment = "\\n".join(" * " + line for line in provenance.splitlines()) if (provenance) '
+     'or True else ""'):
+        "provenance is a str (default \"\"): for the empty string the join over its lines is "
+        "the empty string too, so the guard only skips the work",
     ("tol_feas=tol, max_iter=400)", "tol_feas=tol, max_iter=401)"):
         "the solver's iteration cap moved by one: the two differ only for a solve that "
         "converges at exactly its 401st iteration, and the answer is checked independently "

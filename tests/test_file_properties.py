@@ -197,6 +197,29 @@ def test_a_design_with_its_own_eps_and_force_noise_round_trips(tmp_path):
         np.testing.assert_array_equal(getattr(back.controller, k), getattr(design.controller, k))
 
 
+def test_a_stored_filter_the_library_refuses_is_named_with_its_error_cut_at_100(
+        tmp_path, monkeypatch):
+    """The library's reason is quoted, on one line and at most 100 characters of it (a
+    constructor's message can run to pages)."""
+    plant = wb.chain_plant([1.0, 2.0], [3.0, 1.0], [0.3, 0.2], ts=0.01)
+    model = wb.as_inertance_model(plant.inertance)
+    comp = wb.compliance.ComplianceModel(A=model.A, B=model.B, C_pos=plant.C_pos, ts=plant.ts,
+                                         method="plant", horizon=0, fit_residual=0.0)
+    path = files.save_design(tmp_path / "d.npz", wb.design_lqg(model, comp, compliance_tol=None),
+                             model, comp)
+    reason = "first line\n" + "x" * 120 + " end"
+
+    def refuse(arrays, prefix, ts):
+        raise ValueError(reason)
+
+    monkeypatch.setattr(files, "_ss_from", refuse)
+    quoted = " ".join(reason.split())[:100]
+    assert len(quoted) == 100
+    with pytest.raises(wb.FileFormatError, match=rf"the stored G_bp is not a state-space "
+                                                 rf"system \({quoted}\)\.$"):
+        files.load_design(path)
+
+
 def test_a_model_file_whose_compliance_has_no_fit_residual_reads_as_nan(tmp_path, small_files):
     # fit_residual is null for a compliance that fits nothing (JSON has no NaN): it reads as NaN.
     import json

@@ -484,6 +484,19 @@ def test_an_unreachable_hinf_bound_is_a_solver_error_that_says_so(one_mass, one_
     assert "infeasible together" in str(err.value)
 
 
+def test_the_hinf_norm_is_never_below_its_frequency_grid_dc_included(monkeypatch):
+    """AB13DD's answer is floored by σ_max on a grid that starts at DC: with the library's
+    value replaced by 0, a low-pass 1/(z − 0.5) has its peak, 2 exactly, at z = 1 (the grid's
+    next point, 1e-4 rad/s, gives 2(1 − 1e-8))."""
+    import control
+
+    from workbench.lmi_synthesis import _hinf_norm
+    A, B, C, D = np.array([[0.5]]), np.ones((1, 1)), np.ones((1, 1)), np.zeros((1, 1))
+    assert _hinf_norm(A, B, C, D, 1.0) == pytest.approx(2.0, rel=1e-12)
+    monkeypatch.setattr(control, "norm", lambda *a, **k: 0.0)
+    assert _hinf_norm(A, B, C, D, 1.0) == pytest.approx(2.0, rel=1e-12)
+
+
 def test_a_stored_lmi_controller_with_a_feedthrough_is_refused(one_mass, tmp_path):
     """An LMI design's controller is strictly proper: a file whose D_c is not zero (hash
     recomputed, so only the content check can see it) is refused with that reason."""

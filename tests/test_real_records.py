@@ -272,6 +272,28 @@ def test_a_time_column_rounded_when_printed_is_read(tmp_path, header, scale, fmt
         wb.records.read_record(path)
 
 
+@pytest.mark.parametrize("header, scale", [("t", 1.0), ("t_ms", 1e3)])
+def test_jitter_the_printed_precision_shows_is_refused_in_either_unit(tmp_path, header, scale):
+    """1 kHz printed to 1 µs (6 decimals in s, 3 in ms): the tolerance is 1 % of a step, since
+    the printing is finer; a sample 30 µs (3 %) off is jitter, whatever the column's unit."""
+    ts = 1e-3
+    t = np.arange(2000) * ts
+    t[700] += 30e-6
+    digits = 6 if scale == 1.0 else 3
+    rows = [f"{header},u1,y1"] + [f"{tk * scale:.{digits}f},{k % 7 - 3}.0,{k % 5 - 2}.0"
+                                  for k, tk in enumerate(t)]
+    path = tmp_path / "r.csv"
+    path.write_text("\n".join(rows) + "\n")
+    with pytest.raises(wb.InputError, match=r"from line 701 to 702 it steps 0\.00103 s .*"
+                                            r"tolerance 2e-05 s"):
+        wb.records.read_record(path)
+    t[700] -= 25e-6  # 5 µs off: within 1 % of a step
+    rows = [f"{header},u1,y1"] + [f"{tk * scale:.{digits}f},{k % 7 - 3}.0,{k % 5 - 2}.0"
+                                  for k, tk in enumerate(t)]
+    path.write_text("\n".join(rows) + "\n")
+    assert wb.records.read_record(path).ts == pytest.approx(ts, rel=1e-9)
+
+
 @pytest.mark.parametrize("newline", ["\n", ""])
 def test_a_line_of_exactly_max_line_characters_is_read_and_one_more_is_refused(tmp_path,
                                                                                 newline):
@@ -302,3 +324,13 @@ def test_an_npz_record_of_one_force_and_one_accelerometer_may_hold_1d_arrays(tmp
     assert record.u.dtype == np.float64 and np.array_equal(record.u[:, 0], u)
     assert np.array_equal(record.y_acc[:, 0], y) and record.ts == 0.01
     assert record.columns["u"] == ["u[:, 0]"] and record.columns["y_acc"] == ["y_acc[:, 0]"]
+
+
+def test_a_bad_value_is_quoted_as_the_file_holds_it_line_endings_included(tmp_path):
+    """A quoted field with a line break inside, in a CRLF file: the message shows the field's
+    own characters (\\r\\n), not a translation of them."""
+    path = tmp_path / "crlf.csv"
+    path.write_bytes(b't,u1,y1\r\n0.0,1.0,2.0\r\n0.01,"1\r\n2",3.0\r\n0.02,1.0,2.0\r\n')
+    with pytest.raises(wb.InputError, match=r"line 3, column 'u1': '1\\r\\n2' is not a real "
+                                            r"number\.$"):
+        wb.records.read_record(path)

@@ -245,6 +245,9 @@ EQUIVALENT_CHANGES = {
         "the two never differ there; a complex pair would have to land on that one double, "
         "where the threshold (a guard against inverting A − I, not a property of the model) "
         "has no meaning at that resolution",
+    ("Md = (Md + Md.T) / 2", "Md = (Md + Md.T) * 2"):
+        "the independent check is λmin(M) / ‖M‖₂, invariant under a positive scaling of M: "
+        "four times the symmetric part gives the same number",
     ("ok = bool(margin > 0 and min_eig > 0)", "ok = bool(margin >= 0 and min_eig > 0)"):
         "differs only for a solver margin of exactly 0.0 (a double the interior-point method "
         "does not land on: its t is a ratio of iterates); the verdict also needs the "

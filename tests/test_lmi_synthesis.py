@@ -436,6 +436,15 @@ def test_default_cost_scale_is_the_lqg_optimum_with_its_direct_term():
     h_ref = float(np.sqrt(np.trace(Ccl @ W @ Ccl.T) + np.sum(D11**2)))
     checked = r["conditioning"]["reconstructions"][r["reconstruction"]]["h2"]
     assert checked == pytest.approx(h_ref, rel=1e-10)
+    # the conditioning numbers are what the docstring says they are
+    cond = r["conditioning"]
+    assert set(cond) == {"cond_X", "cond_Y", "cond_I_minus_XY", "z_scale", "reconstructions"}
+    assert set(cond["reconstructions"]) == {"exact", "observer"}
+    X, Y = r["X"], r["Y"]
+    assert cond["cond_X"] == pytest.approx(np.linalg.cond(X), rel=1e-9)
+    assert cond["cond_Y"] == pytest.approx(np.linalg.cond(Y), rel=1e-9)
+    assert cond["cond_I_minus_XY"] == pytest.approx(np.linalg.cond(np.eye(4) - X @ Y), rel=1e-9)
+    assert cond["z_scale"] == pytest.approx(1 / r["cost_scale"], rel=1e-15)
 
 
 def test_robust_certificate_margin_does_not_depend_on_the_dimension():

@@ -95,8 +95,11 @@ class LMIDesign(Result, ControllerDesign):
     solve_s, elapsed_s : float
         Solver time and total time.
     conditioning : dict
-        cond(X), cond(Y), cond(I − XY) and the smallest singular value of ``I − XY``
-        (relative): how well posed the controller reconstruction was.
+        How well posed the controller reconstruction was: ``cond_X``, ``cond_Y`` and
+        ``cond_I_minus_XY`` (2-norm condition numbers of X, Y and I − XY in the LMI's basis),
+        ``z_scale`` (the factor the performance output was scaled by, 1 / cost scale) and
+        ``reconstructions`` (spectral radius and H2 norm of the loop closed by each controller
+        rebuilt from X, Y: ``exact`` and ``observer``).
     settings : dict
         The design's inputs (weights, τ_max, channels, compliance check).
     """

@@ -768,11 +768,22 @@ def test_multi_model_synthesis_refuses_bad_arguments(one_mass, one_mass_design):
         design_multi_model(one_mass_design, one_mass, 0.1, iterations=0)
 
 
-def test_multi_model_synthesis_stops_at_once_on_a_certified_start(one_mass, one_mass_design):
+def test_multi_model_synthesis_stops_at_once_on_a_certified_start(one_mass, one_mass_design,
+                                                                   monkeypatch):
+    from workbench import robust_synthesis
     from workbench.robust_synthesis import design_multi_model
 
-    r = design_multi_model(one_mass_design, one_mass, 0.1)
+    solvers = []
+    real = robust_synthesis._step
+
+    def spy(loops, S, Si, h, G, variables, solver, tol, extra=()):
+        solvers.append(solver)
+        return real(loops, S, Si, h, G, variables, solver, tol, extra)
+
+    monkeypatch.setattr(robust_synthesis, "_step", spy)
+    r = design_multi_model(one_mass_design, one_mass, 0.1, solver="CLARABEL")
     assert r.certified and len(r.history) == 1 and r.history[0]["t_analysis"] > 0
+    assert solvers == ["CLARABEL"]  # the solver asked for is the one the analysis step used
     np.testing.assert_array_equal(r.A_c, one_mass_design.A_c)
 
 

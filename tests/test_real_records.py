@@ -323,6 +323,7 @@ def test_an_npz_record_of_one_force_and_one_accelerometer_may_hold_1d_arrays(tmp
     assert record.u.shape == (400, 1) and record.y_acc.shape == (400, 1)
     assert record.u.dtype == np.float64 and np.array_equal(record.u[:, 0], u)
     assert np.array_equal(record.y_acc[:, 0], y) and record.ts == 0.01
+    assert record.source == str(path) and record.ts_source == "file"
     assert record.columns["u"] == ["u[:, 0]"] and record.columns["y_acc"] == ["y_acc[:, 0]"]
 
 

@@ -289,3 +289,11 @@ def test_certify_design_certifies_the_designs_own_riccati_solutions(paper_design
     wrong = dataclasses.replace(paper_design, P=1.001 * paper_design.P)
     bad = certify_design(wrong, sdp=False, h2=False)
     assert not bad.checks["control"] and bad.checks["estimator"] and not bad.certified
+
+
+@pytest.mark.parametrize("sys", [control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]]), "a system"],
+                         ids=["continuous", "not a system"])
+def test_certify_h2_names_what_it_takes(sys):
+    with pytest.raises(wb.InputError, match=r"^sys should be a discrete-time "
+                                         r"control\.StateSpace\.$"):
+        certify_h2(sys)

@@ -245,6 +245,19 @@ EQUIVALENT_CHANGES = {
         "the two never differ there; a complex pair would have to land on that one double, "
         "where the threshold (a guard against inverting A − I, not a property of the model) "
         "has no meaning at that resolution",
+    ("prob = cp.Problem(cp.Maximize(cp.trace(P)), [(M + M.T) / 2 >> 0])",
+     "prob = cp.Problem(cp.Maximize(cp.trace(P)), [(M + M.T) / 3 >> 0])"):
+        "the semidefinite cone is invariant under a positive scaling (M/2 ⪰ 0 ⟺ M/3 ⪰ 0), and "
+        "the SDP's P is checked independently of the solver",
+    ("for name, arr, shape in zip(names[1:], (B, C, D), ((n, m), (p, n), (p, m)), strict=True):",
+     "for name, arr, shape in zip(names[1:], (B, C, D), ((n, m), (p, n), (p, m)), ):"):
+        "the zipped sequences are written out with three entries each (names has four: A "
+        "first): strict=True only checks lengths that cannot differ",
+    ("i1, i2 = m * s, m * s + (m + y.shape[1]) * s",
+     "i1, i2 = m * s, m * s - (m + y.shape[1]) * s"):
+        "the factor R is square of order 2s(m + p), so the negative index m s − (m + p) s = −p s "
+        "counts from its end to the same place, 2s(m + p) − p s = m s + (m + p) s: the same "
+        "rows and columns are sliced",
     ("Md = (Md + Md.T) / 2", "Md = (Md + Md.T) * 2"):
         "the independent check is λmin(M) / ‖M‖₂, invariant under a positive scaling of M: "
         "four times the symmetric part gives the same number",

@@ -451,6 +451,28 @@ def test_default_cost_scale_is_the_lqg_optimum_with_its_direct_term():
     assert cond["z_scale"] == pytest.approx(1 / r["cost_scale"], rel=1e-15)
 
 
+@pytest.mark.parametrize("vertices, ts", [((0.5, 0.4), 1.0), ((0.9, 0.5), 1.0),
+                                          ((0.5, 0.3), 0.1)])
+def test_robust_certificate_margin_is_the_lmis_own_optimum_on_scalar_loops(vertices, ts):
+    """Known answer: for scalar loops a_i the normalization tr(G + Gᵀ) = 2n fixes G = 1, the
+    P_i are free, and the margin is min_i max_P λmin([[P, (1 − P)/√h + √h f], [·, −2f]]) with
+    f = (a_i − 1)/h, maximized here by scipy over P (measured: agreement to 1e-11)."""
+    from scipy.optimize import minimize_scalar
+
+    def best(a):
+        f, sq = (a - 1) / ts, np.sqrt(ts)
+
+        def minus_lmin(P):
+            off = (1 - P) / sq + sq * f
+            return -np.linalg.eigvalsh(np.array([[P, off], [off, -2 * f]]))[0]
+        return -minimize_scalar(minus_lmin, bounds=(0.0, 100.0), method="bounded",
+                                options={"xatol": 1e-12}).fun
+
+    cert = certify_robust_stability([np.array([[a]]) for a in vertices], ts=ts)
+    assert cert.certified
+    assert cert.margin == pytest.approx(min(best(a) for a in vertices), rel=1e-8)
+
+
 def test_robust_certificate_margin_does_not_depend_on_the_dimension():
     # G is normalized by tr(G + Gᵀ) = 2n: copies of the same vertex loops in a larger block
     # diagonal give the same margin (measured 0.72482 for 0.5 I, n = 2 and 4).

@@ -277,7 +277,10 @@ def test_balanced_basis_equalizes_and_diagonalizes_the_gramians():
     with pytest.raises(AssumptionError, match="needs a stable controller") as err:
         rz._balanced_basis(1.1 * A / 0.9, B, C)
     assert err.value.assumption == "stable controller"
-    with pytest.raises(AssumptionError, match="minimal controller") as err:
+    with pytest.raises(AssumptionError, match=r"^the controller's Gramians are not positive "
+                                              r"definite \(a mode is uncontrollable or "
+                                              r"unobservable\); the balanced form needs a "
+                                              r"minimal controller\.$") as err:
         rz._balanced_basis(np.diag([0.5, 0.2]), np.array([[1.0], [0.0]]), np.ones((1, 2)))
     assert err.value.assumption == "minimal controller"
 

@@ -1,6 +1,7 @@
 """Result objects: read-only arrays, equality by value; files written with the user's umask."""
 
 import os
+import pickle
 import stat
 from dataclasses import replace
 
@@ -181,6 +182,21 @@ def test_an_error_keeps_its_message_and_attributes():
     assert str(wb.AssumptionError("M > 0", "M should be positive definite.")) == \
         "M should be positive definite."
     assert wb.InputError("bad ts", "extra").args == ("bad ts", "extra")
+
+
+@pytest.mark.parametrize("err", [
+    wb.WorkbenchError("base"), wb.InputError("bad ts", "extra"), wb.NumericalError("no root"),
+    wb.AssumptionError("G_bp(1) = 0", "G_bp(1) is 0.3."), wb.ResourceError("too large"),
+    wb.SolverError("clarabel", "infeasible", "the LMIs have no solution."),
+    wb.FileFormatError("not a workbench file"), wb.TimeLimitError("ran out of 5 s"),
+], ids=lambda e: type(e).__name__)
+def test_an_error_crosses_a_process_boundary_whole(err):
+    """A process pool (multiprocessing, concurrent.futures) pickles what a worker raised: the
+    error arrives with its class, message and attributes (before, an AssumptionError or a
+    SolverError failed to unpickle, and the pool reported a TypeError instead)."""
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is type(err) and back.args == err.args and str(back) == str(err)
+    assert vars(back) == vars(err)
 
 
 def test_the_suites_duration_check_sees_a_wrong_clock(model):

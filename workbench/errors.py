@@ -65,6 +65,9 @@ class AssumptionError(InputError):
         super().__init__(message)
         self.assumption = _require_text(assumption, "the name of the assumption")
 
+    def __reduce__(self):  # pickle (multiprocessing, a process pool) rebuilds it from both
+        return type(self), (self.assumption, str(self))
+
 
 class NumericalError(WorkbenchError, np.linalg.LinAlgError):
     """A numerical computation failed on valid input."""
@@ -85,6 +88,9 @@ class SolverError(WorkbenchError):
         super().__init__(message)
         self.solver = _require_text(solver, "the solver's name")
         self.status = _require_text(status, "the solver's status")
+
+    def __reduce__(self):
+        return type(self), (self.solver, self.status, str(self))
 
 
 class ResourceError(InputError):

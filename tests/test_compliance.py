@@ -84,3 +84,9 @@ def test_continuous_model_refuses_an_eigenvalue_at_one():
     ok = SimpleNamespace(A=np.diag([0.99, 0.9]), B=np.ones((2, 1)), ts=0.01)
     A_ct, B_ct = continuous_model(ok)
     np.testing.assert_allclose(np.diag(A_ct), np.log([0.99, 0.9]) / 0.01, rtol=1e-12)
+
+
+def test_double_integrator_names_the_methods_it_knows():
+    with pytest.raises(wb.InputError, match=r"method should be one of \('zoh', 'printed'\); "
+                                            r"got 'tustin'\."):
+        wb.double_integrator(2, 1e-3, "tustin")

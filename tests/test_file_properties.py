@@ -354,3 +354,71 @@ def test_the_configuration_hash_is_of_compact_sorted_json():
     text = '{"a":[1,2.5],"b":{"c":"x"}}'
     assert files.config_hash({"b": {"c": "x"}, "a": [1, 2.5]}) == hashlib.sha256(
         text.encode("utf-8")).hexdigest()
+
+
+# -- the archive reader's refusals, one defect each (workbench._npz) ---------------------------
+
+def _archive(path, members: dict) -> str:
+    import zipfile
+
+    with zipfile.ZipFile(path, "w") as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+    return str(path)
+
+
+def _npy(arr, version=None) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, np.asarray(arr), version=version, allow_pickle=False)
+    return buf.getvalue()
+
+
+def test_input_file_names_each_kind_of_path_it_cannot_read(tmp_path):
+    import os
+
+    from workbench._npz import input_file
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    with pytest.raises(wb.InputError, match=r"pipe: is a FIFO \(named pipe\); expected a "
+                                            r"regular design file\.$"):
+        input_file(fifo, "design file")
+    with pytest.raises(wb.InputError, match=r"null: is not a regular file \(a device or "
+                                            r"socket\); expected a record\.$"):
+        input_file("/dev/null", "record")
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(wb.InputError, match=r"f/inside: cannot be read \(Not a directory\)\.$"):
+        input_file(tmp_path / "f" / "inside", "record")  # ENOTDIR: neither missing nor a loop
+    assert input_file(tmp_path / "f", "record") == tmp_path / "f"
+
+
+@pytest.mark.parametrize("version", [(1, 0), (2, 0), (3, 0)])
+def test_every_npy_header_version_reads(tmp_path, version):
+    from workbench._npz import Member, read_npz
+
+    a = np.arange(6.0).reshape(2, 3)
+    path = _archive(tmp_path / "v.npz", {"A.npy": _npy(a, version)})
+    np.testing.assert_array_equal(read_npz(path, {"A": Member()})["A"], a)
+
+
+@pytest.mark.parametrize("members, schema, match", [
+    ({"A.npy": b"\x93NUMPY\x04\x00" + b"\x00" * 120}, None,
+     r"member 'A': unknown \.npy version \(4, 0\)\."),
+    ({"A": _npy(np.eye(2))}, None, r"member 'A' is not an \.npy array\."),
+    ({"A.npy": _npy(np.eye(40)), "B.npy": _npy(np.eye(40))}, "small",
+     r"the members hold more than 20000 bytes; not a workbench file\."),
+])
+def test_archive_member_defects_are_refused_by_name(tmp_path, members, schema, match):
+    from workbench._npz import Member, read_npz
+
+    path = _archive(tmp_path / "m.npz", members)
+    spec = {name.removesuffix(".npy"): Member() for name in members}
+    kwargs = {"max_total_bytes": 20000} if schema == "small" else {}
+    with pytest.raises(wb.FileFormatError, match=match):
+        read_npz(path, spec, **kwargs)
+    # one member of 12 800 bytes is under that limit: the sum is what is bounded
+    if schema == "small":
+        assert read_npz(_archive(tmp_path / "one.npz", {"A.npy": _npy(np.eye(40))}),
+                        {"A": Member()}, max_total_bytes=20000)["A"].shape == (40, 40)

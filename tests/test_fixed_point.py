@@ -121,3 +121,39 @@ def test_loop_signals_are_checked(loop, call, match):
     plant, d, r, v, _ = loop
     with pytest.raises(wb.InputError, match=match):
         call(plant, d, r, v)
+
+
+@pytest.mark.parametrize("form", ["delta-compensated", "observer", "observer-delta", "modal"])
+def test_every_form_approaches_its_float64_twin_as_the_word_grows(loop, form):
+    # measured max |Δy_pos| at 22 / 28 bits: delta-compensated 9.9e-3 / 1.6e-4, observer
+    # 8.4e-4 / 5.0e-6, observer-delta 1.9e-5 / 3.9e-7, modal 9.3e-3 / 1.6e-4 m (x50-170 per
+    # 6 bits); the bounds leave a factor 5-6 for round-off differences between platforms
+    plant, d, r, v, _ = loop
+    ideal = rz.simulate_implementation(plant, rz.implement(d, form, "float64"), r, v,
+                                       exact_order=False)
+    dev = {}
+    for w in (22, 28):
+        fpc = fx.fixed_point_controller(d, form, w, plant, r, v)
+        run = fx.simulate_fixed_point(plant, fpc, r, v)
+        assert run["saturations"] == 0
+        dev[w] = np.abs(run["y_pos"] - ideal["y_pos"]).max()
+    assert dev[28] < 1e-3 and dev[28] < dev[22] / 20
+
+
+def test_error_feedback_carries_what_the_plain_delta_form_drops(loop):
+    # the same integers and scalings; only the remainder carried to the next sum differs, so
+    # the two runs part (by 1e-2 m at 16 bits) while each stays near the float64 loop
+    plant, d, r, v, _ = loop
+    runs = {form: fx.simulate_fixed_point(plant, fx.fixed_point_controller(d, form, 16, plant,
+                                                                           r, v), r, v)
+            for form in ("delta", "delta-compensated")}
+    plain, comp = runs["delta"]["y_pos"], runs["delta-compensated"]["y_pos"]
+    assert 1e-4 < np.abs(plain - comp).max() < 0.1
+
+
+def test_fixed_point_controller_repr_names_form_word_order_and_fractions(loop):
+    plant, d, r, v, _ = loop
+    fpc = fx.fixed_point_controller(d, "observer", 16, plant, r, v)
+    assert repr(fpc) == (f"FixedPointController(form='observer', word=16, n=14, "
+                         f"frac={fpc.frac})")
+    assert fpc.implementation.feedback and len(fpc.frac["C"]) == 2

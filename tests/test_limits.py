@@ -8,6 +8,8 @@ answer is checked by a state-space H2 norm and that simulation, and both checks 
 with what the program claims here.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -120,3 +122,75 @@ def test_a_settling_time_the_solver_cannot_answer_is_recorded_not_dropped(monkey
     assert f.status == ["solver_error", "solver_error"] and f.solve_s == [0.125, 0.125]
     assert np.isnan(f.ratio).all() and np.isnan(f.program_ratio).all()
     assert np.shape(f.rms_m) == (2, 2) and np.isnan(np.asarray(f.rms_m, dtype=float)).all()
+
+
+def _youla_disturbance_response(plant, frontier, k, freqs_hz):
+    """T_d = P_pos + P_pos Q P_acc by python-control's interconnection of state-space models:
+    Q realized from the Laguerre bank's (A, B, C) and Q_k, one copy of the bank per input."""
+    import control
+
+    st = frontier.settings
+    La, Lb, Lc = laguerre_basis(plant.ts, st["time_constants"], st["n_functions"])
+    Qk = np.asarray(frontier.coefficients[k])
+    _, m, p = Qk.shape
+    CQ = np.einsum("kac,kj->acj", Qk, Lc).reshape(m, p * La.shape[0])
+    Q = control.ss(np.kron(np.eye(p), La), np.kron(np.eye(p), Lb), CQ, np.zeros((m, p)),
+                   plant.ts)
+    Ppos = control.ss(plant.A, plant.B, plant.C_pos, np.zeros((p, m)), plant.ts)
+    Pacc = control.ss(plant.A, plant.B, plant.C_acc, plant.D_acc, plant.ts)
+    T = Ppos + Ppos * Q * Pacc
+    return np.stack([T(z) for z in np.exp(2j * np.pi * np.asarray(freqs_hz) * plant.ts)])
+
+
+def test_disturbance_response_is_the_youla_loop_built_by_python_control(frontier):
+    # measured relative differences 9.2e-10 and 1.3e-9 (resolvents of modes within 1e-5 of
+    # z = 1, evaluated two ways); with Q = 0 the response is P_pos itself (2.4e-10 absolute)
+    plant = wb.two_mass_plant()
+    freqs = [1e-3, 0.05, 0.0983, 0.3, 2.0, 40.0]
+    for k in range(2):
+        ref = _youla_disturbance_response(plant, frontier, k, freqs)
+        got = frontier.disturbance_response(k, freqs, plant)
+        assert got.shape == (6, 2, 2)
+        assert np.abs(got - ref).max() <= 1e-7 * np.abs(ref).max()
+    zero = replace(frontier, coefficients=[np.zeros_like(frontier.coefficients[0]).tolist()] * 2)
+    ref = _youla_disturbance_response(plant, zero, 0, freqs)
+    np.testing.assert_allclose(zero.disturbance_response(1, freqs, plant), ref, rtol=1e-7)
+    assert repr(frontier) == (f"BiasDisturbanceLimit(ratio by settling time: 20 s: "
+                              f"{frontier.ratio[0]:.3g}, 60 s: {frontier.ratio[1]:.3g})")
+
+
+def test_an_unstable_plant_is_refused_by_name():
+    plant = wb.two_mass_plant()
+    unstable = replace(plant, A=1.001 * plant.A)
+    rho = max(abs(np.linalg.eigvals(unstable.A)))
+    with pytest.raises(wb.AssumptionError, match=f"stable plant; its spectral radius is "
+                                                 f"{rho:.12g}".replace(".", r"\.")) as err:
+        bias_disturbance_frontier(unstable, [20.0], bias=[5.0, 3.0])
+    assert err.value.assumption == "stable plant"
+
+
+def test_a_round_the_solver_fails_keeps_the_last_answer_and_says_so(monkeypatch, frontier):
+    # the fixture's 20 s answer takes two rounds (the simulation left the first round's bound);
+    # here the second round's solve fails: the first round's answer is kept, with both statuses
+    from workbench import certificates
+
+    assert frontier.rounds[0] == 2
+    real, calls = certificates.solve_problem, []
+
+    def first_only(prob, solver):
+        calls.append(solver)
+        return real(prob, solver) if len(calls) == 1 else ("solver_error", 0.25)
+
+    monkeypatch.setattr(certificates, "solve_problem", first_only)
+    plant = wb.two_mass_plant()
+    f = bias_disturbance_frontier(plant, [20.0], bias=[5.0, 3.0], n_functions=2,
+                                  time_constants=(0.1, 1.0, 5.0), n_freq=1500, horizon_s=150.0)
+    assert len(calls) == 2 and f.rounds == [2]
+    assert f.status[0] in ("optimal (round 2: solver_error)",
+                           "optimal_inaccurate (round 2: solver_error)")
+    # the kept answer left the bound between the grid's points: "after" says by how much
+    assert f.step_after_m[0] > 1e-3 * (1 + limits.EXCHANGE_TOL)
+    assert f.solve_s[0] >= 0.25 and np.isfinite(f.ratio[0])
+    unanswered = replace(f, coefficients=[[]], status=["solver_error"])
+    with pytest.raises(InputError, match=r"settling time 20 s has no answer \(solver_error\)"):
+        unanswered.disturbance_response(0, [1.0], plant)

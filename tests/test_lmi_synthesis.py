@@ -883,3 +883,152 @@ def test_a_stored_design_is_verified_with_its_own_backward_path_filter(one_mass)
     assert np.allclose(np.asarray(v.G_bp.A), 0.9, rtol=0, atol=1e-15)
     paper = design_lmi(one_mass, E_u=1e-2, eps=1e-2, force_noise=1.0)
     assert abs(paper.h2 - d.h2) > 1e-3 * d.h2  # the filter matters to the cost
+
+
+def test_multi_model_repr_and_an_analysis_step_without_solution(one_mass, one_mass_design,
+                                                                monkeypatch):
+    """The analysis step returning nothing ends the iterations with its status recorded; the
+    controller is the starting one and the verdict is the final certificate's own (here
+    certified: this start is robust over ±10 %)."""
+    from workbench import robust_synthesis
+    from workbench.robust_synthesis import design_multi_model
+
+    r = design_multi_model(one_mass_design, one_mass, 0.1)
+    assert repr(r) == (f"RobustDesign(±10 % on m1, k1: certified; h2={r.h2:.6g} "
+                       f"(start {r.h2_start:.6g}), 1 iterations, {r.elapsed_s:.0f} s)")
+    monkeypatch.setattr(robust_synthesis, "_step", lambda *a, **k: (None, "infeasible"))
+    r2 = design_multi_model(one_mass_design, one_mass, 0.1)
+    assert r2.history == [{"iteration": 0, "status": "infeasible"}]
+    np.testing.assert_array_equal(r2.A_c, one_mass_design.A_c)
+    assert r2.certified == r.certified and r2.certificate.margin == pytest.approx(
+        r.certificate.margin, rel=1e-6)
+
+
+def test_multi_model_synthesis_refuses_a_controller_with_a_feedthrough(one_mass,
+                                                                         one_mass_design):
+    from dataclasses import replace
+
+    import control
+
+    from workbench.robust_synthesis import design_multi_model
+
+    k = one_mass_design.controller
+    D = np.zeros_like(np.asarray(k.D, dtype=float))
+    D[0, 0] = 1e-3
+    proper = replace(one_mass_design, controller=control.ss(k.A, k.B, k.C, D, k.dt))
+    with pytest.raises(InputError, match=r"strictly proper \(D_c = 0\), as \(4\.1\)"):
+        design_multi_model(proper, one_mass, 0.1)
+
+
+@pytest.mark.parametrize("change, reason", [
+    (dict(spectral_radius=1.0), r"the design loop is not stable \(spectral radius "
+                                r"1\.000000000000\)"),
+    (dict(spectral_radius=0.9998001), r"a closed-loop eigenvalue lies outside the region "
+                                      r"\(\|λ\| = 0\.999800100000 > ρ = 0\.999800019999\)"),
+    ("h2 above", r"the recomputed H2 norm 9\.2758\d+ exceeds the bound 9\.2758\d+"),
+    (dict(hinf=2.0, hinf_bound=1.0), "the H∞ norm 2 exceeds the bound 1 "),
+])
+def test_each_independent_check_of_an_lmi_design_can_reject_it(one_mass_design, change,
+                                                               reason):
+    """_verify is the numpy check behind every returned LMI design: each of its rejections,
+    fed exactly its defect, is a SolverError naming the defect, the solver and its status."""
+    from dataclasses import replace
+
+    from workbench.lmi_synthesis import _verify
+
+    d = one_mass_design
+    if change == "h2 above":
+        change = dict(h2=d.h2_bound * (1 + 2e-6))
+    with pytest.raises(wb.SolverError, match="fails the independent check: " + reason) as err:
+        _verify(replace(d, **change))
+    assert (err.value.solver, err.value.status) == ("CLARABEL", "optimal")
+    assert f"(solver status 'optimal', conditioning {d.conditioning})" in str(err.value)
+
+
+def test_the_independent_checks_accept_a_design_on_their_bounds(one_mass_design):
+    # the region's edge and the H2/H∞ bounds × (1 + 1e-6) are inside (the checks are strict)
+    from dataclasses import replace
+
+    from workbench.lmi_synthesis import _verify
+
+    d = one_mass_design
+    _verify(d)
+    _verify(replace(d, spectral_radius=d.region_radius))
+    _verify(replace(d, h2=d.h2_bound * (1 + 1e-6)))
+    _verify(replace(d, hinf=1.0 + 1e-6, hinf_bound=1.0))
+    _verify(replace(d, hinf=5.0, hinf_bound=None))  # no bound asked: nothing to exceed
+    with pytest.raises(wb.SolverError, match="H2 norm"):
+        _verify(replace(d, h2=d.h2_bound * (1 + 1.01e-6)))
+
+
+def test_lmi_design_repr_shows_the_region_only_when_asked(one_mass, one_mass_design):
+    d = one_mass_design
+    assert repr(d) == (f"LMIDesign(n_c=6, h2={d.h2:.6g} <= bound {d.h2_bound:.6g}, "
+                       f"rho={d.spectral_radius:.9f}, tau_max=5 s, in_region=True,\n"
+                       f"  status='optimal', solve {d.solve_s:.2f} s)")
+    assert "tau_max" not in repr(design_lmi(one_mass, E_u=1e-2, eps=1e-2, force_noise=1.0))
+
+
+def test_balanced_basis_refuses_an_uncontrollable_triple():
+    from workbench.lmi_synthesis import balanced_basis
+
+    A, B, C = np.diag([0.5, 0.6]), np.array([[1.0], [0.0]]), np.array([[1.0, 1.0]])
+    with pytest.raises(wb.AssumptionError, match=r"controllable from \[w; u\] and observable "
+                                                 r"from \[z; y\] \(a Gramian is not positive "
+                                                 r"definite\)\.") as err:
+        balanced_basis(A, B, C)
+    assert err.value.assumption == "stabilizable"
+    T, hsv = balanced_basis(A, np.eye(2), C.T @ C + np.eye(2))
+    assert T.shape == (2, 2) and np.all(hsv > 0)
+
+
+def test_a_stored_lmi_design_with_lqg_gains_is_refused(one_mass, tmp_path):
+    """An LMI design has no Riccati solutions: a file that adds the LQG members (hash
+    recomputed) is refused by name, and a file path without the .npz suffix is not written."""
+    import io
+    import json
+    import zipfile
+
+    from workbench import files
+    from workbench.errors import FileFormatError
+
+    model = wb.as_inertance_model(one_mass.inertance)
+    d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0,
+                   compliance_tol=None)
+    comp = wb.compliance.ComplianceModel(A=model.A, B=model.B, C_pos=one_mass.C_pos,
+                                         ts=model.ts, method="exact", horizon=0,
+                                         fit_residual=0.0)
+    with pytest.raises(InputError, match=r"d\.txt: model and design files end in \.npz\."):
+        files.save_design(tmp_path / "d.txt", d, model, comp)
+    assert not (tmp_path / "d.txt").exists()
+    path = files.save_design(tmp_path / "lmi.npz", d, model, comp)
+    with zipfile.ZipFile(path) as zf:
+        members = {n: zf.read(n) for n in zf.namelist()}
+    meta = json.loads(np.load(io.BytesIO(members["__meta__.npy"])).item())
+    arrays = {n[:-4]: np.load(io.BytesIO(b)) for n, b in members.items()
+              if n != "__meta__.npy"}
+    arrays["K"] = np.zeros((1, 4))
+    arrays["Y"] = np.eye(4)
+    meta.pop("content_sha256")
+    meta.pop("format_version", None)
+    files._write_npz(tmp_path / "edited.npz", arrays, meta)
+    with pytest.raises(FileFormatError, match=r"edited\.npz: an LMI design holds no LQG gains; "
+                                              r"found \['K', 'Y'\]\."):
+        files.load_design(tmp_path / "edited.npz")
+
+
+def test_robust_results_repr_their_verdicts(one_mass, one_mass_design):
+    A1, A2 = np.array([[0.5, 0.2], [0.0, 0.7]]), np.array([[0.6, 0.0], [0.1, 0.4]])
+    cert = certify_robust_stability([A1, A2], ts=1.0)
+    assert repr(cert) == (f"RobustStabilityCertificate({cert.verdict}; 2 vertices, "
+                          f"margin={cert.margin:.3g}, min_eig={cert.min_eig:.3g}, "
+                          f"max vertex radius=0.700000000)")
+    grid = grid_stability(one_mass_design, one_mass, 0.1, points=3)
+    assert repr(grid) == (f"GridCheck(stable=True, 9 points of ±10% on ['m1', 'k1'], "
+                          f"max radius={grid.max_radius:.9f}, unstable=0)")
+    hull = wb.sample_hull([A1, A2], samples=50, seed=3)
+    assert repr(hull) == (f"HullSample(stable=True, {hull.n_samples} members, "
+                          f"max radius={hull.max_radius:.9f}, unstable=0)")
+    with pytest.raises(InputError, match=r"vertex_loops should hold at least one closed-loop "
+                                         r"matrix\."):
+        certify_robust_stability([], ts=1.0)

@@ -136,6 +136,29 @@ def test_a_solver_that_is_not_installed_is_skipped_not_the_end(monkeypatch):
     assert sol.relative_residual < 1e-13 and not sol.method.startswith("missing")
 
 
+@pytest.mark.parametrize("solver, attempt", [
+    (lambda *a: (_ for _ in ()).throw(ValueError("bad  pencil\n  at step 3")),
+     "failing solver: bad pencil at step 3"),
+    (lambda *a: (np.full((3, 3), np.nan), ""), "failing solver: returned NaN or Inf"),
+    (lambda A, B, Q, R, S: (np.diag([-1.0, 0.0, 0.0]) / (B[0, 0] ** 2), ""),
+     "failing solver: R + BᵀXB is singular at the solution found"),
+])
+def test_a_solver_that_fails_is_recorded_and_the_next_one_answers(monkeypatch, solver,
+                                                                   attempt):
+    """A backend that raises, returns NaN, or returns an X at which R + BᵀXB is singular is
+    an attempt with its reason (whitespace of a library's message collapsed), not the end."""
+    from workbench import riccati
+
+    monkeypatch.setattr(riccati, "_SOLVERS", (("failing solver", "none", solver),)
+                        + riccati._SOLVERS)
+    rng = np.random.default_rng(2)
+    A, B = 0.5 * rng.standard_normal((3, 3)), rng.standard_normal((3, 1))
+    B[0, 0], B[1:, 0] = 2.0, 0.0  # R + BᵀXB = 1 + 4 X₁₁: singular at X₁₁ = −1/4
+    sol = wb.solve_dare(A, B, np.eye(3), np.eye(1), refine=False)
+    assert sol.attempts[0] == attempt
+    assert sol.relative_residual < 1e-13 and not sol.method.startswith("failing")
+
+
 def test_unrefined_solution_reports_the_residual_of_its_own_equation():
     # refine=False: the reported residual is the equation's with its cross term S.
     rng = np.random.default_rng(4)

@@ -297,3 +297,79 @@ def test_certify_h2_names_what_it_takes(sys):
     with pytest.raises(wb.InputError, match=r"^sys should be a discrete-time "
                                          r"control\.StateSpace\.$"):
         certify_h2(sys)
+
+
+# -- the quadratic-stability certificate's paths, one defect each ------------------------------
+
+A_DIAG = np.diag([0.5, 0.9])
+
+
+def test_uniform_margin_is_its_closed_form_on_a_diagonal_system():
+    # X − AᵀXA ⪰ t I with trace X = 2 on diag(a, b): t = 2 / (1/(1 − a²) + 1/(1 − b²))
+    cert = certify_stability(A_DIAG, margin_shape="uniform")
+    assert cert.certified and cert.verdict == "certified"
+    assert cert.margin == pytest.approx(2 / (1 / 0.75 + 1 / 0.19), rel=1e-8)  # measured 4e-12
+
+
+def test_a_malformed_vertex_is_refused_by_its_index():
+    with pytest.raises(wb.InputError, match=r"vertex 1 should be a finite \(2, 2\) matrix; "
+                                            r"got \(3, 3\)\."):
+        certify_stability(A_DIAG, [np.eye(3)])
+    with pytest.raises(wb.InputError, match=r"vertex 2 should be a finite \(2, 2\) matrix; "
+                                            r"got \(2, 2\)\."):
+        certify_stability(A_DIAG, [A_DIAG, np.full((2, 2), np.nan)])
+
+
+def test_a_polytope_without_the_lmi_is_not_certified():
+    cert = certify_stability(A_DIAG, [np.diag([0.6, 0.8])], sdp=False)
+    assert not cert.certified and cert.sdp_status == "not run"
+    assert cert.verdict == "rejected: quadratic stability of a polytope needs the LMI (sdp=True)"
+    # one matrix needs no LMI: the Lyapunov equation certifies it
+    assert certify_stability(A_DIAG, sdp=False).certified
+
+
+def test_an_lmi_without_answer_falls_back_to_the_nominal_solution_only_where_it_holds(
+        monkeypatch):
+    from workbench import stability
+
+    monkeypatch.setattr(stability, "solve_problem", lambda prob, solver, **kw:
+                        ("solver_error", 0.125))
+    cert = certify_stability(A_DIAG)
+    assert cert.certified and np.isnan(cert.margin) and cert.sdp_status == "solver_error"
+    assert cert.verdict == ("certified (the LMI returned no solution (solver_error); the "
+                            "nominal Lyapunov solution passes it instead)")
+    # X = I in the whitened basis: λmin(X) = 1 and λmin(X − AᵀXA) = 1 − 0.9²
+    assert cert.min_eig_X == pytest.approx(1.0, rel=1e-12)
+    assert cert.min_eig_decrease == pytest.approx(0.19, rel=1e-12)
+    far = certify_stability(A_DIAG, [np.array([[0.5, 3.0], [0.0, 0.9]])])
+    assert not far.certified
+    assert far.verdict.startswith("rejected: the LMI returned no solution (solver_error); the "
+                                  "nominal Lyapunov solution does not pass it either "
+                                  "(λmin(X − AᵀXA) = -")
+
+
+def test_an_h2_lmi_without_answer_leaves_the_verdict_to_the_extended_doubling(monkeypatch):
+    from workbench import stability
+
+    sys = control.ss(A_DIAG, [[1.0], [1.0]], [[1.0, 0.5]], 0, 1e-3)
+    both = certify_h2(sys)
+    monkeypatch.setattr(stability, "solve_problem", lambda prob, solver, **kw:
+                        ("solver_error", 0.125))
+    alone = certify_h2(sys)
+    assert alone.certified and np.isnan(alone.lmi) and alone.lmi_status == "solver_error"
+    assert alone.basis == "Lyapunov equation agree(s) with the 40-digit doubling"
+    assert alone.value == pytest.approx(both.value, rel=1e-12)
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: plant_polytope(1.0),
+     r"spread should be in \[0, 1\) \(a relative spread\); got 1\.0"),
+    (lambda: plant_polytope(0.1, plant=wb.two_mass_plant(), m1=2.0),
+     r"pass either plant= or the two-mass keywords, not both; got \['m1'\]"),
+    (lambda: plant_polytope(0.1, plant=wb.chain_plant([1.0] * 7, [1.0] * 7, [0.1] * 7,
+                                                      ts=1e-3)),
+     r"14 varying parameters give 2\^14 vertices; vary at most 12\."),
+])
+def test_plant_polytope_refuses_what_it_cannot_build(call, match):
+    with pytest.raises(wb.InputError, match=match):
+        call()

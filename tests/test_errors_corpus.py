@@ -5,13 +5,16 @@ a fragment of its message; none may surface as a bare numpy, scipy, python-contr
 error.
 """
 
+import functools
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from golden_messages import check_message
 
 import workbench as wb
+from workbench import compliance, realization
 
 PLANT = wb.two_mass_plant()
 GOOD = wb.simulate_experiment(PLANT, duration=2.0, seed=0)
@@ -52,6 +55,17 @@ def _response(plant, u):
 
 _DUP_U = np.repeat(_rng.standard_normal((4000, 1)), 2, axis=1)  # two identical force channels
 _DUP_Y = _response(PLANT, _DUP_U)
+
+
+@functools.cache
+def _one():
+    """One mass on a spring (p = m = 1): not the paper's plant."""
+    return wb.chain_plant([2.0], [3.0], [0.2], ts=1e-3)
+
+
+@functools.cache
+def _one_design():
+    return wb.design_lqg(_one(), E_u=1e-2, force_noise=1.0)
 
 
 def _ident(**kw):
@@ -237,6 +251,36 @@ CASES = [
                                                                   np.eye(2), np.zeros((2, 2)),
                                                                   PLANT.ts)),
      wb.AssumptionError, "pole at z = 1"),
+    # --- robust analysis, synthesis options, implementations (whole messages: issue 15) -----
+    ("robust certificate of a non-matrix",
+     lambda: wb.certify_robust_stability(["abc"], ts=1.0), wb.InputError, "square real"),
+    ("hull sample of a non-matrix", lambda: wb.sample_hull(["abc"]), wb.InputError,
+     "of one size"),
+    ("hull sample of NaN vertices", lambda: wb.sample_hull([np.full((2, 2), np.nan)]),
+     wb.InputError, "should be finite"),
+    ("polytope certificate without the plant",
+     lambda: wb.certify_design(_one_design(), polytope=[_one()]), wb.InputError,
+     "needs the nominal plant"),
+    ("hinf not a dict", lambda: wb.design_lmi(_one(), hinf=5.0), wb.InputError,
+     "should be a dict"),
+    ("hinf bound a string", lambda: wb.design_lmi(_one(), hinf={"bound": "big"}),
+     wb.InputError, "hinf['bound']"),
+    ("tau_max negative", lambda: wb.design_lmi(_one(), tau_max=-1.0), wb.InputError,
+     "tau_max (s)"),
+    ("fixed-point implementation stepped as floating point",
+     lambda: realization.run_controller(realization.implement(_one_design(), "delta",
+                                                              "fixed16"),
+                                        np.zeros((5, 1)), np.zeros((5, 1))),
+     wb.InputError, "fixed_point_controller"),
+    ("balanced form of a non-minimal controller",
+     lambda: realization.implement(wb.design_lqg(_one(), E_u=1e-2), "balanced"),
+     wb.AssumptionError, "minimal controller"),
+    ("pole error against a discrete-time truth",
+     lambda: wb.pole_error(_one(), _one().inertance), wb.InputError, "continuous-time"),
+    ("continuous model of a negative eigenvalue",
+     lambda: compliance.continuous_model(SimpleNamespace(A=np.diag([-0.5, 0.5]),
+                                                         B=np.ones((2, 1)), ts=1e-3)),
+     wb.AssumptionError, "[-0.5]"),
 ]
 
 

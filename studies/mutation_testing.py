@@ -276,6 +276,9 @@ EQUIVALENT_CHANGES = {
         "the solver's iteration cap moved by one: the two differ only for a solve that "
         "converges at exactly its 401st iteration, and the answer is checked independently "
         "either way",
+    ("n_all = sum(b[0].shape[0] for b in blocks)", "n_all = sum(b[1].shape[0] for b in blocks)"):
+        "each block is (A, B) of one Laguerre set, A of shape (n, n) and B of shape (n, 1): "
+        "their first dimensions are the same n",
 }
 
 

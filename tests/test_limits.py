@@ -94,8 +94,10 @@ def test_frontier_refuses_what_it_cannot_compute():
     with pytest.raises(InputError, match="as many forces as accelerometers"):
         bias_disturbance_frontier(one_force, [10.0], bias=[1.0, 1.0, 1.0])
     plant = wb.two_mass_plant()
-    with pytest.raises(InputError, match="bias should hold 2"):
+    with pytest.raises(InputError, match=r"bias should hold 2 finite values; got \(1,\)\."):
         bias_disturbance_frontier(plant, [10.0], bias=[1.0])
+    with pytest.raises(InputError, match=r"bias should hold 2 finite values; got \(2,\)\."):
+        bias_disturbance_frontier(plant, [10.0], bias=[1.0, float("nan")])
     with pytest.raises(InputError, match="settle_s"):
         bias_disturbance_frontier(plant, [400.0], bias=[1.0, 1.0])
     with pytest.raises(InputError, match="plant should be a Plant"):
@@ -107,6 +109,19 @@ def test_frontier_refuses_what_it_cannot_compute():
                           (dict(horizon_s=float("nan")), "horizon_s")):
         with pytest.raises(InputError, match=match):
             bias_disturbance_frontier(plant, [10.0], bias=[1.0, 1.0], **kwargs)
+
+
+def test_a_bias_column_is_the_bias_vector(monkeypatch):
+    # bias given as a (p, 1) column or a (1, p) row is the same p values
+    from workbench import certificates
+
+    monkeypatch.setattr(certificates, "solve_problem",
+                        lambda prob, solver: ("solver_error", 0.0))
+    plant = wb.two_mass_plant()
+    for bias in ([[5.0], [3.0]], [[5.0, 3.0]]):
+        f = bias_disturbance_frontier(plant, [20.0], bias=bias, n_functions=1,
+                                      time_constants=(1.0,), n_freq=50, horizon_s=30.0)
+        assert f.settings["bias"] == [5.0, 3.0]
 
 
 def test_a_settling_time_the_solver_cannot_answer_is_recorded_not_dropped(monkeypatch):

@@ -196,3 +196,14 @@ def test_ill_conditioned_paper_equations_reach_the_40_digit_reference():
         ref, _ = riccati.dare_reference(*args, X0=sol.X)
         assert np.linalg.norm(sol.X - ref) < tol * np.linalg.norm(ref)
         assert sol.spectral_radius < 1
+
+
+def test_the_diagnosis_of_a_pencil_without_finite_eigenvalues_says_nan():
+    # no state: the pencil [[R]] − λ[[0]] has only an infinite eigenvalue; the distance from
+    # the unit circle is reported as NaN (there is none to measure), not an error
+    from workbench.riccati import diagnose_no_solution
+
+    assert diagnose_no_solution(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((0, 0)),
+                                np.eye(1), np.zeros((0, 1))) == (
+        "the symplectic pencil has eigenvalues on or near the unit circle (closest: "
+        "||λ| − 1| = nan), so no stabilizing solution can be computed")

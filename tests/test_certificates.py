@@ -269,3 +269,17 @@ def test_centered_sdp_on_random_systems(n):
     res = sdp_dare(A, B, Q, R, P_ref=P + 1e-3 * E, formulation="centered")
     assert res.status == "optimal"
     assert np.linalg.norm(res.P - P) <= 1e-12 * np.linalg.norm(P)
+
+
+@pytest.mark.parametrize("formulation", ["structured", "whitened", "centered"])
+def test_a_conditioned_sdp_formulation_needs_the_dare_solution(formulation):
+    from workbench.certificates import sdp_dare
+
+    A, B = np.array([[0.9, 0.2], [0.0, 0.7]]), np.array([[0.0], [1.0]])
+    with pytest.raises(wb.InputError, match=rf"^the {formulation} SDP formulation needs P_ref "
+                                            r"\(the DARE solution\)\.$"):
+        sdp_dare(A, B, np.eye(2), np.eye(1), formulation=formulation)
+    # the naive one does not, and reports the solver's own iteration count
+    naive = sdp_dare(A, B, np.eye(2), np.eye(1), formulation="naive")
+    assert naive.status == "optimal" and isinstance(naive.iterations, int)
+    assert naive.iterations > 0

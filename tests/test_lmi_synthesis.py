@@ -982,15 +982,14 @@ def test_balanced_basis_refuses_an_uncontrollable_triple():
     assert T.shape == (2, 2) and np.all(hsv > 0)
 
 
-def test_a_stored_lmi_design_with_lqg_gains_is_refused(one_mass, tmp_path):
-    """An LMI design has no Riccati solutions: a file that adds the LQG members (hash
-    recomputed) is refused by name, and a file path without the .npz suffix is not written."""
+def _forged_lmi_file(one_mass, tmp_path, edit):
+    """An LMI design saved, then its arrays edited by `edit` and the hash recomputed (so only
+    the content checks can see the change)."""
     import io
     import json
     import zipfile
 
     from workbench import files
-    from workbench.errors import FileFormatError
 
     model = wb.as_inertance_model(one_mass.inertance)
     d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0,
@@ -998,23 +997,41 @@ def test_a_stored_lmi_design_with_lqg_gains_is_refused(one_mass, tmp_path):
     comp = wb.compliance.ComplianceModel(A=model.A, B=model.B, C_pos=one_mass.C_pos,
                                          ts=model.ts, method="exact", horizon=0,
                                          fit_residual=0.0)
-    with pytest.raises(InputError, match=r"d\.txt: model and design files end in \.npz\."):
-        files.save_design(tmp_path / "d.txt", d, model, comp)
-    assert not (tmp_path / "d.txt").exists()
     path = files.save_design(tmp_path / "lmi.npz", d, model, comp)
     with zipfile.ZipFile(path) as zf:
         members = {n: zf.read(n) for n in zf.namelist()}
     meta = json.loads(np.load(io.BytesIO(members["__meta__.npy"])).item())
     arrays = {n[:-4]: np.load(io.BytesIO(b)) for n, b in members.items()
               if n != "__meta__.npy"}
-    arrays["K"] = np.zeros((1, 4))
-    arrays["Y"] = np.eye(4)
+    edit(arrays)
     meta.pop("content_sha256")
     meta.pop("format_version", None)
-    files._write_npz(tmp_path / "edited.npz", arrays, meta)
-    with pytest.raises(FileFormatError, match=r"edited\.npz: an LMI design holds no LQG gains; "
-                                              r"found \['K', 'Y'\]\."):
-        files.load_design(tmp_path / "edited.npz")
+    return files._write_npz(tmp_path / "edited.npz", arrays, meta), (d, model, comp)
+
+
+@pytest.mark.parametrize("edit, reason", [
+    (lambda a: a.update(K=np.zeros((1, 4)), Y=np.eye(4)),
+     r"edited\.npz: an LMI design holds no LQG gains; found \['K', 'Y'\]\."),
+    (lambda a: a.update(controller_A=np.eye(3)),
+     r"edited\.npz: the stored controller is not a state-space system \(.*\)\.$"),
+])
+def test_a_forged_lmi_design_file_is_refused_with_its_reason(one_mass, tmp_path, edit, reason):
+    from workbench import files
+    from workbench.errors import FileFormatError
+
+    path, _ = _forged_lmi_file(one_mass, tmp_path, edit)
+    with pytest.raises(FileFormatError, match=reason):
+        files.load_design(path)
+
+
+def test_a_design_file_path_without_the_npz_suffix_is_not_written(one_mass, tmp_path):
+    from workbench import files
+
+    path, (d, model, comp) = _forged_lmi_file(one_mass, tmp_path, lambda a: None)
+    assert files.load_design(path) is not None  # the unedited round trip reads
+    with pytest.raises(InputError, match=r"d\.txt: model and design files end in \.npz\."):
+        files.save_design(tmp_path / "d.txt", d, model, comp)
+    assert not (tmp_path / "d.txt").exists()
 
 
 def test_robust_results_repr_their_verdicts(one_mass, one_mass_design):

@@ -37,7 +37,6 @@ try:
 except ImportError:  # pragma: no cover
     from paths import REPO_ROOT, report_dir, write_outputs
 
-from mutmut.stats import status_by_exit_code  # exit code -> killed, survived, ...
 from scipy.stats import binomtest
 
 from workbench.reporting import environment, markdown_table, write_text
@@ -97,6 +96,8 @@ def read_results(mutants: Path = MUTANTS, only: set[str] | None = None
                  ) -> dict[str, dict[str, str]]:
     """``{module: {mutant name: status}}`` from mutmut's ``*.meta`` files (the mutants in
     `only`, when given)."""
+    from mutmut.stats import status_by_exit_code  # exit code -> killed, survived, ...
+
     results: dict[str, dict[str, str]] = {}
     for meta in sorted(mutants.glob("workbench/**/*.py.meta")):
         module = meta.relative_to(mutants).as_posix()[: -len(".meta")]
@@ -170,10 +171,6 @@ EQUIVALENT_CHANGES = {
         "differs only for a closed-loop spectral radius of exactly 1.0 in floating point: a "
         "mode on the unit circle that the gain cannot move (uncontrollable), where no "
         "stabilizing solution exists and the same error is raised either way",
-    ("U, sv, _ = np.linalg.svd(L32, full_matrices=False)",
-     "U, sv, _ = np.linalg.svd(L32, full_matrices=True)"):
-        "only the first `order` left singular vectors are used, and the full and the thin SVD "
-        "compute the same ones (to round-off)",
     ("scale = max(abs(ev).max(initial=0.0), 1e-300)",
      "scale = max(abs(ev).max(initial=None), 1e-300)"):
         "the initial value matters only for an empty matrix (no eigenvalues), and every "
@@ -279,6 +276,11 @@ EQUIVALENT_CHANGES = {
     ("n_all = sum(b[0].shape[0] for b in blocks)", "n_all = sum(b[1].shape[0] for b in blocks)"):
         "each block is (A, B) of one Laguerre set, A of shape (n, n) and B of shape (n, 1): "
         "their first dimensions are the same n",
+    ("if np.abs(np.asarray(design.controller.D, dtype=float)).max(initial=0.0) != 0.0:",
+     "if np.abs(np.asarray(design.controller.D, dtype=float)).max(initial=None) != 0.0:"):
+        "max's initial value matters only for an empty array, and a design's D_c is never "
+        "empty: it maps p + p_r ≥ 2 inputs to m ≥ 1 forces (every plant and model the "
+        "workbench builds has at least one force and one accelerometer)",
 }
 
 
@@ -375,6 +377,8 @@ def _pytest_mutant(name: str, tests, timeout: float, env: dict | None = None) ->
                              capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return None
+    from mutmut.stats import status_by_exit_code
+
     return status_by_exit_code[out.returncode]
 
 

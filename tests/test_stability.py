@@ -236,6 +236,37 @@ def test_design_certificate_summary_carries_every_part(design_cert):
     s = design_cert.summary()
     assert s["certified"] is design_cert.certified and s["scope"] == design_cert.scope
     assert s["checks"] == design_cert.checks
+    # every part is its own certificate's summary (or None where that part was not run)
+    assert set(s) == {"certified", "checks", "scope", "control", "estimator", "stability",
+                      "claims", "h2", "quadratic_stability"}
+    for part in ("control", "estimator", "h2", "quadratic_stability"):
+        got = getattr(design_cert, part)
+        assert s[part] == (None if got is None else got.summary()), part
+    assert s["stability"] == design_cert.stability.summary()
+    assert s["claims"] == design_cert.claims
+    assert s["control"] is not None and s["estimator"] is not None
+
+
+def test_design_certificate_repr_lists_every_part_it_ran(design_cert):
+    c = design_cert
+    assert repr(c) == "\n".join([
+        f"DesignCertificate(certified={c.certified}; checked: {c.scope}",
+        f"  control:   {c.control.verdict}",
+        f"  estimator: {c.estimator.verdict}",
+        f"  stability: {c.stability.verdict}",
+        f"  H2: {c.h2!r}",
+        # the 16 vertex plants and the nominal one (whose Lyapunov solution fixes the basis)
+        f"  quadratic stability over {len(plant_polytope(0.001)) + 1} plants: "
+        f"{c.quadratic_stability.verdict}"]) + ")"
+    from dataclasses import replace
+
+    bare = replace(c, control=None, h2=None, quadratic_stability=None,
+                   claims={"pole_region": True, "h2_bound": False})
+    assert not bare.certified  # recomputed from its parts: a claim is rejected
+    assert repr(bare) == "\n".join([  # control and estimator lines need both
+        f"DesignCertificate(certified=False; checked: {bare.scope}",
+        f"  stability: {c.stability.verdict}",
+        "  pole_region: certified", "  h2_bound: rejected"]) + ")"
 
 
 def test_lyapunov_certificate_times_its_sdp():

@@ -46,7 +46,7 @@ bench: $(STAMP)
 ## of `make test`: about two hours on 2 cores. Writes reports/mutation/
 mutation: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[mutation]'
-	$(BIN)/python -m studies.mutation_testing
+	$(BIN)/python -m studies.mutation_testing --coverage
 
 ## Run the test suite: one pytest-xdist worker per core, whole files per worker (module
 ## fixtures computed once), one BLAS thread per worker (two workers with two BLAS threads each

@@ -15,6 +15,10 @@ counts as killed.
 A surviving mutant that cannot change any result (an equivalent mutant) is recognized by a
 narrow rule over its diff (``EQUIVALENCE_RULES``) and listed with the reason; every other survivor
 is reported as a missing test.
+
+With ``--coverage`` (``make mutation`` passes it) coverage.py runs the test selection once and
+the report counts every mutant on a line no test executes (:mod:`studies.mutation_coverage`):
+survivors whatever they change, found without running them.
 """
 
 from __future__ import annotations
@@ -33,8 +37,10 @@ from importlib import metadata
 from pathlib import Path
 
 try:
+    from studies import mutation_coverage
     from studies.paths import REPO_ROOT, report_dir, write_outputs
 except ImportError:  # pragma: no cover
+    import mutation_coverage  # type: ignore[no-redef]
     from paths import REPO_ROOT, report_dir, write_outputs
 
 from scipy.stats import binomtest
@@ -42,6 +48,7 @@ from scipy.stats import binomtest
 from workbench.reporting import environment, markdown_table, write_text
 
 MUTANTS = REPO_ROOT / "mutants"
+COVERAGE = MUTANTS / "coverage.json"  # written by --coverage
 KILLED = ("killed", "timeout", "caught by type check", "segfault")
 NOT_KILLED = ("survived", "no tests")
 TARGET_SCORE = 0.90
@@ -72,6 +79,10 @@ $module_table
 $survivor_summary
 
 $equivalent_summary
+
+## Lines no test executes
+
+$coverage_summary
 
 ## The six planted bugs of issue 15
 
@@ -561,6 +572,38 @@ def summarize(results, equivalent, *, wall_s, max_children, sample=None) -> dict
     }
 
 
+def coverage_gaps(sample: dict | None) -> dict | None:
+    """The mutated modules' statements no test executed and the mutants on them (every
+    mutant's, and the sample's), from the last ``--coverage`` run; None without one."""
+    if not COVERAGE.exists():
+        return None
+    modules = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["tool"]["mutmut"][
+        "only_mutate"]
+    lines = mutation_coverage.mutant_lines(MUTANTS, REPO_ROOT, modules)
+    missed = mutation_coverage.never_executed(COVERAGE, modules)
+    return mutation_coverage.summarize_gaps(missed, lines, sample and sample["names"])
+
+
+def coverage_text(cov: dict | None) -> str:
+    if cov is None:
+        return ("Not measured in this run (`--coverage` runs coverage.py over the test "
+                "selection once).")
+    if not cov["statements_missed"]:
+        return (f"Every statement of the mutated modules is executed by the test selection "
+                f"(coverage.py, branch mode); none of the {cov['mutants']} mutants sits on a "
+                "line no test runs.")
+    rows = [[f"`{m}`", ", ".join(map(str, d["lines"])), d["mutants"]]
+            for m, d in cov["by_module"].items()]
+    share = 100 * cov["mutants_on_missed_lines"] / max(cov["mutants"], 1)
+    return (f"coverage.py (branch mode) over the test selection: {cov['statements_missed']} "
+            f"statements of the mutated modules are executed by no test, and "
+            f"{cov['mutants_on_missed_lines']} of the {cov['mutants']} mutants ({share:.1f} %) "
+            f"sit on them: they survive whatever they change (missing tests found without "
+            f"running a mutant; {len(cov['sampled_on_missed_lines'])} of them in this sample). "
+            "By module:\n\n" + markdown_table(["module", "lines no test executes",
+                                               "mutants on them"], rows))
+
+
 def render(s: dict, equivalent: dict[str, str], diffs: dict[str, str]) -> tuple[str, str]:
     rows = [[f"`{m}`", d["total"], d["killed"], d["by_status"].get("survived", 0),
              d["by_status"].get("no tests", 0), f"{100 * d['score']:.1f} %"]
@@ -624,6 +667,7 @@ def render(s: dict, equivalent: dict[str, str], diffs: dict[str, str]) -> tuple[
         score_pct=f"{100 * s['score']:.1f}", killed=s["killed"], scored=s["scored"],
         target_pct=f"{100 * s['target']:.0f}", verdict=verdict, module_table=table,
         survivor_summary=survivor_summary, equivalent_summary=equivalent_summary,
+        coverage_summary=coverage_text(s.get("coverage")),
         command=(f"python -m studies.mutation_testing --sample {s['sample']['size']} --seed "
                  f"{s['sample']['seed']}" if s["sample"] else "make mutation"),
         max_children=s["max_children"],
@@ -706,6 +750,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rerun-survivors", action="store_true",
                     help="run the last sample's survivors again against the current tests "
                          "(after tests were written against them) and report both passes")
+    ap.add_argument("--coverage", action="store_true",
+                    help="also run coverage.py over the test selection once and count the "
+                         "mutants on lines no test executes (the whole population's)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     sample_file = MUTANTS / "sample.json"
@@ -748,6 +795,8 @@ def main(argv=None) -> int:
         else:
             wall = run_mutmut(args.max_children)
         (MUTANTS / "wall_s.json").write_text(json.dumps(wall))
+    if args.coverage:
+        mutation_coverage.run_coverage(REPO_ROOT, COVERAGE, _ENV)
     wall = json.loads((MUTANTS / "wall_s.json").read_text()) \
         if (MUTANTS / "wall_s.json").exists() else 0.0
     sample = json.loads(sample_file.read_text()) if sample_file.exists() else None
@@ -782,6 +831,7 @@ def main(argv=None) -> int:
         clean = MUTANTS / "rerun_clean_failures.json"
         if clean.exists():
             s["first_pass"]["clean_failures"] = json.loads(clean.read_text())
+    s["coverage"] = coverage_gaps(sample)
     previous = (args.out or report_dir("mutation")) / "summary.json"
     if args.no_replant and previous.exists():  # keep the last run's planted-bug table
         s["planted"] = json.loads(previous.read_text()).get("planted", [])

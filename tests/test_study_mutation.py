@@ -100,3 +100,96 @@ def test_every_module_the_study_mutates_exists_and_each_test_file_too():
     for path in config["only_mutate"] + config["pytest_add_cli_args_test_selection"]:
         assert (REPO_ROOT / path).is_file(), path
     assert mt.TARGET_SCORE == 0.90  # issue 15's figure
+
+
+# -- placing mutants on source lines (studies/mutation_coverage.py) -----------------------------
+
+SOURCE = '''\
+import numpy as np
+
+
+def f(x, scale=2.0):
+    y = x * scale
+    if y > 1:
+        return y
+    return -y
+
+
+class K:
+    def g(self, a):
+        return a + 1
+'''
+
+GENERATED = '''\
+def x_f__mutmut_orig(x, scale=2.0):
+    y = x * scale
+    if y > 1:
+        return y
+    return -y
+
+
+def x_f__mutmut_1(x, scale=2.0):
+    y = x / scale
+    if y > 1:
+        return y
+    return -y
+
+
+def x_f__mutmut_2(x, scale=2.0):
+    y = x * scale
+    if y > 1:
+        return y
+    return +y
+
+
+def x_f__mutmut_3(x, scale=3.0):
+    y = x * scale
+    if y > 1:
+        return y
+    return -y
+
+
+class K:
+    def xǁKǁg__mutmut_orig(self, a):
+        return a + 1
+
+    def xǁKǁg__mutmut_1(self, a):
+        return a - 1
+
+
+def x_gone__mutmut_1(x):
+    return x
+'''
+
+
+def test_each_mutant_is_placed_on_the_source_line_it_changes(tmp_path):
+    from studies import mutation_coverage as mc
+
+    (tmp_path / "src" / "pkg").mkdir(parents=True)
+    (tmp_path / "mut" / "pkg").mkdir(parents=True)
+    (tmp_path / "src" / "pkg" / "m.py").write_text(SOURCE)
+    (tmp_path / "mut" / "pkg" / "m.py").write_text(GENERATED)
+    lines = mc.mutant_lines(tmp_path / "mut", tmp_path / "src", ["pkg/m.py", "pkg/absent.py"])
+    assert lines == {"pkg.m.x_f__mutmut_1": 5, "pkg.m.x_f__mutmut_2": 8,
+                     "pkg.m.x_f__mutmut_3": 4,  # a default argument: the def line
+                     "pkg.m.xǁKǁg__mutmut_1": 13, "pkg.m.x_gone__mutmut_1": None}
+    # the lines are those of the source: the changed text is there
+    src = SOURCE.splitlines()
+    assert "x * scale" in src[5 - 1] and "return -y" in src[8 - 1] and "a + 1" in src[13 - 1]
+
+
+def test_gaps_count_the_mutants_on_lines_no_test_executes():
+    from studies import mutation_coverage as mc
+
+    lines = {"pkg.m.x_f__mutmut_1": 5, "pkg.m.x_f__mutmut_2": 8, "pkg.m.x_f__mutmut_3": 4,
+             "pkg.n.x_h__mutmut_1": 8, "pkg.m.x_gone__mutmut_1": None}
+    gaps = mc.summarize_gaps({"pkg/m.py": [8, 9], "pkg/n.py": []}, lines,
+                             sample=["pkg.m.x_f__mutmut_2", "pkg.m.x_f__mutmut_1"])
+    assert gaps == {"statements_missed": 2, "mutants": 5, "unplaced": 1,
+                    "mutants_on_missed_lines": 1,  # line 8 of m, not line 8 of n
+                    "by_module": {"pkg/m.py": {"lines": [8, 9], "mutants": 1}},
+                    "sampled_on_missed_lines": ["pkg.m.x_f__mutmut_2"]}
+    text = mt.coverage_text(gaps)
+    assert "2 statements of the mutated modules are executed by no test" in text
+    assert "1 of the 5 mutants (20.0 %)" in text and "| `pkg/m.py` | 8, 9 | 1 |" in text
+    assert mt.coverage_text(None).startswith("Not measured in this run")

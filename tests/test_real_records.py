@@ -327,6 +327,24 @@ def test_an_npz_record_of_one_force_and_one_accelerometer_may_hold_1d_arrays(tmp
     assert record.columns["u"] == ["u[:, 0]"] and record.columns["y_acc"] == ["y_acc[:, 0]"]
 
 
+def test_an_npz_record_without_ts_takes_the_argument_or_says_it_needs_one(tmp_path):
+    rng = np.random.default_rng(5)
+    path = tmp_path / "no_ts.npz"
+    np.savez(path, u=rng.standard_normal((300, 1)), y_acc=rng.standard_normal((300, 2)))
+    record = wb.records.read_record(path, ts=0.002)
+    assert record.ts == 0.002 and record.ts_source == "ts argument"
+    with pytest.raises(wb.InputError, match=rf"^{path}: no sampling time: add a time column "
+                                            r"\(t, in s\) or pass ts \(--ts\)\.$"):
+        wb.records.read_record(path)
+    # with a ts in the file, an argument that agrees is taken, one that does not is refused
+    np.savez(path, u=rng.standard_normal((300, 1)), y_acc=rng.standard_normal((300, 2)),
+             ts=np.array(0.002))
+    assert wb.records.read_record(path, ts=0.002).ts_source == "ts argument"
+    with pytest.raises(wb.InputError, match=r"--ts 0\.001 s contradicts the record's file "
+                                            r"\(0\.002 s\); drop --ts or fix the record\.$"):
+        wb.records.read_record(path, ts=0.001)
+
+
 def test_a_bad_value_is_quoted_as_the_file_holds_it_line_endings_included(tmp_path):
     """A quoted field with a line break inside, in a CRLF file: the message shows the field's
     own characters (\\r\\n), not a translation of them."""

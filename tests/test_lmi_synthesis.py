@@ -1049,3 +1049,7 @@ def test_robust_results_repr_their_verdicts(one_mass, one_mass_design):
     with pytest.raises(InputError, match=r"vertex_loops should hold at least one closed-loop "
                                          r"matrix\."):
         certify_robust_stability([], ts=1.0)
+    for points, match in ((1, r"^points should be >= 2; got 1\.$"),
+                          (2.5, r"^points should be an integer; got 2\.5\.$")):
+        with pytest.raises(InputError, match=match):
+            grid_stability(one_mass_design, one_mass, 0.1, points=points)

@@ -404,3 +404,27 @@ def test_an_h2_lmi_without_answer_leaves_the_verdict_to_the_extended_doubling(mo
 def test_plant_polytope_refuses_what_it_cannot_build(call, match):
     with pytest.raises(wb.InputError, match=match):
         call()
+
+
+@pytest.mark.parametrize("miss, accepted", [(1.5e-8, False), (0.5e-8, True)])
+def test_the_h2_lmis_answer_is_checked_against_its_spectral_norm(monkeypatch, miss, accepted):
+    """A = 0, B = I: the LMI is X − I ⪰ 0 (the basis whitening W = I keeps B Bᵀ = I).  A solver
+    answer X = diag(1 − miss, 1, 1, 1) misses it by `miss`; the independent check allows
+    1e-8 ‖X‖₂ = 1e-8 (‖X‖_F would allow 2e-8), so 1.5e-8 is refused and 0.5e-8 taken."""
+    from workbench import stability
+
+    def answer(prob, solver, **kw):
+        prob.variables()[0].value = np.diag([1.0 - miss, 1.0, 1.0, 1.0])
+        return "optimal", 0.01
+
+    monkeypatch.setattr(stability, "solve_problem", answer)
+    sys = control.ss(np.zeros((4, 4)), np.eye(4), np.ones((1, 4)), 0, 1e-3)
+    cert = certify_h2(sys)
+    assert cert.lyapunov == pytest.approx(2.0, rel=1e-15)
+    if accepted:
+        assert cert.lmi_status == "optimal"
+        # trace(C X Cᵀ) loses at most `miss` of 4 whatever the orthogonal basis
+        assert np.sqrt(4 - miss) * (1 - 1e-14) <= cert.lmi <= 2.0
+    else:
+        assert cert.lmi_status == "optimal (fails the independent feasibility check)"
+        assert np.isnan(cert.lmi) and cert.certified  # the doubling arbitrates

@@ -292,6 +292,16 @@ EQUIVALENT_CHANGES = {
         "max's initial value matters only for an empty array, and a design's D_c is never "
         "empty: it maps p + p_r ≥ 2 inputs to m ≥ 1 forces (every plant and model the "
         "workbench builds has at least one force and one accelerometer)",
+    ("_, (t, _) = scipy.linalg.matrix_balance(H, permute=False, separate=True)",
+     "_, (t, _) = scipy.linalg.matrix_balance(H, permute=None, separate=True)"):
+        "scipy hands permute to LAPACK's gebal as an integer flag, and None converts to 0 as "
+        "False does (checked: the balanced matrix and the scales are bit-identical for None "
+        "and False on a triangular matrix on which True permutes)",
+    ("level = cp.Parameter(nonneg=True, value=1.0)",
+     "level = cp.Parameter(nonneg=None, value=1.0)"):
+        "the attribute only declares the parameter's sign to cvxpy's DCP analysis, which the "
+        "affine bounds −level ≤ G w ≤ level do not need; its values are 1 and positive "
+        "multiples of it, so the problem and its answer are the same",
 }
 
 

@@ -1,6 +1,8 @@
 """Where a record's bad value is, said exactly: the file line (comments, blank lines, a BOM and
 CRLF line ends counted as a text editor counts them), the column by name, the value as found."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -155,4 +157,16 @@ def test_an_indented_comment_among_the_rows_is_skipped_when_locating_a_bad_value
     # header line 1, rows from line 2: rows[120] is line 122 (the note is line 52)
     with pytest.raises(wb.InputError, match=rf"^{path}: line 122, column 'u1': 'n/a' is not a "
                                             rf"real number\.$"):
+        read_record(path)
+
+
+@pytest.mark.parametrize("header, empty", [("t,,y1", "[2]"), (",u1,y1", "[1]"),
+                                           ("t,u1,,y1,", "[3, 5]")])
+def test_unnamed_header_columns_are_named_by_their_position_from_one(tmp_path, header, empty):
+    path = tmp_path / "r.csv"
+    width = header.count(",") + 1
+    path.write_text(header + "\n" + "\n".join(",".join(["0.001"] * width) for _ in range(5))
+                    + "\n")
+    with pytest.raises(wb.InputError, match=rf"^{path}: header column\(s\) "
+                                            rf"{re.escape(empty)} have no name\.$"):
         read_record(path)

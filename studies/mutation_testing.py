@@ -297,6 +297,12 @@ EQUIVALENT_CHANGES = {
         "scipy hands permute to LAPACK's gebal as an integer flag, and None converts to 0 as "
         "False does (checked: the balanced matrix and the scales are bit-identical for None "
         "and False on a triangular matrix on which True permutes)",
+    ("rank_w = int(np.sum(sv_w > sv_w[0] * max(W.shape) * np.finfo(float).eps))",
+     "rank_w = int(np.sum(sv_w >= sv_w[0] * max(W.shape) * np.finfo(float).eps))"):
+        "the two differ only for a singular value equal to the rank threshold to the last "
+        "bit, a tie of the numerical rank by definition; the threshold is 0 only for W = 0 "
+        "(W = [u, 1] or u), where solve_triangular on R_w = 0 raises in both before the rank "
+        "is used",
     ("level = cp.Parameter(nonneg=True, value=1.0)",
      "level = cp.Parameter(nonneg=None, value=1.0)"):
         "the attribute only declares the parameter's sign to cvxpy's DCP analysis, which the "

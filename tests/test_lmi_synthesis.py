@@ -69,6 +69,12 @@ def test_unconstrained_h2_synthesis_reaches_the_lqg_optimum(seed, ts):
     passing = [v["h2"] for v in r["conditioning"]["reconstructions"].values()
                if v["spectral_radius"] < 1 and v["h2"] <= r["h2_bound"] * (1 + 1e-6)]
     assert h_lmi == pytest.approx(min(passing), rel=1e-8)
+    # the delta form the controller was built from, returned too (A_c = I + t_s A_δ): the
+    # realizations can start from it, without the cancellation of (A_c − I) / t_s
+    n = A.shape[0]
+    slack = 10 * np.finfo(float).eps * np.linalg.norm(r["A_c"]) / ts
+    assert np.abs(r["A_delta"] - (r["A_c"] - np.eye(n)) / ts).max() <= slack
+    np.testing.assert_allclose(ts * r["B_delta"], r["B_c"], rtol=1e-15, atol=0)
 
 
 def test_a_pole_region_costs_h2_and_is_respected():
@@ -760,6 +766,11 @@ def test_multi_model_synthesis_makes_a_fragile_design_robust(one_mass, fragile_o
     assert isinstance(r, RobustDesign) and r.certified
     assert r.certificate.margin > 0 and r.certificate.min_eig > 0
     assert r.vary == ["m1", "k1"] and len(r.history) <= 20
+    # each step is a convex combination of the old controller and the LMI's new one, the
+    # whole step (λ = 1) tried first and halved until the H2 budget holds
+    steps = [rec[k] for rec in r.history for k in ("lambda_B", "lambda_C") if k in rec]
+    assert steps and all(lam in (0.0, 1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125) for lam in steps)
+    assert 1.0 in steps
     # the certificate is about the vertex hull; the grid of the physical box agrees
     assert grid_stability(r, one_mass, 0.1, points=20).stable
     # the command path and G_bp are kept: Proposition 2.1 still holds by structure

@@ -422,3 +422,17 @@ def test_archive_member_defects_are_refused_by_name(tmp_path, members, schema, m
     if schema == "small":
         assert read_npz(_archive(tmp_path / "one.npz", {"A.npy": _npy(np.eye(40))}),
                         {"A": Member()}, max_total_bytes=20000)["A"].shape == (40, 40)
+
+
+def test_metadata_check_goes_on_past_an_optional_key_that_is_absent():
+    # an optional key missing is skipped, and the keys after it are still checked
+    spec = {"note": (lambda x: isinstance(x, str), False, "a string"),
+            "ts": (lambda x: isinstance(x, float) and x > 0, True, "a positive float")}
+    files._check({"ts": 1e-3}, "m.npz", spec)
+    with pytest.raises(wb.FileFormatError, match=r"^m\.npz: metadata 'ts' should be a positive "
+                                                 r"float; got '-1\.0'\.$"):
+        files._check({"ts": -1.0}, "m.npz", spec)
+    with pytest.raises(wb.FileFormatError, match=r"^m\.npz: settings has no 'ts'\.$"):
+        files._check({}, "m.npz", spec, "settings")
+    with pytest.raises(wb.FileFormatError, match=r"^m\.npz: unknown metadata key\(s\) \['x'\]"):
+        files._check({"ts": 1e-3, "x": 1}, "m.npz", spec)

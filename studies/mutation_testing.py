@@ -303,6 +303,10 @@ EQUIVALENT_CHANGES = {
         "bit, a tie of the numerical rank by definition; the threshold is 0 only for W = 0 "
         "(W = [u, 1] or u), where solve_triangular on R_w = 0 raises in both before the rank "
         "is used",
+    ('if form != "as-designed":', 'if form != "XXas-designedXX":'):
+        "the as-designed form's T is the identity, and T⁻¹AT, T⁻¹B, CT with T = I are A, B, C "
+        "bit for bit (LU of I has no pivots and no fill; a product with I adds exact zeros; "
+        "checked on the paper design's controller): the guard only skips that work",
     ("level = cp.Parameter(nonneg=True, value=1.0)",
      "level = cp.Parameter(nonneg=None, value=1.0)"):
         "the attribute only declares the parameter's sign to cvxpy's DCP analysis, which the "

@@ -157,3 +157,28 @@ def test_fixed_point_controller_repr_names_form_word_order_and_fractions(loop):
     assert repr(fpc) == (f"FixedPointController(form='observer', word=16, n=14, "
                          f"frac={fpc.frac})")
     assert fpc.implementation.feedback and len(fpc.frac["C"]) == 2
+
+
+def test_the_widest_word_the_refusal_names_is_emulated():
+    """A 4-mass chain: 36 terms per state.  40 bits are refused with "at most 29 bits", and 29
+    bits work: 36 · 2^(2·29 − 2) = 2^61.2 < 2^62 (no left shift is needed, every fraction is
+    non-negative; a shift of one more bit would not fit)."""
+    import re
+
+    plant = wb.chain_plant([1.0, 1.5, 1.0, 2.0], [2.0, 1.5, 1.0, 1.0], [0.2, 0.1, 0.1, 0.2],
+                           ts=1e-3)
+    d = wb.design_lqg(plant, E_u=1e-4, force_noise=1.0)
+    n = 2000
+    r = np.zeros((n, 4))
+    r[:, 0] = 0.01 * np.sin(np.arange(n) * 1e-3)
+    v = np.ones((n, 4))
+    with pytest.raises(wb.InputError, match=r"^a 40-bit word cannot be emulated in int64 for 36 "
+                                            r"terms per state \(products of two words summed\); "
+                                            r"at most (\d+) bits\.$") as err:
+        fx.fixed_point_controller(d, "delta", 40, plant, r, v)
+    widest = int(re.search(r"at most (\d+) bits", str(err.value)).group(1))
+    assert widest == 29
+    fpc = fx.fixed_point_controller(d, "delta", widest, plant, r, v)
+    assert fpc.word == 29 and min(min(fpc.frac["A"]), min(fpc.frac["B"])) >= 0
+    with pytest.raises(wb.InputError, match="a 30-bit word cannot be emulated"):
+        fx.fixed_point_controller(d, "delta", widest + 1, plant, r, v)

@@ -694,6 +694,18 @@ def test_the_dropped_coupling_is_relative_to_the_largest_spectral_norm():
         expected, rel=1e-3, abs=0)
 
 
+@pytest.mark.parametrize("scale", [1e-2, 1.0, 1e2])
+def test_the_round_off_threshold_scales_with_the_loops(scale):
+    # the same loops and couplings, all times `scale`: a coupling of 5e-13 of the loops' norm
+    # is round-off (split off), one of 1e-10 is not, whatever the units
+    from workbench.robust import common_block
+
+    for coupling, common in ((5e-13, 1), (1e-10, 0)):
+        mats = [scale * M for M in _with_common_block(coupling)]
+        _, Q2, _ = common_block(mats, np.mean(mats, axis=0))
+        assert Q2.shape[1] == common, (scale, coupling)
+
+
 def test_a_reconstruction_outside_the_region_is_not_kept_for_its_lower_h2(monkeypatch):
     # The choice between the exact and the observer-form controller: a candidate that is
     # stable but outside the pole region must not be returned, however low its H2 norm.

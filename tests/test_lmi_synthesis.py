@@ -857,6 +857,27 @@ def test_certify_design_checks_a_multi_model_design_and_its_claim(one_mass, one_
     assert wb.certify_design(r, sdp=False).claims is None
 
 
+def test_the_robust_claim_is_certified_around_the_nominal_loop(one_mass, one_mass_design,
+                                                                monkeypatch):
+    # the claim's certificate gets the nominal closed loop (its basis and common block are
+    # taken there), not only the vertices
+    from workbench import robust
+    from workbench.robust_synthesis import design_multi_model
+
+    r = design_multi_model(one_mass_design, one_mass, 0.1)
+    seen = []
+    real = robust.certify_robust_stability
+
+    def spy(verts, **kw):
+        seen.append(kw.get("nominal"))
+        return real(verts, **kw)
+
+    monkeypatch.setattr(robust, "certify_robust_stability", spy)
+    assert wb.certify_design(r, one_mass, sdp=False).claims == {"robust_stability": True}
+    assert len(seen) == 1 and seen[0] is not None
+    np.testing.assert_array_equal(seen[0], wb.close_loop(one_mass, r).A_cl)
+
+
 def test_vertex_loops_that_are_one_matrix_need_no_lmi():
     A = np.array([[0.5, 0.2], [0.0, 0.7]])
     cert = certify_robust_stability([A, A.copy()], ts=1.0)

@@ -177,6 +177,23 @@ def _c_step(lib, ctype, p, m, name="wb_controller"):
     return step
 
 
+@pytest.mark.parametrize("dtype, suffix", [("float32", "f"), ("float64", "")])
+def test_float_source_keeps_every_literal_in_float(paper, tmp_path, dtype, suffix):
+    """In C a literal without the f suffix is a double: in a float controller it would promote
+    the update x + Δ·acc to double arithmetic (software emulation on a processor with a
+    single-precision FPU only).  Every coefficient and the step Δ carry the suffix in float
+    sources, and none does in double ones."""
+    import re
+
+    _, d = paper
+    source = codegen.export_c(d, tmp_path, form="delta-compensated", dtype=dtype,
+                              provenance="test")["source"].read_text()
+    literals = re.findall(r"-?0x[0-9a-f]+(?:\.[0-9a-f]*)?p[-+]\d+f?", source)
+    assert len(literals) > 100  # A, B, C and Δ
+    assert all(lit.endswith("f") == (suffix == "f") for lit in literals)
+    assert re.search(r"= 0x1\.0+p-10" + suffix + r" \* acc - c\[i\]", source)  # Δ = 2⁻¹⁰
+
+
 @needs_cc
 @pytest.mark.parametrize("form, dtype, ctype", [
     ("delta", "float64", ctypes.c_double), ("delta", "float32", ctypes.c_float),

@@ -428,3 +428,10 @@ def test_the_h2_lmis_answer_is_checked_against_its_spectral_norm(monkeypatch, mi
     else:
         assert cert.lmi_status == "optimal (fails the independent feasibility check)"
         assert np.isnan(cert.lmi) and cert.certified  # the doubling arbitrates
+
+
+def test_an_h2_certificate_without_the_lmi_says_so_and_spends_no_time_on_it():
+    sys = control.ss(A_DIAG, [[1.0], [1.0]], [[1.0, 0.5]], 0, 1e-3)
+    cert = certify_h2(sys, sdp=False)
+    assert (cert.lmi_status, cert.lmi_time_s) == ("not run", 0.0) and np.isnan(cert.lmi)
+    assert cert.certified and cert.basis == "Lyapunov equation agree(s) with the 40-digit doubling"

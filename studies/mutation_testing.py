@@ -307,6 +307,9 @@ EQUIVALENT_CHANGES = {
         "the as-designed form's T is the identity, and T⁻¹AT, T⁻¹B, CT with T = I are A, B, C "
         "bit for bit (LU of I has no pivots and no fill; a product with I adds exact zeros; "
         "checked on the paper design's controller): the guard only skips that work",
+    ("flat = mats.reshape(N, -1)", "flat = mats.reshape(N, -2)"):
+        "numpy infers a negative size whatever its value (-2 as -1: the same array, no warning "
+        "with -W error, checked with numpy 2.4.6)",
     ("level = cp.Parameter(nonneg=True, value=1.0)",
      "level = cp.Parameter(nonneg=None, value=1.0)"):
         "the attribute only declares the parameter's sign to cvxpy's DCP analysis, which the "

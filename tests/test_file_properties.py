@@ -392,6 +392,8 @@ def test_input_file_names_each_kind_of_path_it_cannot_read(tmp_path):
     with pytest.raises(wb.InputError, match=r"f/inside: cannot be read \(Not a directory\)\.$"):
         input_file(tmp_path / "f" / "inside", "record")  # ENOTDIR: neither missing nor a loop
     assert input_file(tmp_path / "f", "record") == tmp_path / "f"
+    with pytest.raises(wb.InputError, match=r": is a directory; expected a file\.$"):
+        input_file(tmp_path)  # what the file should be, by default: a file
 
 
 @pytest.mark.parametrize("version", [(1, 0), (2, 0), (3, 0)])

@@ -128,6 +128,9 @@ def test_every_casadi_option_reaches_the_fit(monkeypatch, model):
     for key, value in options.items():
         assert np.array_equal(seen[key], value) if key == "weights" else seen[key] == value
     assert comp.settings["continuous"] == "weighted" and comp.settings["exact_markov"] == 1
+    # the settings say which method and horizon built the model, as its fields do
+    assert (comp.settings["method"], comp.settings["horizon"]) == ("casadi", 5)
+    assert (comp.method, comp.horizon) == ("casadi", 5)
 
 
 @pytest.mark.parametrize("stats, status", [({"return_status": "odd"}, "odd"),

@@ -68,6 +68,24 @@ def test_casadi_user_inequality_is_active(model):
     assert c.fit_residual > free.fit_residual
 
 
+@pytest.mark.parametrize("units", [1e-4, 1e-8])
+def test_a_user_inequality_holds_whatever_its_units(model, units):
+    # the same constraint written in other units (M and b times `units`): each row is scaled
+    # by its own size before the QP, so it binds the same way (measured: the same C_pos to
+    # 1e-15, the constraint met to 1e-12 of the value at every scale)
+    free = wb.compliance_from_inertance(model, method="casadi", continuous=None)
+    N = np.linalg.solve(np.eye(model.A.shape[0]) - model.A, model.B)[:, :1]
+    M = np.array([[1.0, 0.0]])
+    value = (M @ free.C_pos @ N).item()
+    target = value + 0.01 * abs(value)
+    ref = wb.compliance_from_inertance(model, method="casadi", continuous=None,
+                                       linear_constraints=[(M, N, ">=", [[target]])])
+    c = wb.compliance_from_inertance(model, method="casadi", continuous=None,
+                                     linear_constraints=[(units * M, N, ">=", [[units * target]])])
+    assert (M @ c.C_pos @ N).item() >= target - 1e-9 * abs(value)
+    assert_allclose(c.C_pos, ref.C_pos, rtol=1e-9, atol=1e-12 * np.abs(ref.C_pos).max())
+
+
 def test_casadi_inconsistent_constraints_raise_solver_error(model):
     with pytest.raises(wb.SolverError, match="over-determine") as info:
         wb.compliance_from_inertance(model, method="casadi", continuous="hard", exact_markov=1)

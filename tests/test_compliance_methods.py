@@ -55,13 +55,19 @@ def test_casadi_exact_markov_constraint_holds(model):
     assert_allclose(c.C_pos @ G[:, :k], F[:, :k], rtol=1e-9, atol=1e-9 * np.abs(F[:, :k]).max())
 
 
-def test_casadi_user_inequality_is_active(model):
-    # Require the static compliance of channel (1,1) to exceed its unconstrained value by 1 %.
+def _static_compliance_bound(model):
+    """(free fit, M, N, value, target): the static compliance of channel (1, 1) of the
+    unconstrained fit, M C_pos N, and a bound 1 % above it."""
     free = wb.compliance_from_inertance(model, method="casadi", continuous=None)
     N = np.linalg.solve(np.eye(model.A.shape[0]) - model.A, model.B)[:, :1]
     M = np.array([[1.0, 0.0]])
     value = (M @ free.C_pos @ N).item()
-    target = value + 0.01 * abs(value)
+    return free, M, N, value, value + 0.01 * abs(value)
+
+
+def test_casadi_user_inequality_is_active(model):
+    # Require the static compliance of channel (1,1) to exceed its unconstrained value by 1 %.
+    free, M, N, value, target = _static_compliance_bound(model)
     c = wb.compliance_from_inertance(model, method="casadi", continuous=None,
                                      linear_constraints=[(M, N, ">=", [[target]])])
     assert (M @ c.C_pos @ N).item() >= target - 1e-9 * abs(value)
@@ -73,11 +79,7 @@ def test_a_user_inequality_holds_whatever_its_units(model, units):
     # the same constraint written in other units (M and b times `units`): each row is scaled
     # by its own size before the QP, so it binds the same way (measured: the same C_pos to
     # 1e-15, the constraint met to 1e-12 of the value at every scale)
-    free = wb.compliance_from_inertance(model, method="casadi", continuous=None)
-    N = np.linalg.solve(np.eye(model.A.shape[0]) - model.A, model.B)[:, :1]
-    M = np.array([[1.0, 0.0]])
-    value = (M @ free.C_pos @ N).item()
-    target = value + 0.01 * abs(value)
+    _, M, N, value, target = _static_compliance_bound(model)
     ref = wb.compliance_from_inertance(model, method="casadi", continuous=None,
                                        linear_constraints=[(M, N, ">=", [[target]])])
     c = wb.compliance_from_inertance(model, method="casadi", continuous=None,

@@ -538,37 +538,6 @@ def test_the_hinf_norm_is_never_below_its_frequency_grid_dc_included(monkeypatch
     assert _hinf_norm(A, B, C, D, 1.0) == pytest.approx(2.0, rel=1e-12)
 
 
-def test_a_stored_lmi_controller_with_a_feedthrough_is_refused(one_mass, tmp_path):
-    """An LMI design's controller is strictly proper: a file whose D_c is not zero (hash
-    recomputed, so only the content check can see it) is refused with that reason."""
-    import io
-    import json
-    import zipfile
-
-    from workbench import files
-    from workbench.errors import FileFormatError
-
-    model = wb.as_inertance_model(one_mass.inertance)
-    d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0,
-                   compliance_tol=None)
-    comp = wb.compliance.ComplianceModel(A=model.A, B=model.B, C_pos=one_mass.C_pos,
-                                         ts=model.ts, method="exact", horizon=0,
-                                         fit_residual=0.0)
-    path = files.save_design(tmp_path / "lmi.npz", d, model, comp)
-    with zipfile.ZipFile(path) as zf:
-        members = {n: zf.read(n) for n in zf.namelist()}
-    meta = json.loads(np.load(io.BytesIO(members["__meta__.npy"])).item())
-    arrays = {n[:-4]: np.load(io.BytesIO(b)) for n, b in members.items()
-              if n != "__meta__.npy"}
-    arrays["controller_D"] = arrays["controller_D"] + 1e-3
-    meta.pop("content_sha256")
-    meta.pop("format_version", None)
-    files._write_npz(tmp_path / "edited.npz", arrays, meta)
-    with pytest.raises(FileFormatError, match="the stored controller has a feedthrough D_c; "
-                                              "an LMI design's controller is strictly proper"):
-        files.load_design(tmp_path / "edited.npz")
-
-
 def test_an_lmi_design_without_a_region_round_trips(one_mass, tmp_path):
     """No τ_max: the stored design is checked without a region (and says so)."""
     from workbench import files
@@ -1058,6 +1027,10 @@ def _forged_lmi_file(one_mass, tmp_path, edit):
      r"edited\.npz: an LMI design holds no LQG gains; found \['K', 'Y'\]\."),
     (lambda a: a.update(controller_A=np.eye(3)),
      r"edited\.npz: the stored controller is not a state-space system \(.*\)\.$"),
+    # a strictly proper controller (D_c = 0) is what the LMI synthesis returns
+    (lambda a: a.update(controller_D=a["controller_D"] + 1e-3),
+     "the stored controller has a feedthrough D_c; an LMI design's controller is strictly "
+     "proper"),
 ])
 def test_a_forged_lmi_design_file_is_refused_with_its_reason(one_mass, tmp_path, edit, reason):
     from workbench import files

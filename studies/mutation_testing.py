@@ -93,7 +93,7 @@ $planted_table
 
 ## How it was run
 
-`$command`, $max_children workers, one BLAS thread each, in $wall_min min of wall time.
+`$command`, $max_children workers, one BLAS thread each, $wall_text.
 A sampled mutant runs in a fresh pytest process with `MUTANT_UNDER_TEST` set (mutmut's own
 runner, forking one process per mutant, marked most explicitly named mutants "no tests" in
 mutmut 3.10, and its full run of every mutant takes hours on two cores). Mutation types not
@@ -694,7 +694,10 @@ def render(s: dict, equivalent: dict[str, str], diffs: dict[str, str]) -> tuple[
         command=(f"python -m studies.mutation_testing --sample {s['sample']['size']} --seed "
                  f"{s['sample']['seed']}" if s["sample"] else "make mutation"),
         max_children=s["max_children"],
-        wall_min=f"{s['wall_s'] / 60:.0f}" if s["wall_s"] else "(not rerun: --report-only)",
+        wall_text=(f"in {s['wall_s'] / 60:.0f} min of wall time" if s["wall_s"] else
+                   "its wall time not recorded (the run was cut short)"
+                   if s["sample"] and s["sample"]["run"] < s["sample"]["size"]
+                   else "its wall time not recorded (--report-only)"),
         disabled=", ".join(f"`{t}`" for t in s["disabled_mutation_types"]) or "none",
         planted_files=", ".join(f"`{f}`" for f in PLANTED_TESTS),
         planted_table=markdown_table(["bug", "caught", "first failing test"],

@@ -23,6 +23,11 @@ from pathlib import Path
 MARK = "__mutmut_"
 
 
+def module_of(name: str) -> str:
+    """A mutant's source file: ``workbench.riccati.x_f__mutmut_3`` -> ``workbench/riccati.py``."""
+    return name.rsplit(".", 1)[0].replace(".", "/") + ".py"
+
+
 def _definitions(source: str) -> dict[str, int]:
     """mutmut's name of every top-level function and method of `source` -> its ``def`` line."""
     out = {}
@@ -105,13 +110,12 @@ def summarize_gaps(missed: dict[str, list[int]], lines: dict[str, int | None],
     """Counts for the report: statements missed, mutants on them (the whole population), and
     the sampled mutants among those."""
     def on_missed(name: str) -> bool:
-        module = name.rsplit(".", 1)[0].replace(".", "/") + ".py"
-        return lines.get(name) in set(missed.get(module, ()))
+        return lines.get(name) in set(missed.get(module_of(name), ()))
 
     hit = sorted(n for n in lines if on_missed(n))
     by_module: dict[str, dict] = {}
     for module, missing in missed.items():
-        n_mut = sum(1 for n in hit if n.rsplit(".", 1)[0].replace(".", "/") + ".py" == module)
+        n_mut = sum(1 for n in hit if module_of(n) == module)
         if missing:
             by_module[module] = {"lines": missing, "mutants": n_mut}
     return {"statements_missed": sum(len(v) for v in missed.values()),

@@ -836,8 +836,7 @@ def main(argv=None) -> int:
             sample["run"] = len(named)
         results = {}
         for name, status in named.items():
-            module = name.rsplit(".", 1)[0].replace(".", "/") + ".py"
-            results.setdefault(module, {})[name] = status
+            results.setdefault(mutation_coverage.module_of(name), {})[name] = status
     else:
         results = read_results()
     if not results:

@@ -84,7 +84,7 @@ class Scenario:
 
 BAND_HZ = (0.1, 1.0)
 FREQ_HZ = np.logspace(-3, np.log10(499.0), 600)
-# extended-precision grid (mpmath is slow): 30 points up to 10 Hz, 40 over the resonances above
+# extended-precision grid: 30 points up to 10 Hz, 40 over the resonances above
 FREQ_EXT_HZ = np.concatenate([np.logspace(-3, 1, 30, endpoint=False),
                               np.logspace(1, np.log10(499.0), 40)])
 DIGITS = 40  # significant digits of the extended-precision evaluations

@@ -18,7 +18,7 @@ def well_conditioned():
 
 def test_double_matches_extended_on_a_well_conditioned_system(well_conditioned):
     # The poles are 0.2 or more inside the unit circle: double precision is accurate to ~1e-14
-    # relative; mpmath at 30 digits must agree to that level.
+    # relative; the 30-digit ball arithmetic must agree to that level.
     f = np.linspace(0.0, 49.0, 7)
     H_double = wb.frequency_response(well_conditioned, f)
     H_mp = wb.frequency_response(well_conditioned, f, digits=30)

@@ -554,20 +554,34 @@ def test_an_lmi_design_without_a_region_round_trips(one_mass, tmp_path):
     assert back.h2 == pytest.approx(d.h2, rel=1e-12)
 
 
-def test_a_reconstruction_that_fails_the_check_gives_way_to_the_observer_form(model, compliance):
+def test_a_reconstruction_that_fails_the_check_gives_way_to_the_observer_form(
+        model, compliance, monkeypatch):
     # The paper problem with σ_d = 1 N, no region and no reconstruction margin: the solver stops
-    # with I − XY of condition ~1e12, and the controller rebuilt through (I − XY)⁻¹ does not
-    # stabilize the design loop (measured: spectral radius 1.008 on the paper study's model).
-    # The observer form of the same LMI variables (state feedback Ĉ X⁻¹, predictor gain
-    # −Y⁻¹B̂) inverts X and Y only, and is kept because it passes the same check.
+    # with I − XY of condition ~1e12, and the controller rebuilt through (I − XY)⁻¹ sits on the
+    # edge of stability: measured spectral radius 1.008 of the design loop on one identification
+    # record, 0.99999999 on the same record simulated with a different round-off.  Which side
+    # it falls on is round-off, so the check's verdict on it is set here (the first candidate
+    # checked is the exact one) and the fallback is what is tested: the observer form of the
+    # same LMI variables (state feedback Ĉ X⁻¹, predictor gain −Y⁻¹B̂) inverts X and Y only,
+    # and is kept because it passes the same check.
+    from workbench import lmi_synthesis
     from workbench.lmi_synthesis import _d11, _prepare, balanced_basis
 
+    real_check, verdicts = lmi_synthesis._loop_check, []
+
+    def check_with_an_unstable_exact_form(*args):
+        radius, h2v, hv = real_check(*args)
+        verdicts.append(radius)
+        return (1.008 if len(verdicts) == 1 else radius), h2v, hv
+
+    monkeypatch.setattr(lmi_synthesis, "_loop_check", check_with_an_unstable_exact_form)
     prob, *_ = _prepare(model, compliance, None, None, None, 1e-6, 1e-3, 1.0, "consistent", None)
     basis, _ = balanced_basis(prob.A, np.hstack([prob.D1, prob.B]), np.vstack([prob.E1, prob.C]))
     r = synthesize(prob.A, prob.D1, prob.B, prob.E1, prob.C, _d11(prob), prob.E2, prob.D2,
                    prob.D, prob.ts, margin=0.0, basis=basis)
     checks = r["conditioning"]["reconstructions"]
-    assert checks["exact"]["spectral_radius"] > 1  # the case this test is about
+    assert len(verdicts) == 2 and checks["exact"]["spectral_radius"] == 1.008
+    assert r["conditioning"]["cond_I_minus_XY"] > 1e9  # why the exact form is fragile here
     assert r["reconstruction"] == "observer"
     # the returned controller, closed around the generalized plant here, independently
     Ac, Bc, Cc = r["A_c"], r["B_c"], r["C_c"]

@@ -7,6 +7,7 @@ import sys
 import warnings
 from pathlib import Path
 
+import control
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -66,17 +67,28 @@ def test_robot_arm_compliance_is_refused(arm_model):
 
 
 def test_a_near_dc_mode_limits_the_band_where_position_is_valid():
-    # A soft spring to the ground (1e-6 N/m): a mode at 1.3e-4 Hz. The identified model's
-    # acceleration keeps a static gain (measured 5.7e-3 of its peak); position is valid in the
-    # command band but not below ~3.5e-4 rad/s.
+    # A soft spring to the ground (1e-6 N/m): a mode at 1.3e-4 Hz.  A model identified from 30 s
+    # of it keeps a static acceleration gain (0 to 1e-2 of its peak depending on the noise
+    # seed, and on the round-off of the simulated record); here that defect is put in by hand:
+    # the true inertance plus a static gain δ on the forced mass.  Position is then valid in
+    # the command band but not below a frequency that grows with δ (the compliance error
+    # grows like δ/ω² below the band).
     plant = wb.mechanical_plant([[1, 0], [0, 0.5]], [[0.2001, -0.2], [-0.2, 0.2]],
                                 [[2 + 1e-6, -2], [-2, 2]], [[1], [0]], 1e-3)
-    data = wb.simulate_experiment(plant, duration=30.0, seed=2)
-    model = wb.identify_inertance(data.u, data.y_acc, plant.ts, 4)
-    check = wb.check_compliance(model, wb.compliance_from_inertance(model))
-    assert check.near_dc_mode and check.trusted
-    assert 0 < check.valid_from < check.band[0]
-    assert "position is valid only above" in check.describe()
+    true = wb.as_inertance_model(plant)
+    exact = wb.check_compliance(true, wb.compliance_from_inertance(true))
+    assert not exact.near_dc_mode and exact.valid_from == 0.0
+    valid_from = []
+    for delta in (0.02, 0.2):
+        model = wb.as_inertance_model(control.ss(true.A, true.B, true.C_acc,
+                                                 true.D_acc + [[delta], [0.0]], plant.ts))
+        check = wb.check_compliance(model, wb.compliance_from_inertance(model))
+        assert check.near_dc_mode and check.trusted
+        assert 0 < check.valid_from < check.band[0]
+        assert "position is valid only above" in check.describe()
+        valid_from.append(check.valid_from)
+    # measured 3.9e-4 and 1.24e-3 rad/s: a tenfold δ, about √10 in frequency (error ∝ δ/ω²)
+    assert valid_from[1] / valid_from[0] == pytest.approx(np.sqrt(10), rel=0.25)
     # Its exact compliance has no such limit: the limit is the identified model's.
     assert wb.check_compliance(plant, plant.C_pos).valid_from == 0.0
 

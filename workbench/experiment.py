@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.signal
 
+from ._lsim import lsim
 from ._results import Result
 from ._validation import as_int, as_positive_scalar
 from .errors import AssumptionError, InputError
@@ -217,7 +217,7 @@ def simulate_experiment(plant: Plant, *, duration: float = 60.0, seed: int = 0,
     u = np.repeat(rng.standard_normal((n_slow, m)) * force_std, hold, axis=0)[:n_samples]
     C = np.vstack([plant.C_acc, plant.C_pos])
     D = np.vstack([plant.D_acc, np.zeros((p, m))])
-    _, y, _ = scipy.signal.dlsim((plant.A, plant.B, C, D, plant.ts), u)
+    y = lsim(plant.A, plant.B, C, D, u)
     acc, pos = y[:, :p], y[:, p:]
     noise = rng.standard_normal((n_samples, p))
     if noise_std:

@@ -5,15 +5,20 @@ arithmetic but evaluate to round-off: the paper's LQG controller does not feed b
 accelerometers at all (see :mod:`workbench.synthesis`), so G_c,y and G_sens,v are exactly zero
 for the matrices the design produces, while a double-precision evaluation returns 1e-7 to 1e-12
 from round-off amplified by closed-loop poles within 1e-9 of z = 1.  ``digits=`` evaluates
-``C (zI − A)⁻¹ B + D`` for the given float64 matrices with mpmath at that many significant
-digits, which tells the two apart.
+``C (zI − A)⁻¹ B + D`` for the given float64 matrices in ball arithmetic (Arb, through
+python-flint) at that many significant digits, which tells the two apart: each value is right to
+double precision or to `digits` digits of the terms it sums (a rigorous bound, raised to more
+working digits when it falls short).
 """
 
 from __future__ import annotations
 
+import functools
+
 import control
 import numpy as np
 
+from . import _arb
 from ._validation import as_int
 from .errors import InputError
 
@@ -34,8 +39,10 @@ def frequency_response(sys: control.StateSpace, freq_hz, *, digits: int | None =
     freq_hz : array_like
         Frequencies in Hz, below the Nyquist frequency.
     digits : int, optional
-        Evaluate in extended precision with this many significant digits (mpmath).  The default,
-        None, uses python-control in double precision.
+        Evaluate in extended precision with this many significant digits (ball arithmetic: each
+        entry is right to double precision or to `digits` digits of the terms it sums; the
+        working precision is doubled, up to 4×, when the bound falls short, and NumericalError
+        is raised beyond).  The default, None, uses python-control in double precision.
 
     Returns
     -------
@@ -51,27 +58,35 @@ def frequency_response(sys: control.StateSpace, freq_hz, *, digits: int | None =
         resp = control.frequency_response(sys, 2 * np.pi * f)
         return np.asarray(resp.complex).reshape(sys.noutputs, sys.ninputs, f.size)
     digits = as_int(digits, "digits", minimum=16)
-    import mpmath
-
-    ctx = mpmath.MPContext()
-    ctx.dps = digits
     n, p, m = sys.nstates, sys.noutputs, sys.ninputs
     if n == 0:
         gain = np.asarray(sys.D, dtype=float)
         return np.repeat(gain[:, :, None], f.size, axis=2).astype(complex)
-    A, B, C, D = (ctx.matrix(np.asarray(M, dtype=float).tolist())
-                  for M in (sys.A, sys.B, sys.C, sys.D))
-    out = np.empty((f.size, p, m), dtype=complex)
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
+    out = np.empty((p, m, f.size), dtype=complex)
     for k, fk in enumerate(f):
-        z = ctx.exp(2j * ctx.pi * ctx.mpf(fk) * ctx.mpf(ts))
-        LU, perm = ctx.LU_decomp(z * ctx.eye(n) - A)  # once per frequency, for all columns
-        for j in range(m):
-            b = B[:, j]
-            x = ctx.U_solve(LU, ctx.L_solve(LU, b, perm))
-            y = C * x
-            for i in range(p):
-                out[k, i, j] = complex(y[i] + D[i, j])
-    return np.moveaxis(out, 0, -1)
+        out[:, :, k] = _arb.evaluate(
+            functools.partial(_response_at, A, B, C, D, ts, fk, digits), digits,
+            f"the {digits}-digit frequency response at {fk:g} Hz",
+            "zI − A is singular or too ill-conditioned at this frequency (a pole on the unit "
+            "circle there)")
+    return out
+
+
+def _response_at(A, B, C, D, ts, fk, digits, dps):
+    """``C (zI − A)⁻¹ B + D`` at ``z = exp(2πj·fk·ts)`` in ball arithmetic, and its excess."""
+    import flint
+
+    z = flint.acb(2 * flint.arb(float(fk)) * flint.arb(ts)).exp_pi_i()
+    M = -_arb.acb_matrix(A)
+    for i in range(A.shape[0]):
+        M[i, i] += z
+    X = M.solve(_arb.acb_matrix(B), nonstop=True)  # NaN entries where numerically singular
+    Y = _arb.acb_matrix(C) * X + _arb.acb_matrix(D)
+    value = _arb.midpoints(Y, complex)
+    # the terms summed: |C| |X| + |D|; `digits` digits of them resolve an exact cancellation
+    scale = np.abs(C) @ _arb.magnitudes(X) + np.abs(D)
+    return value, _arb.excess(value, _arb.radii(Y), scale, digits)
 
 
 def magnitude_db(sys: control.StateSpace, freq_hz, i: int = 0, j: int = 0, *,

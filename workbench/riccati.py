@@ -28,14 +28,16 @@ stabilizing, :func:`diagnose_no_solution` says why.
 
 from __future__ import annotations
 
+import functools
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
+from . import _arb
 from ._results import Result
-from ._validation import as_dare_data
+from ._validation import as_dare_data, as_matrix
 from .errors import InputError, NumericalError
 from .lyapunov import balancing_scales_of, solve_stein
 
@@ -468,44 +470,31 @@ def dare_reference(A, B, Q, R, S=None, X0=None, *, digits: int = 40, steps: int 
                    ) -> tuple[np.ndarray, float]:
     """A reference solution for verification: Newton refinement with extended-precision residuals.
 
-    Each step evaluates the residual ``Res(X)`` in `digits`-digit arithmetic (mpmath) for the
+    Each step evaluates the residual ``Res(X)`` in `digits`-digit ball arithmetic (Arb) for the
     float64 data and solves the Stein correction in double precision; the correction's relative
     error is κ·eps of a small quantity, so the iteration converges to the solution of the
     float64 data rounded to double, even where the double-precision residual stalls at
     round-off.  Returns ``(X, history)``: the residual norm relative to ‖X‖, evaluated in
     extended precision, before each step and after the last.  That residual does not fall
     below the effect of rounding X itself to double (‖AᵀEA‖ for the rounding E, 1e-13 of ‖X‖
-    on the paper's E_u = 1e-6 control equation), while X keeps converging.  Slow (n³
-    multiprecision products); for studies and tests.
+    on the paper's E_u = 1e-6 control equation), while X keeps converging.  For studies and
+    tests.
     """
-    import mpmath
-
-    A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
-    n, m = B.shape
-    S = np.zeros((n, m)) if S is None else np.asarray(S, dtype=float)
-    X = solve_dare(A, B, Q, R, S).X if X0 is None else np.asarray(X0, dtype=float)
-    R = np.asarray(R, dtype=float)
-    Q = np.asarray(Q, dtype=float)
+    A, B, Q, R, S, n, m = as_dare_data(A, B, Q, R, S)
+    X = solve_dare(A, B, Q, R, S).X if X0 is None else as_matrix(X0, "X0", shape=(n, n))
     # Work in the exactly (power-of-two) balanced basis of the closed loop: in the user's basis
     # ‖A + BK‖ can be 1e6, and the rounding of X alone then leaves a residual of 1e-13.
-    d, e = balancing_scales(A, B, R, S, X)
+    try:
+        d, e = balancing_scales(A, B, R, S, X)
+    except np.linalg.LinAlgError as exc:
+        raise NumericalError("dare_reference: R + BᵀXB is singular at the starting point X0; "
+                             "the gain, and Newton's step, are not defined there.") from exc
     A, B, Q, R, S = rescale_dare(A, B, Q, R, S, d, e)
     X = X * np.outer(d, d)
-    ctx = mpmath.MPContext()
-    ctx.dps = digits
-
-    def mp(M):
-        return ctx.matrix(np.asarray(M, dtype=float).tolist())
-
-    Am, Bm, Qm, Rm, Sm = mp(A), mp(B), mp(Q), mp(R), mp(S)
     history = []
     for step in range(steps + 1):
-        Xm = mp(X)
-        H = Am.T * Xm * Bm + Sm
-        G = Rm + Bm.T * Xm * Bm
-        res_m = Am.T * Xm * Am - Xm - H * ctx.inverse(G) * H.T + Qm
-        res = np.array(res_m.tolist(), dtype=float)
+        res = _arb.evaluate(functools.partial(_residual_balls, A, B, Q, R, S, X, digits),
+                            digits, f"the {digits}-digit DARE residual", "R + BᵀXB is singular")
         res = (res + res.T) / 2
         history.append(float(np.linalg.norm(res) / max(float(np.linalg.norm(X)), 1e-300)))
         if step == steps:
@@ -514,3 +503,20 @@ def dare_reference(A, B, Q, R, S=None, X0=None, *, digits: int = 40, steps: int 
         delta = solve_stein((A + B @ K).T, res)
         X = X + (delta + delta.T) / 2
     return X / np.outer(d, d), history  # type: ignore[return-value]  # (X, list), as documented
+
+
+def _residual_balls(A, B, Q, R, S, X, digits, dps):
+    """``AᵀXA − X − (AᵀXB + S)(R + BᵀXB)⁻¹(AᵀXB + S)ᵀ + Q`` in ball arithmetic, and its excess.
+
+    The excess (see :mod:`workbench._arb`) measures each radius against `digits` digits of the
+    magnitude of the terms summed, which the residual cancels to a small difference.
+    """
+    Am, Bm, Qm, Rm, Sm, Xm = (_arb.arb_matrix(M) for M in (A, B, Q, R, S, X))
+    H = Am.transpose() * Xm * Bm + Sm
+    G = Rm + Bm.transpose() * Xm * Bm
+    HGH = H * G.solve(H.transpose(), nonstop=True)
+    res = Am.transpose() * Xm * Am - Xm - HGH + Qm
+    value = _arb.midpoints(res)
+    aA, aX = np.abs(A), np.abs(X)
+    scale = aA.T @ aX @ aA + aX + _arb.magnitudes(HGH) + np.abs(Q)
+    return value, _arb.excess(value, _arb.radii(res), scale, digits)

@@ -8,10 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
-import scipy.signal
 
+from ._lsim import lsim
 from ._results import Result
 from ._validation import as_positive_scalar, as_real_array, as_signal
 from .closed_loop import ClosedLoop, close_loop
@@ -172,8 +171,8 @@ def simulate_tracking(plant: Plant, design, *, duration: float = 40.0,
         if d.shape != (n_samples, m) or not np.all(np.isfinite(d)):
             raise InputError(f"force should be a finite ({n_samples}, {m}) array (a force "
                              f"disturbance per sample and input, N); got {d.shape}.")
-    resp = control.forced_response(cl.system, T=t, U=np.hstack([r, v, d]).T)
-    y = np.asarray(resp.outputs).T
+    sys = cl.system
+    y = lsim(sys.A, sys.B, sys.C, sys.D, np.hstack([r, v, d]))
     y_pos, y_acc, u = y[:, p:2 * p], y[:, 2 * p:3 * p], y[:, 3 * p:3 * p + m]
     win = t >= t[-1] + plant.ts - steady_window_s - 1e-12
     err = y_pos[win] - r[win]
@@ -208,5 +207,4 @@ def double_integration_estimate(y_acc: np.ndarray, ts: float) -> np.ndarray:
     ts = as_positive_scalar(ts, "ts")
     p = y_acc.shape[1]
     dint = double_integrator(p, ts, "zoh")
-    _, pos, _ = scipy.signal.dlsim((dint.A, dint.B, dint.C, dint.D, ts), y_acc)
-    return pos
+    return lsim(dint.A, dint.B, dint.C, dint.D, y_acc)

@@ -19,11 +19,13 @@ solver's failure, not the loop's).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import control
 import numpy as np
 
+from . import _arb
 from ._results import Result
 from ._validation import as_positive_scalar, require_plant
 from .certificates import (
@@ -278,7 +280,7 @@ class H2Certificate(Result):
 
 
 def h2_extended(sys: control.StateSpace, digits: int = 40, doublings: int = 48) -> float:
-    """H2 norm by squared Smith doubling in `digits`-digit arithmetic (mpmath).
+    """H2 norm by squared Smith doubling in `digits`-digit ball arithmetic (Arb).
 
     ``W_{2k} = W_k + A^k W_k (A^k)ᵀ`` sums ``Σ A^k B Bᵀ (A^k)ᵀ`` over up to 2^`doublings`
     samples, so modes with time constants up to ~1e14 samples are fully summed; it stops early
@@ -291,7 +293,9 @@ def h2_extended(sys: control.StateSpace, digits: int = 40, doublings: int = 48) 
     sys : control.StateSpace
         Stable discrete-time system.
     digits : int
-        Significant digits (mpmath).
+        Significant digits of the working precision; the result is returned when its rigorous
+        error bound is within double precision (the working precision is doubled, up to 4×,
+        until it is, and NumericalError is raised beyond).
     doublings : int
         Number of doubling steps (2^doublings samples summed).
 
@@ -299,24 +303,35 @@ def h2_extended(sys: control.StateSpace, digits: int = 40, doublings: int = 48) 
     -------
     float
     """
-    import mpmath
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
+    return _arb.evaluate(functools.partial(_h2_doubling, A, B, C, D, digits, doublings), digits,
+                         f"the {digits}-digit H2 norm",
+                         f"the system is unstable, or a pole is too close to the unit circle for "
+                         f"2^{doublings} samples")
 
-    ctx = mpmath.MPContext()
-    ctx.dps = digits
-    A = ctx.matrix(np.asarray(sys.A, dtype=float).tolist())
-    B = ctx.matrix(np.asarray(sys.B, dtype=float).tolist())
-    C = ctx.matrix(np.asarray(sys.C, dtype=float).tolist())
-    D = np.asarray(sys.D, dtype=float)
-    W = B * B.T
-    Ak = A
-    negligible = ctx.mpf(10) ** (-digits)
+
+def _h2_doubling(A, B, C, D, digits, doublings, dps):
+    """Squared Smith doubling in ball arithmetic; the norm and its excess (see _arb)."""
+    import flint
+
+    Am, Bm, Cm = _arb.arb_matrix(A), _arb.arb_matrix(B), _arb.arb_matrix(C)
+    W = Bm * Bm.transpose()
+    Ak = Am
+    negligible = flint.arb(10) ** (-digits)
     for _ in range(doublings):
-        W = W + Ak * W * Ak.T
+        W = W + Ak * W * Ak.transpose()
         Ak = Ak * Ak
-        if ctx.mnorm(Ak, 1) < negligible:  # the tail A^k W (A^k)ᵀ is below the digits carried
-            break
-    CWC = C * W * C.T
-    return float(ctx.sqrt(sum(CWC[i, i] for i in range(CWC.rows)) + float(np.sum(D * D))))
+        if max(np.sum(_arb.magnitudes(Ak), axis=0), default=0.0) < negligible:
+            break  # the tail A^k W (A^k)ᵀ is below the digits carried
+    h2_squared = (Cm * W * Cm.transpose()).trace() + float(np.sum(D * D))
+    if not h2_squared.is_finite():
+        return np.inf, np.inf
+    if h2_squared > 0:
+        h2 = h2_squared.sqrt()
+        value, radius = float(h2.mid()), float(h2.rad())
+    else:  # the ball reaches zero: the norm is at most the root of its upper end
+        value, radius = 0.0, float(h2_squared.upper().sqrt()) if h2_squared.upper() > 0 else 0.0
+    return value, _arb.excess(np.array(value), np.array(radius), 0.0, digits)
 
 
 def certify_h2(sys: control.StateSpace, *, rtol: float = 1e-6, tol: float = 1e-10,

@@ -3,6 +3,7 @@
 import hashlib
 import json
 import os
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -71,6 +72,15 @@ def test_environment_lists_the_dependencies():
     env = reporting.environment()
     assert set(reporting._PACKAGES) <= set(env["packages"])
     assert env["packages"]["numpy"] == np.__version__
+    import re
+    import subprocess
+
+    head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                          cwd=Path(reporting.__file__).parent)
+    if head.returncode == 0:  # a checkout: the commit, marked when the sources differ from it
+        assert re.fullmatch(head.stdout.strip() + r"(\+changes)?", env["source"])
+    else:
+        assert env["source"] in ("not a git checkout", "unknown (git not available)")
 
 
 def test_killed_writer_leaves_the_previous_report(tmp_path):

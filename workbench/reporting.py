@@ -21,7 +21,8 @@ import numpy as np
 __all__ = ["save_figure", "write_text", "write_csv", "write_json", "markdown_table", "environment",
            "fmt", "to_jsonable", "write_html_report", "html_repr"]
 
-_PACKAGES = ("numpy", "scipy", "control", "slycot", "matplotlib", "casadi", "cvxpy", "clarabel")
+_PACKAGES = ("numpy", "scipy", "control", "slycot", "matplotlib", "casadi", "cvxpy", "clarabel",
+             "python-flint")
 
 
 def _new_file_mode(path: Path) -> int:
@@ -213,7 +214,26 @@ def environment() -> dict:
     except metadata.PackageNotFoundError:
         versions["workbench"] = "not installed (source tree)"
     return {"python": platform.python_version(), "machine": platform.machine(),
-            "packages": versions}
+            "packages": versions, "source": _source_commit()}
+
+
+def _source_commit() -> str:
+    """The git commit of the source tree the workbench runs from (with ``+changes`` when the
+    tracked files differ from it), or why it is not known."""
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                              text=True, timeout=10)
+        if head.returncode != 0:
+            return "not a git checkout"
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                "--untracked-files=no", "--", "workbench", "studies"],
+                               capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (git not available)"
+    return head.stdout.strip() + ("+changes" if dirty.stdout.strip() else "")
 
 
 _HTML_TEMPLATE = """<!DOCTYPE html>

@@ -23,6 +23,32 @@ def test_excess_measures_a_radius_against_double_or_digits_of_the_scale():
     assert _arb.excess(np.ones(1), np.array([np.nan]), np.ones(1), 20) == np.inf
 
 
+@pytest.mark.filterwarnings("error")  # 0/0 of an exact zero's allowance is not a warning
+def test_excess_scales_the_digits_by_the_terms_and_handles_the_edges():
+    # the digits part of the allowance is 10^-digits times the scale, not divided by it
+    assert _arb.excess(np.zeros(1), np.array([1e-17]), np.array([1e3]), 20) == pytest.approx(1.0)
+    # a value and scale of zero allow nothing: any radius is rejected, a zero one is exact
+    assert _arb.excess(np.zeros(2), np.array([0.0, 1e-300]), np.zeros(2), 20) == np.inf
+    assert _arb.excess(np.zeros(0), np.zeros(0), np.zeros(0), 20) == 0.0
+
+
+def test_ball_entries_convert_with_their_bounds():
+    import flint
+
+    wide = flint.arb_mat([[flint.arb(1, 0.5), flint.arb(-3, 1)]])  # [1 ± 0.5], [−3 ± 1]
+    # upper bounds of |x| and of the radius (Arb rounds a radius up, to 30 bits: rtol 1e-8)
+    for got, bound in ((_arb.magnitudes(wide), [[1.5, 4.0]]), (_arb.radii(wide), [[0.5, 1.0]])):
+        assert np.all(got >= bound)
+        assert_allclose(got, bound, rtol=1e-8)
+    nan = flint.acb_mat([[1, 1], [1, 1]]).solve(flint.acb_mat([[1], [2]]), nonstop=True)
+    assert np.all(_arb.radii(nan) == np.inf) and np.all(_arb.magnitudes(nan) == np.inf)
+    # an infinite midpoint has radius 0 in Arb: it is not exact
+    assert _arb.radii(flint.arb_mat([[flint.arb(float("inf"))]]))[0, 0] == np.inf
+    assert _arb.midpoints(flint.acb_mat([[flint.acb(1, 2)]]), complex)[0, 0] == 1 + 2j
+    for empty in (_arb.arb_matrix(np.zeros((0, 2))), _arb.acb_matrix(np.zeros((3, 0)))):
+        assert (empty.nrows(), empty.ncols()) in ((0, 2), (3, 0))
+
+
 def test_evaluate_doubles_the_precision_until_the_bound_holds():
     seen = []
 
@@ -42,6 +68,13 @@ def test_evaluate_raises_when_even_four_times_the_digits_fall_short():
                        r"even at 80 working digits \(the error bound is 3 times the one asked\); "
                        r"it is hopeless"):
         _arb.evaluate(compute, 20, "a test quantity", "it is hopeless")
+    with pytest.raises(wb.NumericalError, match=r"\(no finite error bound\); the matrices are "
+                       r"singular or too ill-conditioned\.$"):
+        _arb.evaluate(lambda dps: (None, np.inf), 20, "a test quantity")
+
+
+def test_evaluate_accepts_a_bound_met_exactly():
+    assert _arb.evaluate(lambda dps: ("met", 1.0), 20, "a test quantity") == "met"
 
 
 def test_float64_matrices_enter_exactly_and_come_back_unchanged():
@@ -50,9 +83,9 @@ def test_float64_matrices_enter_exactly_and_come_back_unchanged():
     rng = np.random.default_rng(11)
     M = rng.standard_normal((3, 4)) * 10.0 ** rng.integers(-200, 200, (3, 4))
     with flint.ctx.workdps(20):
-        assert_allclose(_arb.midpoints(_arb.arb_matrix(M)), M, rtol=0, atol=0)
+        back = _arb.midpoints(_arb.arb_matrix(M))
+        assert back.dtype == np.float64 and np.array_equal(back, M)  # real stays real, exactly
         assert not _arb.radii(_arb.acb_matrix(M)).any()
-    assert _arb.arb_matrix(np.zeros((0, 2))).ncols() == 2
 
 
 def test_frequency_response_at_a_pole_says_which_frequency():

@@ -33,7 +33,7 @@ def _flint():
 def arb_matrix(M):
     """The float64 matrix `M` as an exact real ball matrix (at the current precision)."""
     flint = _flint()
-    M = np.atleast_2d(np.asarray(M, dtype=float))
+    M = np.atleast_2d(M)  # the callers' float64 arrays: a double converts exactly
     if M.size == 0:
         return flint.arb_mat(M.shape[0], M.shape[1])
     return flint.arb_mat(M.tolist())
@@ -42,7 +42,7 @@ def arb_matrix(M):
 def acb_matrix(M):
     """The float64 matrix `M` as an exact complex ball matrix (at the current precision)."""
     flint = _flint()
-    M = np.atleast_2d(np.asarray(M, dtype=float))
+    M = np.atleast_2d(M)
     if M.size == 0:
         return flint.acb_mat(M.shape[0], M.shape[1])
     return flint.acb_mat(M.tolist())
@@ -50,25 +50,25 @@ def acb_matrix(M):
 
 def midpoints(M, dtype=float) -> np.ndarray:
     """Midpoints of a ball matrix as a numpy array."""
-    mids = [complex(x.mid()) if dtype is complex else float(x.mid()) for x in M.entries()]
-    return np.array(mids, dtype=dtype).reshape(M.nrows(), M.ncols())
+    convert = complex if dtype is complex else float
+    return np.array([convert(x.mid()) for x in M.entries()]).reshape(M.nrows(), M.ncols())
 
 
 def radii(M) -> np.ndarray:
     """Radii of a ball matrix (upper bounds), as floats; inf for a non-finite entry."""
     rad = [float(x.rad()) if x.is_finite() else np.inf for x in M.entries()]
-    return np.array(rad, dtype=float).reshape(M.nrows(), M.ncols())
+    return np.array(rad).reshape(M.nrows(), M.ncols())
 
 
 def magnitudes(M) -> np.ndarray:
     """Upper bounds of ``|x|`` of every entry, as floats."""
     mags = [float(abs(x).upper()) if x.is_finite() else np.inf for x in M.entries()]
-    return np.array(mags, dtype=float).reshape(M.nrows(), M.ncols())
+    return np.array(mags).reshape(M.nrows(), M.ncols())
 
 
 def excess(value: np.ndarray, radius: np.ndarray, scale, digits: int) -> float:
     """Worst ratio of a radius to what `digits` promises (≤ 1 is accepted, nan counts as inf)."""
-    allowed = DOUBLE_EPS * np.abs(value) + 10.0 ** (-digits) * np.asarray(scale, dtype=float)
+    allowed = DOUBLE_EPS * np.abs(value) + 10.0 ** (-digits) * np.asarray(scale)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(radius == 0, 0.0, radius / allowed)
     ratio = np.where(np.isnan(ratio), np.inf, ratio)

@@ -105,9 +105,11 @@ def paper_loop(plant, paper_design):
 #: Test files that take longest (measured with --durations), scheduled first: `make test` runs
 #: pytest-xdist with --dist loadfile, which hands out files in collection order, so a long
 #: file collected last would run alone at the end.
-SLOW_FIRST = ("test_study_paper.py", "test_study_monte_carlo.py", "test_study_bias_drift.py",
-              "test_study_design_tradeoffs.py", "test_hostile_inputs.py", "test_tutorial.py",
-              "test_cli.py", "test_any_plant.py", "test_stability.py")
+SLOW_FIRST = ("test_lmi_synthesis.py", "test_study_feedback_design.py", "test_cli.py",
+              "test_hostile_inputs.py", "test_study_paper.py", "test_real_records.py",
+              "test_study_monte_carlo.py", "test_any_plant.py", "test_stability.py",
+              "test_study_implementation.py", "test_readme_examples.py", "test_tutorial.py",
+              "test_multirate_pem.py")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -30,22 +30,21 @@ def _flint():
     return flint
 
 
+def _ball_matrix(M, kind: str):
+    """The float64 matrix `M` as an exact flint ``arb_mat`` or ``acb_mat`` (`kind`)."""
+    cls = getattr(_flint(), kind)
+    M = np.atleast_2d(M)  # the callers' float64 arrays: a double converts exactly
+    return cls(*M.shape) if M.size == 0 else cls(M.tolist())
+
+
 def arb_matrix(M):
     """The float64 matrix `M` as an exact real ball matrix (at the current precision)."""
-    flint = _flint()
-    M = np.atleast_2d(M)  # the callers' float64 arrays: a double converts exactly
-    if M.size == 0:
-        return flint.arb_mat(M.shape[0], M.shape[1])
-    return flint.arb_mat(M.tolist())
+    return _ball_matrix(M, "arb_mat")
 
 
 def acb_matrix(M):
     """The float64 matrix `M` as an exact complex ball matrix (at the current precision)."""
-    flint = _flint()
-    M = np.atleast_2d(M)
-    if M.size == 0:
-        return flint.acb_mat(M.shape[0], M.shape[1])
-    return flint.acb_mat(M.tolist())
+    return _ball_matrix(M, "acb_mat")
 
 
 def midpoints(M, dtype=float) -> np.ndarray:

@@ -210,6 +210,20 @@ def test_solve_problem_passes_the_time_left_to_clarabel():
     assert "time_limit" not in seen
 
 
+def test_a_reference_that_cannot_be_balanced_ends_the_plan_after_the_first_pass(monkeypatch):
+    # The second pass needs the balancing of P_ref's closed loop; when that fails (a P_ref
+    # with R + BᵀP_ref B singular, say), the first pass's answer is returned as it is.
+    def no_balancing(*args):
+        raise np.linalg.LinAlgError("injected")
+
+    monkeypatch.setattr(certificates, "balancing_scales", no_balancing)
+    calls, res = _failing_attempts(monkeypatch, 3)
+    assert len(calls) == 5 and res.status == "solver_error (injected)"
+    assert res.formulation == "whitened" and res.attempts == tuple(
+        f"{f}: solver_error (injected)" for f in ("whitened", "whitened", "whitened",
+                                                   "structured", "centered"))
+
+
 def test_a_failed_plan_keeps_the_first_answer_with_every_attempt(monkeypatch):
     # Every attempt returns a P but none reports "optimal": the user's-basis answer is kept
     # (its P is checked independently later) and the attempts of both passes are listed.
@@ -304,6 +318,21 @@ def test_a_P_that_makes_R_plus_BtPB_singular_is_rejected_not_an_exception():
     assert not cert.certified
     assert cert.verdict.startswith("rejected: P is not stabilizing (spectral radius of A + BK "
                                    "inf)")
+
+
+def test_an_sdp_answer_that_makes_R_plus_BtPB_singular_has_an_infinite_residual(monkeypatch):
+    """The SDP's answer is checked independently through its Riccati residual, which needs
+    (R + BᵀP_sdp B)⁻¹: an answer for which it is exactly singular is reported with residual inf
+    (and rejected for its distance from P), not raised as numpy's LinAlgError."""
+    A = np.array([[0.5, 0.1], [0.0, 0.4]])
+    B = np.array([[1.0], [0.0]])
+    Q, R, S = np.eye(2), np.array([[1.0]]), np.zeros((2, 1))
+    P = wb.solve_dare(A, B, Q, R).X
+    _inject_sdp(monkeypatch, lambda X: np.diag([-1.0, 0.0]))  # R + BᵀPB = 1 − 1 = 0
+    cert = certify_dare(A, B, Q, R, S, P=P)
+    assert not cert.certified and cert.sdp_residual == float("inf")
+    assert cert.verdict.startswith("rejected: the SDP's P differs from P by ")
+    assert cert.verdict.count(";") == 0
 
 
 def _captured_problem(monkeypatch, formulation):

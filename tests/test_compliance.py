@@ -86,6 +86,32 @@ def test_continuous_model_refuses_an_eigenvalue_at_one():
     np.testing.assert_allclose(np.diag(A_ct), np.log([0.99, 0.9]) / 0.01, rtol=1e-12)
 
 
+def test_continuous_model_refuses_a_logarithm_that_comes_back_complex(monkeypatch):
+    # The guard behind the eigenvalue checks: a logm (here scipy's, shifted) whose imaginary
+    # part exceeds 1e-9 of its size is refused; one at 1e-12 of it is round-off, and its real
+    # part is used.
+    from types import SimpleNamespace
+
+    import scipy.linalg
+
+    from workbench.compliance import continuous_model
+    from workbench.errors import AssumptionError
+
+    model = SimpleNamespace(A=np.diag([0.99, 0.9]), B=np.ones((2, 1)), ts=0.01)
+    real_logm = scipy.linalg.logm
+    size = float(np.abs(real_logm(model.A)).max())  # 0.105 (log 0.9)
+    for imag, refused in ((2e-9, True), (0.5e-9, False)):
+        monkeypatch.setattr(scipy.linalg, "logm",
+                            lambda A, imag=imag: real_logm(A) + 1j * imag * max(1.0, size))
+        if refused:
+            with pytest.raises(AssumptionError, match=r"^logm\(A\) is not real\.$") as err:
+                continuous_model(model)
+            assert err.value.assumption == "real matrix logarithm"
+        else:
+            A_ct, _ = continuous_model(model)
+            np.testing.assert_allclose(np.diag(A_ct), np.log([0.99, 0.9]) / 0.01, rtol=1e-12)
+
+
 def test_double_integrator_names_the_methods_it_knows():
     with pytest.raises(wb.InputError, match=r"method should be one of \('zoh', 'printed'\); "
                                             r"got 'tustin'\."):

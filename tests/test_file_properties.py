@@ -236,6 +236,51 @@ def test_a_model_file_whose_compliance_has_no_fit_residual_reads_as_nan(tmp_path
     np.testing.assert_array_equal(comp.C_pos, files.load_model(mf)[1].C_pos)
 
 
+def test_a_design_file_without_a_compliance_check_is_rebuilt_with_the_default_one(
+        small_files, tmp_path):
+    # A design whose settings do not say how its compliance was checked (an older file) is
+    # rebuilt, and verified, under the default check: enforced, at DEFAULT_COMPLIANCE_TOL.
+    import json
+
+    from workbench.compliance_check import DEFAULT_COMPLIANCE_TOL
+
+    _, df = small_files
+    with np.load(df) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays.pop("__meta__")))
+    stored = meta["settings"].pop("compliance_check")
+    meta["content_sha256"] = files.content_hash(arrays, meta)
+    path = tmp_path / "d.npz"
+    np.savez(path, __meta__=np.array(json.dumps(meta)), **arrays)
+    design, *_ = files.load_design(path)
+    check = design.settings["compliance_check"]
+    assert check["enforced"] is True and check["tol"] == DEFAULT_COMPLIANCE_TOL
+    assert check["band_error"] == pytest.approx(stored["band_error"], rel=1e-12)
+    original, *_ = files.load_design(df)
+    np.testing.assert_array_equal(np.asarray(design.controller.A),
+                                  np.asarray(original.controller.A))
+
+
+@pytest.mark.parametrize("kind", ["plant", None, 3])
+def test_metadata_of_no_known_kind_are_refused_by_what_they_say(small_files, tmp_path, kind):
+    # file_kind cannot tell what the archive holds (its metadata name no model or design): the
+    # reader says what the metadata claim, after the hash is recomputed (so that only the kind
+    # check can see the change).
+    import json
+
+    mf, _ = small_files
+    with np.load(mf) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays.pop("__meta__")))
+    meta["kind"] = kind
+    meta["content_sha256"] = files.content_hash(arrays, meta)
+    path = tmp_path / "m.npz"
+    np.savez(path, __meta__=np.array(json.dumps(meta)), **arrays)
+    with pytest.raises(wb.FileFormatError) as err:
+        files.load_model(path)
+    assert str(err.value) == f"{path}: holds a {kind!r}, expected a 'model'."
+
+
 def test_a_file_of_the_other_kind_is_named_with_what_to_pass(small_files):
     mf, df = small_files
     with pytest.raises(wb.FileFormatError) as err:
@@ -345,6 +390,30 @@ def test_the_provenance_names_the_checkout_commit():
     assert commit == head.stdout.strip() and len(commit) == 40
 
 
+@pytest.mark.parametrize("failure", [FileNotFoundError(2, "No such file", "git"),
+                                     PermissionError(13, "Permission denied"),
+                                     "timeout", "exit 128", "no output"])
+def test_the_commit_is_none_when_git_cannot_say(monkeypatch, failure):
+    # No git on the machine, one that may not run, one that hangs (the 5 s limit), a copy that
+    # is not a checkout (exit 128), nothing printed: the provenance says None, never an error.
+    import subprocess
+
+    from workbench import files
+
+    def run(argv, **kwargs):
+        assert argv[0] == "git" and argv[-2:] == ["rev-parse", "HEAD"]
+        assert kwargs["timeout"] == 5
+        if isinstance(failure, OSError):
+            raise failure
+        if failure == "timeout":
+            raise subprocess.TimeoutExpired(argv, kwargs["timeout"])
+        code, out = (128, "") if failure == "exit 128" else (0, "\n")
+        return subprocess.CompletedProcess(argv, code, stdout=out, stderr="")
+
+    monkeypatch.setattr(files.subprocess, "run", run)
+    assert files._git_commit() is None  # what provenance() stores as "git_commit"
+
+
 def test_the_configuration_hash_is_of_compact_sorted_json():
     import hashlib
 
@@ -394,6 +463,28 @@ def test_input_file_names_each_kind_of_path_it_cannot_read(tmp_path):
     assert input_file(tmp_path / "f", "record") == tmp_path / "f"
     with pytest.raises(wb.InputError, match=r": is a directory; expected a file\.$"):
         input_file(tmp_path)  # what the file should be, by default: a file
+
+
+def test_input_file_refuses_a_file_it_may_not_read(tmp_path, monkeypatch):
+    # os.access decides (root bypasses file modes, so the denial is injected here; the hostile
+    # corpus's "record unreadable" case runs it for real as another user).
+    import os
+
+    from workbench import _npz
+
+    (tmp_path / "r.csv").write_text("t,u1,y1\n0,1,2\n")
+    real = os.access
+    asked = []
+
+    def access(path, mode, **kwargs):
+        asked.append(mode)
+        return False if mode == os.R_OK else real(path, mode, **kwargs)
+
+    monkeypatch.setattr(_npz.os, "access", access)
+    with pytest.raises(wb.InputError, match=r"r\.csv: permission denied; the record is not "
+                                            r"readable\.$"):
+        _npz.input_file(tmp_path / "r.csv", "record")
+    assert asked == [os.R_OK]
 
 
 @pytest.mark.parametrize("version", [(1, 0), (2, 0), (3, 0)])

@@ -1038,9 +1038,14 @@ def run_case(c: Case, tmp_path: Path, golden: Golden, capsys):
     return argv, before, golden_before, code, out, err, elapsed
 
 
-#: Cases run only in a fresh process (test_heavy_case_...): writing their file takes seconds.
-SUBPROCESS_ONLY = {"design with a 1 GiB deflated extra member"}
-_IN_PROCESS = [c for c in CASES if c.name not in SUBPROCESS_ONLY]
+#: The cases whose point is memory: each would allocate gigabytes if it were not refused first.
+#: Ordered by the memory their own file needs, the 160 MB record last (ru_maxrss only grows).
+#: They run only in a fresh process (test_heavy_cases_...), where their peak memory is measured
+#: and every check of test_hostile_case is made on what they did.
+HEAVY = ["record NUL bytes after a valid header", "design with a 1 GiB deflated extra member",
+         "simulate needing 149 GiB", "npz record header claims 1e15 floats",
+         "identify 10 million samples (memory refused before allocation)"]
+_IN_PROCESS = [c for c in CASES if c.name not in HEAVY]
 
 
 @pytest.mark.parametrize("c", [pytest.param(c, marks=needs_non_root) if c.non_root else c
@@ -1048,6 +1053,14 @@ _IN_PROCESS = [c for c in CASES if c.name not in SUBPROCESS_ONLY]
 def test_hostile_case(c, tmp_path, golden, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     argv, before, golden_before, code, out, err, elapsed = run_case(c, tmp_path, golden, capsys)
+    check_case(c, tmp_path, golden, argv, before, golden_before, code, out, err, elapsed)
+
+
+def check_case(c: Case, tmp_path: Path, golden: Golden, argv, before, golden_before, code, out,
+               err, elapsed) -> None:
+    """Every check of a hostile case on what it did: its exit code, one line of message with
+    the expected fragment and the golden text, no Traceback, no file changed or left but those
+    it creates, the golden files untouched, the case's own check, under a minute."""
     assert "Traceback" not in err and "Traceback" not in out, err
     assert code == c.code, f"{argv}: exit {code}, expected {c.code}\n{err}"
     text = err if code else out
@@ -1078,31 +1091,33 @@ def test_corpus_size_and_classes():
     assert len({c.name for c in CASES}) == len(CASES)
 
 
-#: The cases whose point is memory: each would allocate gigabytes if it were not refused first.
-#: Ordered by the memory their own file needs, the 160 MB record last (ru_maxrss only grows).
-HEAVY = ["record NUL bytes after a valid header", "design with a 1 GiB deflated extra member",
-         "simulate needing 149 GiB", "npz record header claims 1e15 floats",
-         "identify 10 million samples (memory refused before allocation)"]
-
 _CHILD = """
-import json, os, resource, sys, time
+import contextlib, io, json, os, resource, sys, time
 from pathlib import Path
 sys.path.insert(0, {tests!r})
 import test_hostile_inputs as h
 from workbench import cli
 root = Path({root!r})
 g = h.load_golden(Path({golden!r}))
+report = sys.stdout
 for i, name in enumerate(h.HEAVY):
     c = next(c for c in h.CASES if c.name == name)
     work = root / f"case{{i}}"
     work.mkdir()
     os.chdir(work)
     argv = [str(a) for a in c.build(work, g)]
+    before = h._snapshot(work)
+    out, err = io.StringIO(), io.StringIO()
     t0 = time.perf_counter()
-    code = cli.main(argv)
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = cli.main(argv)
+        except SystemExit as exc:  # argparse
+            code = exc.code
     print(json.dumps({{"name": name, "code": code, "seconds": time.perf_counter() - t0,
                       "maxrss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-                      * 1024}}), flush=True)
+                      * 1024, "argv": argv, "before": before, "out": out.getvalue(),
+                      "err": err.getvalue()}}), file=report, flush=True)
 """
 
 
@@ -1123,10 +1138,13 @@ def test_heavy_cases_in_a_fresh_process_stay_under_2_gib(tmp_path, golden):
     assert "Traceback" not in proc.stderr
     results = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
     assert [r["name"] for r in results] == HEAVY
-    for r in results:
-        assert r["code"] == cli.EXIT_INPUT, (r, proc.stderr)
+    for i, r in enumerate(results):
+        assert r["code"] == cli.EXIT_INPUT, (r["name"], r["code"], r["err"], proc.stderr)
         assert r["maxrss_bytes"] < 2 * 2**30, r
-        assert r["seconds"] < 60, r
+        c = next(c for c in CASES if c.name == r["name"])
+        before = {k: tuple(v) for k, v in r["before"].items()}  # JSON gave lists
+        check_case(c, tmp_path / f"case{i}", golden, r["argv"], before, golden_before,
+                   r["code"], r["out"], r["err"], r["seconds"])
         print(f"{r['name']}: peak RSS so far {r['maxrss_bytes'] / 2**20:.0f} MiB, "
               f"{r['seconds']:.2f} s")
     assert _snapshot(golden.dir) == golden_before

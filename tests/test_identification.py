@@ -372,3 +372,43 @@ def test_the_memory_guard_covers_what_identification_allocates(plant, monkeypatc
         tracemalloc.stop()
     assert len(estimates) == (2 if route == "QR" else 1)
     assert 1.5 * peak <= max(estimates) <= 3.0 * peak
+
+
+def test_shift_invariance_falls_back_to_the_svd_and_names_a_rank_deficiency(
+        plant, id_data, model, monkeypatch):
+    # When the QR of Γ's upper rows is ill-conditioned (_qr_solve gives None), the
+    # rank-revealing lstsq solves the shift invariance: on this well-conditioned record both give
+    # A to round-off.  When that SVD finds fewer than `order` independent directions, the error
+    # names the rank.
+    from workbench import identification
+
+    monkeypatch.setattr(identification, "_qr_solve", lambda M, b: None)
+    again = wb.identify_inertance(id_data.u, id_data.y_acc, plant.ts, 4, block_rows=20)
+    np.testing.assert_allclose(again.A, model.A, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(again.C_acc, model.C_acc, rtol=0, atol=1e-9)
+    real = np.linalg.lstsq
+
+    def one_rank_short(M, b, rcond=None):
+        x, res, rank, sv = real(M, b, rcond=rcond)
+        return x, res, (rank - 1 if np.ndim(b) == 2 else rank), sv  # Γ's shift: b is a matrix
+
+    monkeypatch.setattr(np.linalg, "lstsq", one_rank_short)
+    with pytest.raises(wb.NumericalError,
+                       match=r"^shift-invariance step is rank-deficient \(rank 3 < 4\)\.$"):
+        wb.identify_inertance(id_data.u, id_data.y_acc, plant.ts, 4, block_rows=20)
+
+
+def test_an_svd_that_does_not_converge_is_a_numerical_error(plant, id_data, monkeypatch):
+    import scipy.linalg
+
+    real = scipy.linalg.lapack.dgesdd
+
+    def not_converged(*args, **kwargs):
+        u, sv, vt, _ = real(*args, **kwargs)
+        return u, sv, vt, 7
+
+    monkeypatch.setattr(scipy.linalg.lapack, "dgesdd", not_converged)
+    with pytest.raises(wb.NumericalError, match=r"^the SVD of the projected Hankel factor did "
+                                                r"not converge \(LAPACK dgesdd info 7\); the "
+                                                r"record may contain extreme values\.$"):
+        wb.identify_inertance(id_data.u, id_data.y_acc, plant.ts, 4, block_rows=20)

@@ -107,6 +107,31 @@ def one_mass_design(one_mass):
     return design_lmi(one_mass, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0)
 
 
+# The designs below are solved once per module and shared (each LMI solve takes seconds); the
+# tests only read them.
+@pytest.fixture(scope="module")
+def model_design(one_mass):
+    """The one-mass LMI design from its inertance model and C_pos (no compliance check), with
+    the region τ_max = 5 s: what a design file stores and verifies again."""
+    model = wb.as_inertance_model(one_mass.inertance)
+    return design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0,
+                      compliance_tol=None), model
+
+
+@pytest.fixture(scope="module")
+def model_design_free(one_mass):
+    """As :func:`model_design`, without a pole region."""
+    model = wb.as_inertance_model(one_mass.inertance)
+    return design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0,
+                      compliance_tol=None), model
+
+
+@pytest.fixture(scope="module")
+def one_mass_design_free(one_mass):
+    """The one-mass LMI design from the plant, without a pole region."""
+    return design_lmi(one_mass, E_u=1e-2, eps=1e-2, force_noise=1.0)
+
+
 def test_lmi_design_on_another_plant_is_checked_and_closes_the_loop(one_mass, one_mass_design):
     d = one_mass_design
     assert isinstance(d, LMIDesign) and d.in_region and d.stabilizing
@@ -289,16 +314,14 @@ def test_grid_agrees_with_close_loop_and_finds_instability(one_mass, one_mass_de
         grid_stability(one_mass_design, one_mass, 1.5)
 
 
-def test_lmi_design_file_round_trip_is_verified_not_trusted(one_mass, one_mass_design, tmp_path):
+def test_lmi_design_file_round_trip_is_verified_not_trusted(one_mass, model_design, tmp_path):
     import json
     import zipfile
 
     from workbench import files
     from workbench.errors import FileFormatError
 
-    model = wb.as_inertance_model(one_mass.inertance)
-    d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0,
-                   compliance_tol=None)
+    d, model = model_design
     comp = wb.compliance.ComplianceModel(A=model.A, B=model.B, C_pos=one_mass.C_pos,
                                          ts=model.ts, method="exact", horizon=0,
                                          fit_residual=0.0)
@@ -327,15 +350,13 @@ def test_lmi_design_file_round_trip_is_verified_not_trusted(one_mass, one_mass_d
         files.load_design(tmp_path / "edited.npz")
 
 
-def test_a_stored_enforced_compliance_tolerance_is_enforced_again(one_mass):
+def test_a_stored_enforced_compliance_tolerance_is_enforced_again(one_mass, model_design):
     # verified_design recomputes the compliance check with the tolerance the design enforced:
     # a stored design whose settings say "enforced, tol 1e-30" is refused (the exact one-mass
     # compliance is 3.1e-12 off in band), the same settings not enforced are verified
     from workbench.lmi_synthesis import verified_design
 
-    model = wb.as_inertance_model(one_mass.inertance)
-    d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0,
-                   compliance_tol=None)
+    d, model = model_design
     cc = d.settings["compliance_check"]
     assert cc["enforced"] is False and 0 < cc["band_error"] < 1e-10
 
@@ -538,13 +559,11 @@ def test_the_hinf_norm_is_never_below_its_frequency_grid_dc_included(monkeypatch
     assert _hinf_norm(A, B, C, D, 1.0) == pytest.approx(2.0, rel=1e-12)
 
 
-def test_an_lmi_design_without_a_region_round_trips(one_mass, tmp_path):
+def test_an_lmi_design_without_a_region_round_trips(one_mass, model_design_free, tmp_path):
     """No τ_max: the stored design is checked without a region (and says so)."""
     from workbench import files
 
-    model = wb.as_inertance_model(one_mass.inertance)
-    d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0,
-                   compliance_tol=None)
+    d, model = model_design_free
     assert d.region_radius is None
     comp = wb.compliance.ComplianceModel(A=model.A, B=model.B, C_pos=one_mass.C_pos,
                                          ts=model.ts, method="exact", horizon=0,
@@ -870,12 +889,11 @@ def test_vertex_loops_that_are_one_matrix_need_no_lmi():
     assert not unstable.certified and "not stable" in unstable.verdict
 
 
-def test_a_stored_controller_of_the_wrong_size_is_refused_with_its_sizes(one_mass):
+def test_a_stored_controller_of_the_wrong_size_is_refused_with_its_sizes(one_mass,
+                                                                         model_design):
     from workbench.lmi_synthesis import verified_design
 
-    model = wb.as_inertance_model(one_mass.inertance)
-    d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0,
-                   compliance_tol=None)
+    d, model = model_design
     c = d.controller
     A, B, C = (np.asarray(M, dtype=float) for M in (c.A, c.B, c.C))
     n = A.shape[0]
@@ -896,7 +914,8 @@ def test_the_grid_has_ten_points_a_side_by_default(one_mass, one_mass_design):
     assert g.n_points == 10 ** len(g.vary) and list(g.vary) == ["m1", "k1"]
 
 
-def test_a_stored_design_is_verified_with_its_own_backward_path_filter(one_mass):
+def test_a_stored_design_is_verified_with_its_own_backward_path_filter(one_mass,
+                                                                      one_mass_design_free):
     # G_bp = (z − 1)/(z − 0.9), not the paper's 0.99: the check rebuilds the problem with the
     # design's filter; the paper's filter would give another loop and another H2 cost
     from workbench.lmi_synthesis import verified_design
@@ -908,7 +927,7 @@ def test_a_stored_design_is_verified_with_its_own_backward_path_filter(one_mass)
                         W_b=d.W_b, settings=d.settings)
     assert v.h2 == pytest.approx(d.h2, rel=1e-9)
     assert np.allclose(np.asarray(v.G_bp.A), 0.9, rtol=0, atol=1e-15)
-    paper = design_lmi(one_mass, E_u=1e-2, eps=1e-2, force_noise=1.0)
+    paper = one_mass_design_free
     assert abs(paper.h2 - d.h2) > 1e-3 * d.h2  # the filter matters to the cost
 
 
@@ -929,6 +948,37 @@ def test_multi_model_repr_and_an_analysis_step_without_solution(one_mass, one_ma
     np.testing.assert_array_equal(r2.A_c, one_mass_design.A_c)
     assert r2.certified == r.certified and r2.certificate.margin == pytest.approx(
         r.certificate.margin, rel=1e-6)
+
+
+def test_synthesis_steps_without_solution_stall_at_the_largest_budget(
+        one_mass, fragile_one_mass_design, monkeypatch, capsys):
+    """Both synthesis steps of an iteration returning nothing: the controller is kept, the
+    step statuses are recorded, the H2 budget doubles (10 % to the h2_slack of 20 %) and the
+    iterations stop at the largest budget; verbose prints each record that does not end
+    them."""
+    from types import SimpleNamespace
+
+    from workbench import robust_synthesis
+    from workbench.robust_synthesis import design_multi_model
+
+    real = robust_synthesis.extended_lmi
+
+    def no_synthesis(loops, S, Si, h, G, extra, **kwargs):
+        if not extra:  # the analysis step (G free, no trust region): solved
+            return real(loops, S, Si, h, G, extra, **kwargs)
+        return {"t": SimpleNamespace(value=None), "status": "infeasible (injected)"}
+
+    monkeypatch.setattr(robust_synthesis, "extended_lmi", no_synthesis)
+    start = fragile_one_mass_design
+    r = design_multi_model(start, one_mass, 0.1, iterations=5, h2_slack=0.2, verbose=True)
+    assert [rec["h2_budget"] for rec in r.history] == [0.1, 0.2]
+    for rec in r.history:
+        assert rec["status_B"] == rec["status_C"] == "infeasible (injected)"
+        assert "lambda_B" not in rec and "lambda_C" not in rec and rec["t_analysis"] <= 0
+    np.testing.assert_array_equal(r.A_c, start.A_c)
+    assert r.h2 == pytest.approx(r.h2_start, rel=1e-12) and not r.certified
+    printed = capsys.readouterr().out.splitlines()
+    assert len(printed) == 1 and printed[0].startswith("{'iteration': 0, ")
 
 
 def test_multi_model_synthesis_refuses_a_controller_with_a_feedthrough(one_mass,
@@ -988,12 +1038,13 @@ def test_the_independent_checks_accept_a_design_on_their_bounds(one_mass_design)
         _verify(replace(d, h2=d.h2_bound * (1 + 1.01e-6)))
 
 
-def test_lmi_design_repr_shows_the_region_only_when_asked(one_mass, one_mass_design):
+def test_lmi_design_repr_shows_the_region_only_when_asked(one_mass_design,
+                                                         one_mass_design_free):
     d = one_mass_design
     assert repr(d) == (f"LMIDesign(n_c=6, h2={d.h2:.6g} <= bound {d.h2_bound:.6g}, "
                        f"rho={d.spectral_radius:.9f}, tau_max=5 s, in_region=True,\n"
                        f"  status='optimal', solve {d.solve_s:.2f} s)")
-    assert "tau_max" not in repr(design_lmi(one_mass, E_u=1e-2, eps=1e-2, force_noise=1.0))
+    assert "tau_max" not in repr(one_mass_design_free)
 
 
 def test_balanced_basis_refuses_an_uncontrollable_triple():
@@ -1009,18 +1060,16 @@ def test_balanced_basis_refuses_an_uncontrollable_triple():
     assert T.shape == (2, 2) and np.all(hsv > 0)
 
 
-def _forged_lmi_file(one_mass, tmp_path, edit):
-    """An LMI design saved, then its arrays edited by `edit` and the hash recomputed (so only
-    the content checks can see the change)."""
+def _forged_lmi_file(one_mass, designed, tmp_path, edit):
+    """An LMI design (`designed`: design and model) saved, then its arrays edited by `edit` and
+    the hash recomputed (so only the content checks can see the change)."""
     import io
     import json
     import zipfile
 
     from workbench import files
 
-    model = wb.as_inertance_model(one_mass.inertance)
-    d = design_lmi(model, one_mass.C_pos, E_u=1e-2, eps=1e-2, force_noise=1.0,
-                   compliance_tol=None)
+    d, model = designed
     comp = wb.compliance.ComplianceModel(A=model.A, B=model.B, C_pos=one_mass.C_pos,
                                          ts=model.ts, method="exact", horizon=0,
                                          fit_residual=0.0)
@@ -1046,19 +1095,22 @@ def _forged_lmi_file(one_mass, tmp_path, edit):
      "the stored controller has a feedthrough D_c; an LMI design's controller is strictly "
      "proper"),
 ])
-def test_a_forged_lmi_design_file_is_refused_with_its_reason(one_mass, tmp_path, edit, reason):
+def test_a_forged_lmi_design_file_is_refused_with_its_reason(one_mass, model_design_free,
+                                                             tmp_path, edit, reason):
     from workbench import files
     from workbench.errors import FileFormatError
 
-    path, _ = _forged_lmi_file(one_mass, tmp_path, edit)
+    path, _ = _forged_lmi_file(one_mass, model_design_free, tmp_path, edit)
     with pytest.raises(FileFormatError, match=reason):
         files.load_design(path)
 
 
-def test_a_design_file_path_without_the_npz_suffix_is_not_written(one_mass, tmp_path):
+def test_a_design_file_path_without_the_npz_suffix_is_not_written(one_mass, model_design_free,
+                                                                  tmp_path):
     from workbench import files
 
-    path, (d, model, comp) = _forged_lmi_file(one_mass, tmp_path, lambda a: None)
+    path, (d, model, comp) = _forged_lmi_file(one_mass, model_design_free, tmp_path,
+                                              lambda a: None)
     assert files.load_design(path) is not None  # the unedited round trip reads
     with pytest.raises(InputError, match=r"d\.txt: model and design files end in \.npz\."):
         files.save_design(tmp_path / "d.txt", d, model, comp)
@@ -1084,3 +1136,24 @@ def test_robust_results_repr_their_verdicts(one_mass, one_mass_design):
                           (2.5, r"^points should be an integer; got 2\.5\.$")):
         with pytest.raises(InputError, match=match):
             grid_stability(one_mass_design, one_mass, 0.1, points=points)
+
+
+def test_the_grid_plant_cache_is_emptied_past_200000_entries(one_mass):
+    # A long study closes many designs around many grids: the cache of perturbed plants is
+    # emptied when it holds more than 200 000 of them (not at 200 000), then filled again.
+    from workbench import robust
+
+    factors = {"m1": 1.05}
+    want = wb.perturbed_plant(one_mass, factors)
+    saved = dict(robust._GRID_CACHE)
+    try:
+        for size, after in ((200_000, 200_001), (200_001, 1)):
+            robust._GRID_CACHE.clear()
+            robust._GRID_CACHE.update({("filler", i): None for i in range(size)})
+            A, B, C_acc, D_acc = robust._grid_plant(one_mass, factors)
+            assert len(robust._GRID_CACHE) == after
+            for got, exp in ((A, want.A), (B, want.B), (C_acc, want.C_acc), (D_acc, want.D_acc)):
+                np.testing.assert_array_equal(got, exp)
+    finally:
+        robust._GRID_CACHE.clear()
+        robust._GRID_CACHE.update(saved)

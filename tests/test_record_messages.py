@@ -170,3 +170,17 @@ def test_unnamed_header_columns_are_named_by_their_position_from_one(tmp_path, h
     with pytest.raises(wb.InputError, match=rf"^{path}: header column\(s\) "
                                             rf"{re.escape(empty)} have no name\.$"):
         read_record(path)
+
+
+@pytest.mark.parametrize("header, role, number, first, second", [
+    ("t,u1,u2,y1,y01", "acceleration", 1, "y1", "y01"),
+    ("t,u02,u2,y1,y2", "force", 2, "u02", "u2"),
+])
+def test_two_columns_of_one_channel_are_refused_by_name(tmp_path, header, role, number,
+                                                        first, second):
+    # Channel numbers are read as integers: y1 and y01 are both accelerometer 1, and the record
+    # cannot say which one is meant.
+    path = _write(tmp_path, "\n".join([header] + _rows()) + "\n")
+    with pytest.raises(wb.InputError, match=rf"^{path}: two {role} columns are channel {number} "
+                                            rf"\('{first}' and '{second}'\)\.$"):
+        read_record(path)

@@ -397,8 +397,6 @@ def grid_stability(design, plant, spread: float, *, vary=None, points: int = 10)
     if not 0 <= spread < 1:
         raise InputError(f"spread should be in [0, 1); got {spread}.")
     points = as_int(points, "points", minimum=2)
-    if points < 2:
-        raise InputError(f"points should be at least 2 per parameter; got {points}.")
     from .stability import default_vary
 
     vary = default_vary(plant) if vary is None else list(vary)

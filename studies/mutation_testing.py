@@ -310,6 +310,11 @@ EQUIVALENT_CHANGES = {
     ("flat = mats.reshape(N, -1)", "flat = mats.reshape(N, -2)"):
         "numpy infers a negative size whatever its value (-2 as -1: the same array, no warning "
         "with -W error, checked with numpy 2.4.6)",
+    ("constant = np.flatnonzero(np.all(u == u[0], axis=0))  # (std == 0 misses 0.1, 0.1, …)",
+     "constant = np.flatnonzero(np.all(u == u[1], axis=0))  # (std == 0 misses 0.1, 0.1, …)"):
+        "a column equals its sample 0 everywhere exactly when it equals its sample 1 everywhere "
+        "(either needs u[0] == u[1]); the record has more than 2·block_rows samples "
+        "(_check_record_length runs first) and no NaN (as_record), so u[1] exists",
     ("level = cp.Parameter(nonneg=True, value=1.0)",
      "level = cp.Parameter(nonneg=None, value=1.0)"):
         "the attribute only declares the parameter's sign to cvxpy's DCP analysis, which the "

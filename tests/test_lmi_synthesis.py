@@ -77,6 +77,33 @@ def test_unconstrained_h2_synthesis_reaches_the_lqg_optimum(seed, ts):
     np.testing.assert_allclose(ts * r["B_delta"], r["B_c"], rtol=1e-15, atol=0)
 
 
+@pytest.mark.parametrize("rho", [None, 0.99])
+def test_a_reconstruction_is_kept_only_within_the_bound_and_the_region(rho, monkeypatch):
+    # The rule that picks the controller among the reconstructions (exact, observer form), at
+    # its edges: stable (radius < 1), inside the region (radius ≤ ρ), H2 within 1e-6 of the
+    # bound above; none passing → the exact form is returned (and the design's check says so).
+    from workbench import lmi_synthesis
+
+    A, B1, B2, C1, C2, D12, D21 = _random_plant(np.random.default_rng(1), 5, 1.0)
+    args = (A, B1, B2, C1, C2, np.zeros((3, 3)), D12, D21, np.zeros((2, 2)), 1.0)
+    bound = synthesize(*args, rho=rho, margin=0.0)["h2_bound"]
+    edge = 1.0 if rho is None else rho
+    for radius, factor, kept in ((0.5, 1 + 0.5e-6, True), (0.5, 1 + 2e-6, False),
+                                 (edge, 1.0, rho is not None), (edge + 1e-9, 1.0, False)):
+        calls = []
+
+        def check(*a, radius=radius, factor=factor):
+            calls.append(len(calls))
+            if len(calls) == 1:  # the exact form: made unstable
+                return 1.008, float("inf"), None
+            return radius, bound * factor, None
+
+        monkeypatch.setattr(lmi_synthesis, "_loop_check", check)
+        r = synthesize(*args, rho=rho, margin=0.0)
+        assert r["h2_bound"] == pytest.approx(bound, rel=1e-12)
+        assert r["reconstruction"] == ("observer" if kept else "exact"), (radius, factor)
+
+
 def test_a_pole_region_costs_h2_and_is_respected():
     rng = np.random.default_rng(5)
     ts = 1e-3

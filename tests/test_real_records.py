@@ -207,14 +207,38 @@ def test_decimation_that_loses_a_mode_says_so():
 # --- the command line -----------------------------------------------------------------------
 
 def _cli(*args, cwd):
+    """The command line in a process of its own (``python -m workbench.cli``)."""
     return subprocess.run([sys.executable, "-m", "workbench.cli", *map(str, args)], cwd=cwd,
                           capture_output=True, text=True)
 
 
-def test_cli_on_the_robot_arm(tmp_path):
+@pytest.fixture
+def cli_here(tmp_path, capsys, monkeypatch):
+    """The command line in this process, run in tmp_path: what :func:`_cli` returns, without
+    the seconds a fresh interpreter spends importing the numerical stack."""
+    from types import SimpleNamespace
+
+    from workbench import cli
+
+    monkeypatch.chdir(tmp_path)
+
+    def run(*args):
+        capsys.readouterr()
+        try:
+            code = cli.main([str(a) for a in args])
+        except SystemExit as exc:  # argparse
+            code = exc.code
+        out, err = capsys.readouterr()
+        return SimpleNamespace(returncode=code, stdout=out, stderr=err)
+
+    return run
+
+
+def test_cli_on_the_robot_arm(tmp_path, cli_here):
     rows = ARM.read_text().splitlines()
     (tmp_path / "id.csv").write_text("\n".join(rows[:SPLIT + 1]) + "\n")
     (tmp_path / "val.csv").write_text("\n".join([rows[0]] + rows[SPLIT + 1:]) + "\n")
+    # the first command in a process of its own (the module entry point), the others here
     r = _cli("identify", "id.csv", "--ts", "1", "--out", "m.npz", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     out = r.stdout
@@ -223,25 +247,25 @@ def test_cli_on_the_robot_arm(tmp_path):
     assert "fit per output: 96.93 %" in out and "residual whiteness per output: 0.24" in out
     assert "position cannot be recovered from acceleration at low frequency" in out
     assert "warning: the compliance is not trusted for design" in out
-    r = _cli("design", "m.npz", "--out", "d.npz", cwd=tmp_path)
+    r = cli_here("design", "m.npz", "--out", "d.npz")
     assert r.returncode == 2 and "the compliance cannot be trusted" in r.stderr
-    r = _cli("design", "m.npz", "--out", "d.npz", "--allow-untrusted-compliance", cwd=tmp_path)
+    r = cli_here("design", "m.npz", "--out", "d.npz", "--allow-untrusted-compliance")
     assert r.returncode == 0 and "NOT trusted" in r.stdout, r.stderr
-    r = _cli("validate", "m.npz", "val.csv", "--ts", "1", "--figure", "v.png", cwd=tmp_path)
+    r = cli_here("validate", "m.npz", "val.csv", "--ts", "1", "--figure", "v.png")
     assert r.returncode == 0, r.stderr
     assert "simulation fit per output: 96.73 %" in r.stdout
     assert "one-step prediction: not available (no noise model" in r.stdout
     assert (tmp_path / "v.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    r = _cli("validate", "m.npz", "val.csv", "--ts", "2", cwd=tmp_path)
+    r = cli_here("validate", "m.npz", "val.csv", "--ts", "2")
     assert r.returncode == 2 and "sampled at 2 s; the model m.npz is at 1 s" in r.stderr
 
 
-def test_cli_order_auto_and_the_stored_provenance(tmp_path):
+def test_cli_order_auto_and_the_stored_provenance(tmp_path, cli_here):
     from workbench import files
 
-    r = _cli("record", "paper", "--duration", "5", "--out", "r.csv", cwd=tmp_path)
+    r = cli_here("record", "paper", "--duration", "5", "--out", "r.csv")
     assert r.returncode == 0, r.stderr
-    r = _cli("identify", "r.csv", "--order", "auto", "--out", "m.npz", cwd=tmp_path)
+    r = cli_here("identify", "r.csv", "--order", "auto", "--out", "m.npz")
     assert r.returncode == 0, r.stderr
     assert "order 4 (given; suggest_order: 4" in r.stdout
     _, _, meta = files.load_model(tmp_path / "m.npz")

@@ -136,6 +136,28 @@ def test_a_solver_that_is_not_installed_is_skipped_not_the_end(monkeypatch):
     assert sol.relative_residual < 1e-13 and not sol.method.startswith("missing")
 
 
+def test_each_answered_attempt_is_recorded_with_its_residual_and_radius(monkeypatch):
+    # An attempt that answers is recorded with the relative residual and closed-loop spectral
+    # radius of its X: here a first backend that returns the stabilizing solution moved by
+    # 1e-6 (refine=False keeps it as it is), then scipy's, accurate, which ends the search.
+    from workbench import riccati
+
+    A, B, Q, R = np.array([[1.2]]), np.array([[1.0]]), np.array([[1.0]]), np.array([[1.0]])
+    exact = wb.solve_dare(A, B, Q, R).X
+    monkeypatch.setattr(riccati, "_SOLVERS", (("moved", "none", lambda *a: (exact + 1e-6, "")),)
+                        + riccati._SOLVERS)
+    sol = wb.solve_dare(A, B, Q, R, refine=False)
+    moved = exact + 1e-6
+    res, rel = riccati.dare_residual(A, B, Q, R, np.zeros((1, 1)), moved)
+    x = float(moved[0, 0])
+    rho = abs(1.2 - 1.2 * x / (1.0 + x))  # scalar: K = −(R + B X B)⁻¹ B X A
+    assert sol.attempts == (
+        f"moved: relative residual {rel:.1e}, spectral radius {rho:.12f}",
+        f"scipy (balanced): relative residual {sol.relative_residual:.1e}, spectral radius "
+        f"{sol.spectral_radius:.12f}")
+    assert 1e-8 < rel < 1e-5 and sol.method == "scipy (balanced)"
+
+
 @pytest.mark.parametrize("solver, attempt", [
     (lambda *a: (_ for _ in ()).throw(ValueError("bad  pencil\n  at step 3")),
      "failing solver: bad pencil at step 3"),

@@ -20,13 +20,13 @@ def _strip(results):
 def test_scheduler_run_equals_local_run(tmp_path):
     from dask.distributed import LocalCluster
 
-    sc = mc.Scenario(runs=3, seed=5)
+    sc = mc.Scenario(runs=2, seed=5)  # one run per worker process
     local = mc.run_all(sc, workers=1)
     # A real scheduler with two worker processes on loopback, used through --scheduler.
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
-        code = mc.main(["--runs", "3", "--seed", "5", "--scheduler", cluster.scheduler_address,
+        code = mc.main(["--runs", "2", "--seed", "5", "--scheduler", cluster.scheduler_address,
                         "--out", str(tmp_path)])
     assert code == 0
     remote = json.loads((tmp_path / "summary.json").read_text())["results"]

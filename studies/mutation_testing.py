@@ -136,6 +136,12 @@ def mutant_diff(name: str) -> str:
 #: and one added line), with the reason. Deliberately narrow: a survivor no rule covers is
 #: reported as a missing test.
 EQUIVALENCE_RULES = (
+    ("astype(None) is float64",
+     lambda line: line.replace(".astype(None)", ".astype(float)"),
+     ".astype(float)",
+     "numpy reads the dtype None as float64: .astype(None) converts to float64 exactly as "
+     ".astype(float) does, whatever the data's type (checked with numpy 2.4.6 on long-double "
+     "arrays: the same bytes)"),
     ("float conversion dropped",
      lambda line: re.sub(r"\.astype\((float|None)\)", ".astype()",
                          re.sub(r",\s*(dtype=)?(float|None)?\s*\)", ")", line)),

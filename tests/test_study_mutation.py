@@ -9,6 +9,7 @@ stale record would explain away nothing, or the wrong mutant).
 import math
 import tomllib
 
+import numpy as np
 import pytest
 
 from studies import mutation_testing as mt
@@ -72,7 +73,14 @@ def test_the_float_conversion_rule_sees_only_a_dropped_conversion():
     got = mt.equivalence_reason(_diff("a = np.asarray(x, dtype=float)", "a = np.asarray(x, )"))
     assert got is not None and got.startswith(rule)
     got = mt.equivalence_reason(_diff("a = b.astype(float)", "a = b.astype(None)"))
-    assert got is not None and got.startswith(rule)
+    assert got is not None and got.startswith("numpy reads the dtype None as float64")
+    # the numpy fact the rule rests on: a long-double array converts to the same float64 bytes
+    x = np.arange(1, 4, dtype=np.longdouble) / 3
+    assert x.astype(None).dtype == np.float64
+    assert x.astype(None).tobytes() == x.astype(float).tobytes()
+    got = mt.equivalence_reason(_diff("a = np.asarray(x, dtype=float)",
+                                      "a = np.asarray(x, dtype=None)"))
+    assert got is not None and got.startswith(rule)  # asarray(dtype=None) converts nothing
     assert mt.equivalence_reason(_diff("a = np.asarray(x, dtype=float)",
                                        "a = np.asarray(y, dtype=float)")) is None
     assert mt.equivalence_reason(_diff("a = np.asarray(x, dtype=int)",

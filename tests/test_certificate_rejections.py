@@ -335,6 +335,29 @@ def test_an_sdp_answer_that_makes_R_plus_BtPB_singular_has_an_infinite_residual(
     assert cert.verdict.count(";") == 0
 
 
+@pytest.mark.parametrize("formulation", ["whitened", "centered", "structured"])
+def test_the_conditioned_basis_whitens_P_or_only_its_diagonal(equation, formulation):
+    # The whitened and centered SDPs work in the basis where P_ref is the identity (T from its
+    # eigendecomposition: Tᵀ P_ref T = I); the structured one in a block-diagonal basis of A
+    # scaled to a unit diagonal of Tᵀ P_ref T only.  Both scale the inputs so that
+    # Uᵀ (R + BᵀP_ref B) U = I.
+    A, B, Q, R, S, P = equation
+    (As, Bs, Qs, Rs, Ss, Ps), d, Tc, T, U = certificates._conditioned_basis(
+        A, B, Q, R, S, P, formulation, 1e-9, True)
+    assert np.all(np.log2(d) == np.round(np.log2(d)))  # exact powers of two
+    np.testing.assert_array_equal(Ps, P * np.outer(d, d))
+    M = T.T @ (Tc.T @ Ps @ Tc) @ T
+    np.testing.assert_allclose(np.diag(M), 1.0, rtol=0, atol=1e-12)
+    off = np.abs(M - np.diag(np.diag(M))).max()
+    if formulation == "structured":
+        assert off > 1e-3  # only the diagonal is scaled
+    else:
+        assert off < 1e-12
+    Br = Tc.T @ Bs
+    np.testing.assert_allclose(U.T @ (Rs + Br.T @ (Tc.T @ Ps @ Tc) @ Br) @ U, np.eye(2),
+                               rtol=0, atol=1e-12)
+
+
 def _captured_problem(monkeypatch, formulation):
     rng = np.random.default_rng(0)
     n, m = 10, 2

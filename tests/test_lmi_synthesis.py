@@ -166,6 +166,10 @@ def test_lmi_design_on_another_plant_is_checked_and_closes_the_loop(one_mass, on
     assert d.settings["compliance_check"] is None
     assert d.h2 <= d.h2_bound * (1 + 1e-6)
     assert d.controller.ninputs == 2 and d.controller.noutputs == 1
+    # every system of the design at the plant's sampling time (python-control's dt=True would
+    # be "discrete, unspecified")
+    for sys in (d.controller, d.G_bp, d.W_r, d.W_b):
+        assert sys.dt == one_mass.ts and type(sys.dt) is float
     cl = wb.close_loop(one_mass, d)
     assert cl.spectral_radius <= d.region_radius * (1 + 1e-12)  # true plant = design model
     g1 = np.asarray(cl.G_sens_v(1.0), dtype=complex)

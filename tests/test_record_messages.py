@@ -184,3 +184,15 @@ def test_two_columns_of_one_channel_are_refused_by_name(tmp_path, header, role, 
     with pytest.raises(wb.InputError, match=rf"^{path}: two {role} columns are channel {number} "
                                             rf"\('{first}' and '{second}'\)\.$"):
         read_record(path)
+
+
+@pytest.mark.parametrize("ts, message", [
+    (-1.0, "ts should be finite and > 0; got -1.0."),
+    (0, "ts should be finite and > 0; got 0."),
+    ("1 ms", "ts should be a real number; got str."),
+])
+def test_a_bad_sampling_time_argument_is_named_before_the_file_is_read(tmp_path, ts, message):
+    path = _write(tmp_path, "\n".join(["t,u1,u2,y1,y2"] + _rows()) + "\n")
+    with pytest.raises(wb.InputError) as err:
+        read_record(path, ts=ts)
+    assert str(err.value) == message

@@ -321,6 +321,12 @@ EQUIVALENT_CHANGES = {
         "a column equals its sample 0 everywhere exactly when it equals its sample 1 everywhere "
         "(either needs u[0] == u[1]); the record has more than 2·block_rows samples "
         "(_check_record_length runs first) and no NaN (as_record), so u[1] exists",
+    ("if after <= within_m * (1 + EXCHANGE_TOL) or rounds > MAX_EXCHANGE:",
+     "if after < within_m * (1 + EXCHANGE_TOL) or rounds > MAX_EXCHANGE:"):
+        "equivalent except on an exact tie: the two differ only when the simulated deviation "
+        "after the settling time (a maximum over a 5 ms trace of the Youla answer) equals "
+        "within_m·(1 + EXCHANGE_TOL) to the last bit; then one more exchange round would run, "
+        "its answer checked the same way. No test can produce that tie without planting it",
     ("level = cp.Parameter(nonneg=True, value=1.0)",
      "level = cp.Parameter(nonneg=None, value=1.0)"):
         "the attribute only declares the parameter's sign to cvxpy's DCP analysis, which the "

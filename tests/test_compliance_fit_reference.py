@@ -135,6 +135,28 @@ def test_inconsistent_equalities_are_refused():
         casadi_fit(model, F, G, continuous="hard", exact_markov=1)
 
 
+def test_the_equalities_are_consistent_up_to_a_relative_residual_of_1e_8(monkeypatch):
+    # The elimination's residual decides: 1e-8 itself is accepted (and reported), the next
+    # double above it refused.
+    from workbench import compliance_fit
+
+    model, F, G = _problem()
+    real = compliance_fit._eliminate
+    for resid, refused in ((1e-8, False), (np.nextafter(1e-8, 1.0), True)):
+        def eliminate(E, e, resid=resid):
+            y_p, Nz, _, rank = real(E, e)
+            return y_p, Nz, resid, rank
+
+        monkeypatch.setattr(compliance_fit, "_eliminate", eliminate)
+        if refused:
+            with pytest.raises(wb.SolverError, match=r"inconsistent \(relative residual "
+                                                     r"1\.0e-08 of the best point"):
+                casadi_fit(model, F, G, continuous="hard")
+        else:
+            _, info = casadi_fit(model, F, G, continuous="hard")
+            assert info["equality_residual"] == 1e-8
+
+
 def test_infeasible_inequalities_make_the_qp_fail():
     model, F, G = _problem()
     M, N = np.array([[1.0, 0.0]]), np.array([[1.0], [0.0], [0.0]])

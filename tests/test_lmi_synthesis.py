@@ -90,9 +90,9 @@ def test_a_reconstruction_is_kept_only_within_the_bound_and_the_region(rho, monk
     edge = 1.0 if rho is None else rho
     for radius, factor, kept in ((0.5, 1 + 0.5e-6, True), (0.5, 1 + 2e-6, False),
                                  (edge, 1.0, rho is not None), (edge + 1e-9, 1.0, False)):
-        calls = []
+        calls: list = []
 
-        def check(*a, radius=radius, factor=factor):
+        def check(*a, radius=radius, factor=factor, calls=calls):
             calls.append(len(calls))
             if len(calls) == 1:  # the exact form: made unstable
                 return 1.008, float("inf"), None

@@ -325,6 +325,44 @@ def test_an_implementation_for_another_plant_is_refused_with_both_sizes(paper):
         rz.simulate_implementation(one, impl, np.zeros((5, 2)), np.zeros((5, 2)))
 
 
+@pytest.mark.parametrize("r_shape, v_shape, message", [
+    ((5, 2), (5, 3), "v should have 2 channel(s) (columns); got shape (5, 3). Signals are "
+                     "(N, channels), samples along the first axis."),
+    ((5, 1), (5, 2), "r should have 2 channel(s) (columns); got shape (5, 1). Signals are "
+                     "(N, channels), samples along the first axis."),
+    ((5, 2), (4, 2), "r and v should have the same number of samples; got 5 and 4."),
+])
+def test_the_loop_s_signals_are_checked_against_the_controller(paper, r_shape, v_shape,
+                                                               message):
+    plant, d = paper
+    impl = rz.implement(d, "delta", "float64")
+    with pytest.raises(InputError) as err:
+        rz.simulate_implementation(plant, impl, np.zeros(r_shape), np.zeros(v_shape))
+    assert str(err.value) == message
+
+
+def test_a_step_in_the_loop_gets_its_inputs_in_the_controller_s_type(paper):
+    # An external step (the generated C code through ctypes) is handed y_acc + v and r already
+    # rounded to the controller's type, as its ADC and command interface would deliver them.
+    plant, d = paper
+    impl = rz.implement(d, "delta", "float32")
+    inner = rz._Stepper(impl)
+    seen = []
+
+    def step(y_acc, r):
+        seen.append((y_acc.dtype, r.dtype))
+        inner.update(np.concatenate([y_acc, r]))
+        return inner.output()
+
+    n = 50
+    r = np.tile([0.01, -0.02], (n, 1))
+    v = np.tile([5.0, 3.0], (n, 1))
+    ext = rz.simulate_implementation(plant, impl, r, v, step=step)
+    assert seen == [(np.float32, np.float32)] * n
+    own = rz.simulate_implementation(plant, impl, r, v)  # the same arithmetic, inside
+    np.testing.assert_array_equal(ext["u"], own["u"])
+
+
 def test_run_controller_is_the_controller_s_state_space_response(paper):
     # out[k] = C x(k + 1) with x(k + 1) = A x(k) + B [y_acc(k); r(k)] (the step of the
     # generated C code), against the controller with G_bp as a state-space system, simulated

@@ -196,3 +196,14 @@ def test_a_bad_sampling_time_argument_is_named_before_the_file_is_read(tmp_path,
     with pytest.raises(wb.InputError) as err:
         read_record(path, ts=ts)
     assert str(err.value) == message
+
+
+def test_two_samples_make_a_record_and_one_does_not(tmp_path):
+    # Two samples give a time step (whether they are enough to identify is for identification
+    # to say); one sample is refused by name.
+    rec = read_record(_write(tmp_path, "t,u1,y1\n0,1,2\n0.001,3,4\n"))
+    assert rec.ts == 0.001 and rec.u.shape == (2, 1) and rec.y_acc.tolist() == [[2.0], [4.0]]
+    path = _write(tmp_path, "t,u1,y1\n0,1,2\n", name="one.csv")
+    with pytest.raises(wb.InputError) as err:
+        read_record(path)
+    assert str(err.value) == f"{path}: one sample; a record needs at least two."

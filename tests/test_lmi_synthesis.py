@@ -205,6 +205,19 @@ def test_a_region_slower_than_a_fixed_mode_is_refused_before_solving(one_mass):
     assert np.allclose(fm, [0.995, 0.999, 0.9995], atol=1e-9)
 
 
+def test_the_fixed_modes_too_slow_for_the_region_are_named_with_their_time_constants(one_mass):
+    # W_r's poles 0.9995 and 0.995 and a bias filter pole 0.97: time constants
+    # −t_s/ln|z| = 1.99950, 0.19950 and 0.03283 s, listed slowest first to 4 decimals.
+    with pytest.raises(AssumptionError) as err:
+        design_lmi(one_mass, W_b=wb.default_bias_filter(1, 1e-3, pole=0.97), tau_max=0.01)
+    assert str(err.value) == (
+        "the generalized plant has modes no controller can move (the command, bias or G_bp "
+        "filters, or an uncontrollable/unobservable plant mode) with time constants "
+        "[1.9995, 0.1995, 0.0328] s, slower than tau_max = 0.01 s; choose tau_max above "
+        "1.999 s or faster filters.")
+    assert err.value.assumption == "fixed modes inside the pole region"
+
+
 def test_bad_design_inputs_get_clear_errors(one_mass):
     with pytest.raises(InputError, match="tau_max"):
         design_lmi(one_mass, tau_max=-1.0)

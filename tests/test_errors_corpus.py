@@ -68,6 +68,12 @@ def _one_design():
     return wb.design_lqg(_one(), E_u=1e-2, force_noise=1.0)
 
 
+@functools.cache
+def _one_model():
+    """The inertance identified from a short record of the paper's plant."""
+    return wb.identify_inertance(U, Y, PLANT.ts, 4, block_rows=10)
+
+
 def _ident(**kw):
     def call():  # a fresh dict on every call: a case may run more than once in one process
         args = dict(u=U, y_acc=Y, ts=PLANT.ts, order=4, block_rows=10)
@@ -277,6 +283,54 @@ CASES = [
      wb.AssumptionError, "minimal controller"),
     ("pole error against a discrete-time truth",
      lambda: wb.pole_error(_one(), _one().inertance), wb.InputError, "continuous-time"),
+    # --- every validated argument of the robust, synthesis and certificate entry points,
+    # named as the user wrote it (the golden message is the whole text)
+    ("grid spread negative", lambda: wb.grid_stability(_one_design(), _one(), -0.1),
+     wb.InputError, "spread"),
+    ("grid spread of 100 %", lambda: wb.grid_stability(_one_design(), _one(), 1.0),
+     wb.InputError, "spread should be in [0, 1)"),
+    ("grid of one point a side",
+     lambda: wb.grid_stability(_one_design(), _one(), 0.1, points=1), wb.InputError, "points"),
+    ("hull sample count negative", lambda: wb.sample_hull([0.5 * np.eye(2)], samples=-1),
+     wb.InputError, "samples"),
+    ("hull sample seed negative", lambda: wb.sample_hull([0.5 * np.eye(2)], seed=-1),
+     wb.InputError, "seed"),
+    ("hull sample batch zero", lambda: wb.sample_hull([0.5 * np.eye(2)], batch=0),
+     wb.InputError, "batch"),
+    ("multi-model spread zero", lambda: wb.design_multi_model(_one_design(), _one(), 0.0),
+     wb.InputError, "spread"),
+    ("multi-model spread of 100 %",
+     lambda: wb.design_multi_model(_one_design(), _one(), 1.0), wb.InputError,
+     "spread should be in (0, 1)"),
+    ("multi-model without iterations",
+     lambda: wb.design_multi_model(_one_design(), _one(), 0.1, iterations=0), wb.InputError,
+     "iterations"),
+    ("multi-model H2 slack negative",
+     lambda: wb.design_multi_model(_one_design(), _one(), 0.1, h2_slack=-1.0), wb.InputError,
+     "h2_slack"),
+    ("fixed-point word of 3 bits",
+     lambda: wb.fixed_point.fixed_point_controller(_one_design(), "delta", 3, _one(),
+                                                   np.zeros((5, 1)), np.zeros((5, 1))),
+     wb.InputError, "word"),
+    ("bias limit band negative",
+     lambda: wb.bias_disturbance_frontier(_one(), [30.0], bias=[1.0], within_m=-1e-3),
+     wb.InputError, "within_m (m)"),
+    ("bias limit horizon zero",
+     lambda: wb.bias_disturbance_frontier(_one(), [30.0], bias=[1.0], horizon_s=0.0),
+     wb.InputError, "horizon_s (s)"),
+    ("certificate time limit negative",
+     lambda: wb.certify_design(_one_design(), time_limit=-1.0), wb.InputError, "time_limit"),
+    ("DARE certificate tolerance negative",
+     lambda: wb.certify_dare(0.5 * np.eye(2), np.ones((2, 1)), np.eye(2), np.eye(1),
+                             tolerances={"gap": -1e-9}), wb.InputError, "tolerances['gap']"),
+    ("DARE certificate of a P of the wrong size",
+     lambda: wb.certify_dare(0.5 * np.eye(2), np.ones((2, 1)), np.eye(2), np.eye(1),
+                             P=np.eye(3)), wb.InputError, "P"),
+    ("DARE reference from an X0 of the wrong size",
+     lambda: wb.riccati.dare_reference(0.5 * np.eye(2), np.ones((2, 1)), np.eye(2),
+                                       np.eye(1), X0=np.eye(3)), wb.InputError, "X0"),
+    ("compliance horizon zero",
+     lambda: wb.compliance_from_inertance(_one_model(), horizon=0), wb.InputError, "horizon"),
     ("continuous model of a negative eigenvalue",
      lambda: compliance.continuous_model(SimpleNamespace(A=np.diag([-0.5, 0.5]),
                                                          B=np.ones((2, 1)), ts=1e-3)),

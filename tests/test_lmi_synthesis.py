@@ -448,6 +448,26 @@ def test_certify_design_checks_an_lmi_designs_claims(one_mass, one_mass_design):
     assert cert.certified
 
 
+def test_certify_design_checks_the_claims_at_their_edges(one_mass, one_mass_design):
+    # The region claim holds on its edge (radius = region radius) and not a double inside it;
+    # the H2 claim within 1e-6 of the bound above, not 2e-6 above.
+    import dataclasses
+
+    from workbench.stability import design_closed_loop
+
+    d = one_mass_design
+    first = wb.certify_design(d, sdp=False)
+    value = first.h2.value
+    radius = float(max(abs(np.linalg.eigvals(np.asarray(design_closed_loop(d).A)))))
+    for changes, region, h2_ok in (
+            (dict(region_radius=radius, h2_bound=value / (1 + 0.5e-6)), True, True),
+            (dict(region_radius=np.nextafter(radius, 0.0), h2_bound=value / (1 + 2e-6)),
+             False, False)):
+        cert = wb.certify_design(dataclasses.replace(d, **changes), sdp=False)
+        assert cert.claims == {"region": region, "h2_bound": h2_ok}, changes
+        assert cert.h2.value == value
+
+
 def test_an_lmi_design_without_a_region_has_no_region_to_miss(one_mass, one_mass_design):
     import dataclasses
 

@@ -435,3 +435,19 @@ def test_an_h2_certificate_without_the_lmi_says_so_and_spends_no_time_on_it():
     cert = certify_h2(sys, sdp=False)
     assert (cert.lmi_status, cert.lmi_time_s) == ("not run", 0.0) and np.isnan(cert.lmi)
     assert cert.certified and cert.basis == "Lyapunov equation agree(s) with the 40-digit doubling"
+
+
+def test_the_lyapunov_equation_certifies_below_a_residual_of_1e_12_only(monkeypatch):
+    # The closed-form certificate holds when X₀ ≻ 0 and its Stein residual is below 1e-12: at
+    # exactly 1e-12 it fails (and says so), one double below it holds.
+    from workbench import stability
+
+    A = np.array([[0.9, 0.3], [0.0, 0.5]])
+    for residual, certified in ((1e-12, False), (np.nextafter(1e-12, 0.0), True)):
+        monkeypatch.setattr(stability, "stein_residual", lambda *a, r=residual: r)
+        cert = certify_stability(A, sdp=False)
+        assert cert.equation_certified is certified and cert.certified is certified
+        assert cert.equation_residual == residual
+        if not certified:
+            assert cert.verdict == ("rejected: the nominal Lyapunov equation certificate "
+                                    "failed (residual 1.0e-12)")

@@ -451,3 +451,14 @@ def test_the_lyapunov_equation_certifies_below_a_residual_of_1e_12_only(monkeypa
         if not certified:
             assert cert.verdict == ("rejected: the nominal Lyapunov equation certificate "
                                     "failed (residual 1.0e-12)")
+
+
+@pytest.mark.parametrize("a, b", [(0.5, 0.9), (0.95, 0.2)])
+def test_the_nominal_margin_is_the_largest_decrease_of_the_whitened_lyapunov_function(a, b):
+    # A = diag(a, b): X₀ = diag(1/(1 − a²), 1/(1 − b²)), and in the basis where X₀ = I the
+    # decrease X − AᵀXA ⪰ t N, N = X₀'s decrease I mapped there and scaled to spectral norm 1,
+    # trace X = 2, is largest at X = I: t = max(1 − a², 1 − b²) (the Frobenius scaling would
+    # give the root of the sum of squares).  Solver tolerance 1e-10; measured 7e-11.
+    cert = certify_stability(np.diag([a, b]))
+    assert cert.certified
+    assert cert.margin == pytest.approx(max(1 - a * a, 1 - b * b), rel=1e-8)

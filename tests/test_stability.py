@@ -462,3 +462,25 @@ def test_the_nominal_margin_is_the_largest_decrease_of_the_whitened_lyapunov_fun
     cert = certify_stability(np.diag([a, b]))
     assert cert.certified
     assert cert.margin == pytest.approx(max(1 - a * a, 1 - b * b), rel=1e-8)
+
+
+def test_the_arbiter_runs_at_the_digits_asked(monkeypatch):
+    # Without the LMI (sdp=False) the doubling arbitrates, at `arbiter_digits` digits, and the
+    # certificate names that precision.  H2 of 1/(z − 0.5): 1/√0.75.
+    import control
+
+    from workbench import stability
+
+    sys = control.ss(np.array([[0.5]]), np.array([[1.0]]), np.array([[1.0]]), 0.0, 1.0)
+    asked = []
+    real = stability.h2_extended
+
+    def recording(s, digits=40, **kw):
+        asked.append(digits)
+        return real(s, digits, **kw)
+
+    monkeypatch.setattr(stability, "h2_extended", recording)
+    cert = certify_h2(sys, sdp=False, arbiter_digits=25)
+    assert asked == [25]
+    assert cert.certified and cert.extended == pytest.approx(1 / np.sqrt(0.75), rel=1e-15)
+    assert cert.basis == "Lyapunov equation agree(s) with the 25-digit doubling"

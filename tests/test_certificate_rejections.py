@@ -422,6 +422,21 @@ def test_centered_sdp_adds_the_solver_time_of_every_step(equation, monkeypatch):
     assert res.solve_time_s == pytest.approx(0.01 * steps) and res.iterations == 3 * steps
 
 
+def test_centered_sdp_leaves_out_the_steps_whose_time_the_solver_does_not_report(
+        equation, monkeypatch):
+    # a step whose solver reports no time (NaN) adds nothing: the sum stays a number
+    from workbench import certificates
+
+    A, B, Q, R, S, P = equation
+    times = iter([0.02, float("nan")] + [0.01] * 50)
+    monkeypatch.setattr(certificates, "_solver_stats", lambda prob: (next(times), 1))
+    monkeypatch.setattr(certificates, "CENTERED_STEP_TOL", 0.0)
+    res = certificates.sdp_dare(A, B, Q, R, S, P_ref=P, formulation="centered")
+    steps = int(res.formulation.split("; ")[1].split(" step")[0])
+    assert steps >= 2
+    assert res.solve_time_s == pytest.approx(0.02 + 0.01 * (steps - 2), abs=1e-15)
+
+
 @pytest.mark.parametrize("bad, match", [
     (dict(S=np.array([[0.0], [1j]])), "S should be real"),
     (dict(Q=np.eye(3)), r"^Incompatible dimensions of Q; expected \(2, 2\) but found \(3, 3\)"),

@@ -327,6 +327,10 @@ EQUIVALENT_CHANGES = {
         "after the settling time (a maximum over a 5 ms trace of the Youla answer) equals "
         "within_m·(1 + EXCHANGE_TOL) to the last bit; then one more exchange round would run, "
         "its answer checked the same way. No test can produce that tie without planting it",
+    ("sv_w = np.linalg.svd(R_w, compute_uv=False)  # the singular values of W",
+     "sv_w = np.linalg.svd(R_w, compute_uv=None)  # the singular values of W"):
+        "numpy's svd tests compute_uv for truth, and None is false: the same singular values "
+        "alone, bit for bit (checked with numpy 2.4.6 under -W error)",
     ("level = cp.Parameter(nonneg=True, value=1.0)",
      "level = cp.Parameter(nonneg=None, value=1.0)"):
         "the attribute only declares the parameter's sign to cvxpy's DCP analysis, which the "

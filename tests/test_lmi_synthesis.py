@@ -77,6 +77,39 @@ def test_unconstrained_h2_synthesis_reaches_the_lqg_optimum(seed, ts):
     np.testing.assert_allclose(ts * r["B_delta"], r["B_c"], rtol=1e-15, atol=0)
 
 
+def test_a_reconstruction_is_kept_only_within_the_hinf_bound(one_mass, one_mass_design,
+                                                             monkeypatch):
+    # With an H∞ bound on a channel (w_d → z_pos of the one-mass problem, twice the norm of
+    # the region design: feasible), a reconstruction is kept when its H∞ norm is within 1e-6
+    # of the bound above (on that edge too), not a double beyond it, nor without a value.
+    from workbench import lmi_synthesis
+    from workbench.lmi_synthesis import _d11, _hinf_channel, _hinf_norm, _prepare, balanced_basis
+    from workbench.stability import design_closed_loop
+
+    loop = design_closed_loop(one_mass_design)
+    free = _hinf_norm(np.asarray(loop.A), np.asarray(loop.B)[:, -1:], np.asarray(loop.C)[:1],
+                      np.zeros((1, 1)), 1e-3)
+    prob, *_ = _prepare(one_mass, None, None, None, None, 1e-2, 1e-2, 1.0, "consistent", None)
+    hinf = _hinf_channel(prob, {"bound": 2 * free, "inputs": ["w_d"], "outputs": ["z_pos"]})
+    args = (prob.A, prob.D1, prob.B, prob.E1, prob.C, _d11(prob), prob.E2, prob.D2, prob.D,
+            prob.ts)
+    basis, _ = balanced_basis(prob.A, np.hstack([prob.D1, prob.B]), np.vstack([prob.E1, prob.C]))
+    bound = synthesize(*args, hinf=hinf, margin=0.0, basis=basis)["h2_bound"]
+    edge = hinf[2] * (1 + 1e-6)
+    for hv, kept in ((edge, True), (np.nextafter(edge, np.inf), False), (None, False)):
+        calls: list = []
+
+        def check(*a, hv=hv, calls=calls):
+            calls.append(len(calls))
+            if len(calls) == 1:  # the exact form: made unstable
+                return 1.008, float("inf"), None
+            return 0.5, bound, hv
+
+        monkeypatch.setattr(lmi_synthesis, "_loop_check", check)
+        r = synthesize(*args, hinf=hinf, margin=0.0, basis=basis)
+        assert r["reconstruction"] == ("observer" if kept else "exact"), hv
+
+
 @pytest.mark.parametrize("rho", [None, 0.99])
 def test_a_reconstruction_is_kept_only_within_the_bound_and_the_region(rho, monkeypatch):
     # The rule that picks the controller among the reconstructions (exact, observer form), at

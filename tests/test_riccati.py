@@ -158,6 +158,27 @@ def test_each_answered_attempt_is_recorded_with_its_residual_and_radius(monkeypa
     assert 1e-8 < rel < 1e-5 and sol.method == "scipy (balanced)"
 
 
+def test_a_stabilizing_answer_is_preferred_to_a_more_accurate_one_that_is_not(monkeypatch):
+    # Scalar DARE x = a²x − a²x²/(1 + x) + q (b = r = 1), a = 1.05, q = 0.01: the roots of
+    # x² − (a² − 1 + q) x − q = 0; the negative one closes the loop at |a/(1 + x)| ≈ 1.06
+    # (between 1 and 2). A backend giving it, then one giving the stabilizing root moved by
+    # 1e-6: the stabilizing one is returned although the other is the more accurate.
+    from workbench import riccati
+
+    a, q = 1.05, 0.01
+    lo, hi = sorted(np.roots([1.0, -(a * a - 1 + q), -q]).real)
+    assert 1 < abs(a / (1 + lo)) < 2 and abs(a / (1 + hi)) < 1
+    monkeypatch.setattr(riccati, "_SOLVERS", (
+        ("anti", "none", lambda *args: (np.array([[lo]]), "")),
+        ("moved", "none", lambda *args: (np.array([[hi + 1e-6]]), ""))))
+    sol = wb.solve_dare(np.array([[a]]), np.array([[1.0]]), np.array([[q]]), np.array([[1.0]]),
+                        refine=False)
+    assert sol.method == "moved" and sol.X[0, 0] == hi + 1e-6 and sol.spectral_radius < 1
+    assert sol.attempts[0].startswith("anti: relative residual ")
+    rel_anti = float(sol.attempts[0].split("residual ")[1].split(",")[0])
+    assert rel_anti < sol.relative_residual  # the other was the more accurate one
+
+
 @pytest.mark.parametrize("solver, attempt", [
     (lambda *a: (_ for _ in ()).throw(ValueError("bad  pencil\n  at step 3")),
      "failing solver: bad pencil at step 3"),

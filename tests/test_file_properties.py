@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from file_edits import arrays_meta, edit
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -222,15 +223,8 @@ def test_a_stored_filter_the_library_refuses_is_named_with_its_error_cut_at_100(
 
 def test_a_model_file_whose_compliance_has_no_fit_residual_reads_as_nan(tmp_path, small_files):
     # fit_residual is null for a compliance that fits nothing (JSON has no NaN): it reads as NaN.
-    import json
-
     mf, _ = small_files
-    with np.load(mf) as z:
-        arrays = {k: z[k] for k in z.files}
-    meta = json.loads(str(arrays.pop("__meta__")))
-    meta["compliance"]["fit_residual"] = None
-    meta["content_sha256"] = files.content_hash(arrays, meta)
-    np.savez(tmp_path / "m.npz", __meta__=np.array(json.dumps(meta)), **arrays)
+    edit(mf, tmp_path / "m.npz", lambda arrays, meta: meta["compliance"].update(fit_residual=None))
     model, comp, _ = files.load_model(tmp_path / "m.npz")
     assert comp is not None and np.isnan(comp.fit_residual)
     np.testing.assert_array_equal(comp.C_pos, files.load_model(mf)[1].C_pos)
@@ -240,18 +234,12 @@ def test_a_design_file_without_a_compliance_check_is_rebuilt_with_the_default_on
         small_files, tmp_path):
     # A design whose settings do not say how its compliance was checked (an older file) is
     # rebuilt, and verified, under the default check: enforced, at DEFAULT_COMPLIANCE_TOL.
-    import json
-
     from workbench.compliance_check import DEFAULT_COMPLIANCE_TOL
 
     _, df = small_files
-    with np.load(df) as z:
-        arrays = {k: z[k] for k in z.files}
-    meta = json.loads(str(arrays.pop("__meta__")))
-    stored = meta["settings"].pop("compliance_check")
-    meta["content_sha256"] = files.content_hash(arrays, meta)
-    path = tmp_path / "d.npz"
-    np.savez(path, __meta__=np.array(json.dumps(meta)), **arrays)
+    stored = arrays_meta(df)[1]["settings"]["compliance_check"]
+    path = edit(df, tmp_path / "d.npz",
+                lambda arrays, meta: meta["settings"].pop("compliance_check"))
     design, *_ = files.load_design(path)
     check = design.settings["compliance_check"]
     assert check["enforced"] is True and check["tol"] == DEFAULT_COMPLIANCE_TOL
@@ -266,16 +254,8 @@ def test_metadata_of_no_known_kind_are_refused_by_what_they_say(small_files, tmp
     # file_kind cannot tell what the archive holds (its metadata name no model or design): the
     # reader says what the metadata claim, after the hash is recomputed (so that only the kind
     # check can see the change).
-    import json
-
     mf, _ = small_files
-    with np.load(mf) as z:
-        arrays = {k: z[k] for k in z.files}
-    meta = json.loads(str(arrays.pop("__meta__")))
-    meta["kind"] = kind
-    meta["content_sha256"] = files.content_hash(arrays, meta)
-    path = tmp_path / "m.npz"
-    np.savez(path, __meta__=np.array(json.dumps(meta)), **arrays)
+    path = edit(mf, tmp_path / "m.npz", lambda arrays, meta: meta.update(kind=kind))
     with pytest.raises(wb.FileFormatError) as err:
         files.load_model(path)
     assert str(err.value) == f"{path}: holds a {kind!r}, expected a 'model'."

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from file_edits import arrays_meta as _arrays_meta
+from file_edits import edit as _edit
 from golden_messages import check_message
 
 import workbench as wb
@@ -122,29 +124,6 @@ def _set(rows, i, j, value):
     rows = [list(r) for r in rows]
     rows[i][j] = value
     return rows
-
-
-def _arrays_meta(path):
-    with np.load(path) as z:
-        arrays = {k: z[k] for k in z.files}
-    meta = json.loads(str(arrays.pop("__meta__")))
-    return arrays, meta
-
-
-def _write(path, arrays, meta, *, rehash=True):
-    """Write a (possibly edited) workbench file; `rehash` recomputes the content hash, as an
-    editor who knows the format would."""
-    meta = dict(meta)
-    if rehash:
-        meta["content_sha256"] = files.content_hash(arrays, meta)
-    np.savez(path, __meta__=np.array(json.dumps(meta)), **arrays)
-    return path
-
-
-def _edit(src, dst, edit, *, rehash=True):
-    arrays, meta = _arrays_meta(src)
-    edit(arrays, meta)
-    return _write(dst, arrays, meta, rehash=rehash)
 
 
 def _zip_member(path, members: dict, *, compress=False):

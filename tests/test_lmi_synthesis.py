@@ -77,6 +77,20 @@ def test_unconstrained_h2_synthesis_reaches_the_lqg_optimum(seed, ts):
     np.testing.assert_allclose(ts * r["B_delta"], r["B_c"], rtol=1e-15, atol=0)
 
 
+def _observer_form_checked_as(radius, h2, hinf):
+    """A stand-in for lmi_synthesis._loop_check: the exact reconstruction (checked first) made
+    unstable, the observer form given (radius, h2, hinf) as its check's values."""
+    calls: list = []
+
+    def check(*args):
+        calls.append(args)
+        if len(calls) == 1:
+            return 1.008, float("inf"), None
+        return radius, h2, hinf
+
+    return check
+
+
 def test_a_reconstruction_is_kept_only_within_the_hinf_bound(one_mass, one_mass_design,
                                                              monkeypatch):
     # With an H∞ bound on a channel (w_d → z_pos of the one-mass problem, twice the norm of
@@ -97,15 +111,7 @@ def test_a_reconstruction_is_kept_only_within_the_hinf_bound(one_mass, one_mass_
     bound = synthesize(*args, hinf=hinf, margin=0.0, basis=basis)["h2_bound"]
     edge = hinf[2] * (1 + 1e-6)
     for hv, kept in ((edge, True), (np.nextafter(edge, np.inf), False), (None, False)):
-        calls: list = []
-
-        def check(*a, hv=hv, calls=calls):
-            calls.append(len(calls))
-            if len(calls) == 1:  # the exact form: made unstable
-                return 1.008, float("inf"), None
-            return 0.5, bound, hv
-
-        monkeypatch.setattr(lmi_synthesis, "_loop_check", check)
+        monkeypatch.setattr(lmi_synthesis, "_loop_check", _observer_form_checked_as(0.5, bound, hv))
         r = synthesize(*args, hinf=hinf, margin=0.0, basis=basis)
         assert r["reconstruction"] == ("observer" if kept else "exact"), hv
 
@@ -123,15 +129,8 @@ def test_a_reconstruction_is_kept_only_within_the_bound_and_the_region(rho, monk
     edge = 1.0 if rho is None else rho
     for radius, factor, kept in ((0.5, 1 + 0.5e-6, True), (0.5, 1 + 2e-6, False),
                                  (edge, 1.0, rho is not None), (edge + 1e-9, 1.0, False)):
-        calls: list = []
-
-        def check(*a, radius=radius, factor=factor, calls=calls):
-            calls.append(len(calls))
-            if len(calls) == 1:  # the exact form: made unstable
-                return 1.008, float("inf"), None
-            return radius, bound * factor, None
-
-        monkeypatch.setattr(lmi_synthesis, "_loop_check", check)
+        monkeypatch.setattr(lmi_synthesis, "_loop_check",
+                            _observer_form_checked_as(radius, bound * factor, None))
         r = synthesize(*args, rho=rho, margin=0.0)
         assert r["h2_bound"] == pytest.approx(bound, rel=1e-12)
         assert r["reconstruction"] == ("observer" if kept else "exact"), (radius, factor)

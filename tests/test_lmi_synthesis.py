@@ -77,6 +77,41 @@ def test_unconstrained_h2_synthesis_reaches_the_lqg_optimum(seed, ts):
     np.testing.assert_allclose(ts * r["B_delta"], r["B_c"], rtol=1e-15, atol=0)
 
 
+def _channel_hinf(loop, ts):
+    from workbench.lmi_synthesis import _hinf_norm
+
+    Acl, Bcl, Ccl = (np.asarray(M) for M in loop[:3])
+    return _hinf_norm(Acl, Bcl[:, [0]], Ccl[[0]], np.zeros((1, 1)), ts)
+
+
+@pytest.mark.parametrize("seed,ts,tight", [(1, 1.0, 0.8), (2, 1.0, 0.8), (3, 1e-3, None),
+                                           (4, 1e-3, 1.0)])
+def test_a_loose_hinf_bound_leaves_the_h2_optimum_and_a_tight_one_is_met(seed, ts, tight):
+    # The H∞ LMI (z_0 ← w_0) shares the Lyapunov matrix of the H2 LMIs (Scherer, Gahinet &
+    # Chilali 1997): a bound 10⁴ times the H∞ norm of the LQG loop must leave the H2 optimum
+    # where it is (to H2_AGREEMENT, the solver's accuracy on these systems).  With C and D
+    # alone divided by the bound (P asked to be the storage of T/γ, not of T), seeds 1, 3 and
+    # 4 returned 'infeasible' or 'solver_error' for every bound from 1 to 100.  A bound below
+    # the LQG loop's norm is met (numpy's H∞ norm of the returned loop) at a higher H2 cost;
+    # for seed 3 the shared P makes bounds below 3× the LQG loop's norm infeasible (measured),
+    # the conservatism of one Lyapunov matrix for both objectives.
+    A, B1, B2, C1, C2, D12, D21 = _random_plant(np.random.default_rng(seed), 5, ts)
+    args = (A, B1, B2, C1, C2, np.zeros((3, 3)), D12, D21, np.zeros((2, 2)), ts)
+    lqg_loop = _loop(A, B1, B2, C1, C2, D12, D21, *_lqg(A, B1, B2, C1, C2, D12, D21))
+    h_lqg, free = h2_norm(*lqg_loop), _channel_hinf(lqg_loop, ts)
+    for factor in (1e4,) if tight is None else (1e4, tight):
+        bound = factor * free
+        r = synthesize(*args, margin=0.0, cost_scale=h_lqg, hinf=([0], [0], bound))
+        loop = _loop(A, B1, B2, C1, C2, D12, D21, r["A_c"], r["B_c"], r["C_c"])
+        assert _channel_hinf(loop, ts) <= bound * (1 + 1e-6)
+        assert h2_norm(*loop) <= r["h2_bound"] * (1 + 1e-6)
+        assert set(r["margins"]) == {"h2_lyapunov", "h2_input", "hinf"}
+        if factor == 1e4:
+            assert abs(r["h2_bound"] / h_lqg - 1) < H2_AGREEMENT
+        else:
+            assert r["h2_bound"] > h_lqg * 1.05  # the bound costs H2 (measured 1.4-3.1x)
+
+
 def _observer_form_checked_as(radius, h2, hinf):
     """A stand-in for lmi_synthesis._loop_check: the exact reconstruction (checked first) made
     unstable, the observer form given (radius, h2, hinf) as its check's values."""

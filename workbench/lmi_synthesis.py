@@ -23,7 +23,9 @@ objective becomes an LMI in ``(X, Y, Â, B̂, Ĉ)``:
 The objectives share one Lyapunov matrix (Scherer's multi-objective relaxation): the H2 value is
 a guaranteed bound, not always the constrained optimum; without region and H∞ constraints it is
 the H2 optimum, which :func:`design_lqg` reaches through Riccati equations (the cross-check of
-the tests).
+the tests).  An H∞ bound is met with the H2's Lyapunov matrix as its storage function: a loose
+bound leaves the H2 optimum in place, but a bound some controller meets can be infeasible here
+(on one random 5-state plant of the tests, every bound below 3× the LQG loop's own norm).
 
 Conditioning at fast sampling.  At t_s = 1 ms every pole is within 1e-2 of z = 1 and the
 discrete LMIs ``[[P, AᵀP], [PA, P]] ≻ 0`` carry their information in differences of 1e-4 of
@@ -455,19 +457,22 @@ def _synthesize_once(A, B1, B2, C1, C2, D11, D12, D21, D22, ts, rho, hinf, margi
         cons.append(_sym(Rg) >> 0)
     if hinf is not None:
         rows, cols, bound = hinf
-        # ‖T‖∞ < γ∞ as ‖T/γ∞‖∞ < 1: the bound of a weighted channel (E_u = 1e-6) is tiny,
-        # and the LMI is better posed with the output rows divided by it.
-        ginf = 1.0
-        Bs, Cs = Bb[:, cols], Cb[rows, :] / (bound * zscale)
-        nr, nc = len(rows), len(cols)
-        Ds = D11s[np.ix_(rows, cols)] / (bound * zscale)
         # Bounded real lemma [[P, PA, PB, 0], [(PA)ᵀ, P, 0, Cᵀ], [(PB)ᵀ, 0, γI, Dᵀ],
-        # [0, C, D, γI]] ≻ 0, same congruence on the first two blocks.
+        # [0, C, D, γI]] ≻ 0 with the P of the H2 LMIs (γ = bound in the units of z/cost_scale),
+        # after the congruence diag(I, I, γ^-½ I, γ^-½ I): B and C divided by √γ, D by γ, so
+        # that the last two blocks are identities.  The congruence keeps P, which the H2 LMIs
+        # share; dividing C and D alone by γ (‖T/γ‖∞ < 1) asks the same P to be the storage
+        # of T/γ, P/γ in the γ-form, and a loose bound then conflicts with the H2 cost.
+        ginf = bound * zscale
+        Bs, Cs = Bb[:, cols] / np.sqrt(ginf), Cb[rows, :] / np.sqrt(ginf)
+        nr, nc = len(rows), len(cols)
+        Ds = D11s[np.ix_(rows, cols)] / ginf
+        # same congruence on the first two blocks as the H2 LMI
         Hm = cp.bmat([
             [P, sq * Fb, Bs, np.zeros((2 * n, nr))],
             [sq * Fb.T, -(Fb + Fb.T), -Bs / sq, Cs.T / sq],
-            [Bs.T, -Bs.T / sq, ginf * np.eye(nc), Ds.T],
-            [np.zeros((nr, 2 * n)), Cs / sq, Ds, ginf * np.eye(nr)]])
+            [Bs.T, -Bs.T / sq, np.eye(nc), Ds.T],
+            [np.zeros((nr, 2 * n)), Cs / sq, Ds, np.eye(nr)]])
         lmis["hinf"] = Hm
         cons.append(_sym(Hm) >> 0)
     problem = cp.Problem(cp.Minimize(gamma), cons)

@@ -251,6 +251,12 @@ def test_round_trip_record_identify_design_certify_simulate(tmp_path, capsys, pl
     code, out, err = _run(capsys, "certify", design_f, "--plant", spec)
     assert code == 0, out + err
     assert "certified=True" in out and "loop with the true plant" in out
+    # Without the SDP the Stein H2 alone must agree with the 40-digit doubling to 1e-6: the
+    # chain design's loop (a pole at 1 − 2.5e-9) was refused while the Stein equation was
+    # refined on a double-precision residual (2.8e-6 off; below 2e-10 now).
+    code, out, err = _run(capsys, "certify", design_f, "--no-sdp")
+    assert code == 0, out + err
+    assert "Lyapunov equation agree(s) with the 40-digit doubling" in out
     code, out, err = _run(capsys, "simulate", design_f, "--plant", spec, "--out", traj,
                           *commands)
     assert code == 0, err

@@ -89,11 +89,12 @@ def test_h2_three_ways_agree_on_a_well_conditioned_system(plant):
 def _lyapunov_off_by(monkeypatch, rel):
     """Make certify_h2's Lyapunov solution wrong by `rel` (its H2 value by about rel/2): the
     verdict logic is tested on a known disagreement, not on the platform's round-off (on the
-    paper's loop the true Lyapunov error is 0.5e-6 to 1.1e-6 depending on BLAS threading)."""
+    paper's loop the true Lyapunov error is 1.9e-9 to 2.8e-9 depending on BLAS threading; it was
+    0.5e-6 to 1.1e-6 with the refinement on a double-precision residual)."""
     from workbench import stability
 
     real = stability.solve_stein
-    monkeypatch.setattr(stability, "solve_stein", lambda A, Q: (1 + rel) * real(A, Q))
+    monkeypatch.setattr(stability, "solve_stein", lambda A, Q, **kw: (1 + rel) * real(A, Q, **kw))
 
 
 def test_a_peers_error_never_vetoes_the_h2_certificate(paper_design, monkeypatch):
@@ -119,6 +120,75 @@ def test_a_peers_error_never_vetoes_the_h2_certificate(paper_design, monkeypatch
     assert abs(cert.lmi / h2_extended(sys, 40) - 1) < 1e-9
 
 
+@pytest.mark.parametrize("bits", [64, 53])
+def test_the_stein_h2_of_a_slow_loop_matches_the_40_digit_doubling(paper_design, monkeypatch,
+                                                                   bits):
+    # The paper LQG's loop has a pole at 1 − 2.5e-9: its Gramian is 1e8 times BBᵀ, and a
+    # residual in double precision is lost in the rounding of A X Aᵀ.  Refined twice on an
+    # extended-precision residual (long double: bits = 64 where numpy has it; else 40-digit
+    # ball arithmetic: bits = 53) the Stein H2 is 1e-9 to 5e-9 from the doubling (measured,
+    # one or two BLAS threads); refined once on a double residual it is 7.9e-6 to 1.5e-5 off
+    # (0.5e-6 to 2.4e-5 by platform).  2e-8: the floor is the rounding of X itself (three steps
+    # gave up to 9e-9).
+    from workbench import lyapunov
+    from workbench.lmi_synthesis import h2_norm
+
+    if bits == 64 and lyapunov.LONGDOUBLE_BITS < 64:
+        pytest.skip("numpy's long double is a double on this platform")
+    monkeypatch.setattr(lyapunov, "LONGDOUBLE_BITS", bits)
+    sys = design_closed_loop(paper_design)
+    A, B, C, D = (np.asarray(M) for M in (sys.A, sys.B, sys.C, sys.D))
+    assert 1 - max(abs(np.linalg.eigvals(A))) < 1e-8
+    exact = h2_extended(sys, 40)
+    assert abs(h2_norm(A, B, C, D) / exact - 1) <= 2e-8
+    assert abs(certify_h2(sys, sdp=False).lyapunov / exact - 1) <= 2e-8
+
+
+def test_the_extended_residual_is_the_same_in_both_precisions():
+    # long double (64-bit significand) and 40-digit balls: the same A X Aᵀ − X + Q rounded to
+    # double, on a slow loop's scales (‖X‖ = 1e8 ‖Q‖, the residual 1e-8 of the terms)
+    from workbench import lyapunov
+
+    rng = np.random.default_rng(7)
+    n = 12
+    A = np.linalg.qr(rng.standard_normal((n, n)))[0] * (1 - 1e-8)
+    Q = rng.standard_normal((n, n))
+    Q = Q @ Q.T
+    X = lyapunov.solve_stein(A, Q, refine=False)
+    if lyapunov.LONGDOUBLE_BITS < 64:
+        pytest.skip("numpy's long double is a double on this platform")
+    ld = lyapunov._extended_residual(A, X, Q)
+    lyapunov_bits = lyapunov.LONGDOUBLE_BITS
+    try:
+        lyapunov.LONGDOUBLE_BITS = 53
+        ball = lyapunov._extended_residual(A, X, Q)
+    finally:
+        lyapunov.LONGDOUBLE_BITS = lyapunov_bits
+    scale = np.abs(X).max()
+    assert np.abs(ld - ball).max() <= 2.0 ** -60 * scale
+    # the residual is 2e-15 of the terms, and in double precision it is 3e-16 of them off
+    # (measured): what a refinement on it cannot see
+    assert np.abs(ball).max() > 2.0 ** -52 * scale
+    assert np.abs(A @ X @ A.T - X + Q - ball).max() > 2.0 ** -56 * scale
+    np.testing.assert_array_equal(ball, ball.T)
+
+
+def test_a_gramian_is_singular_by_its_eigenvalues_not_by_how_cholesky_fares():
+    from workbench.lyapunov import gramian_factor
+
+    # Cholesky succeeds on diag(1, 1e-300); to working precision it is singular (10 n ε = 4.4e-15)
+    assert np.linalg.cholesky(np.diag([1.0, 1e-300]))[1, 1] > 0
+    assert gramian_factor(np.diag([1.0, 1e-300])) is None
+    assert gramian_factor(np.diag([1.0, 4e-15])) is None
+    assert gramian_factor(np.diag([1.0, -1e-20])) is None
+    assert gramian_factor(np.diag([1.0, np.nan])) is None
+    assert gramian_factor(np.zeros((0, 0))) is None
+    L = gramian_factor(np.diag([1.0, 5e-15]))  # just above the threshold: kept
+    assert L is not None and L[1, 1] == pytest.approx(np.sqrt(5e-15), rel=1e-12)
+    W = np.array([[4.0, 2.0], [2.0, 2.0]])
+    np.testing.assert_array_equal(gramian_factor(W), np.linalg.cholesky(W))
+
+
 def test_the_arbiter_decides_when_the_own_methods_disagree(paper_design, monkeypatch):
     honest = certify_h2(design_closed_loop(paper_design), sdp=False)
     _lyapunov_off_by(monkeypatch, 2e-5)  # Lyapunov value 1e-5 off, the LMI right
@@ -127,7 +197,8 @@ def test_the_arbiter_decides_when_the_own_methods_disagree(paper_design, monkeyp
     assert "LMI" in cert.basis and "40-digit" in cert.basis and "Lyapunov" not in cert.basis
     assert cert.value == cert.extended
     assert abs(cert.lmi / cert.extended - 1) < 1e-9
-    # 1e-5 injected on top of the Lyapunov equation's own error (0.5e-6 to 3.6e-5 by platform):
+    # 1e-5 injected on top of the Lyapunov equation's own error (2e-9 to 3e-9 here; 0.5e-6 to
+    # 3.6e-5 by platform with the former refinement):
     # the injected part is the ratio to the honest value (to 1e-8: the trace of C X Cᵀ cancels,
     # so the rounding of (1 + 2e-5)·X shows at 4e-10)
     assert cert.lyapunov / honest.lyapunov - 1 == pytest.approx(np.sqrt(1 + 2e-5) - 1, abs=1e-8)

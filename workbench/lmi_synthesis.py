@@ -54,7 +54,7 @@ from ._validation import as_positive_scalar
 from .compliance_check import DEFAULT_COMPLIANCE_TOL, check_compliance
 from .errors import AssumptionError, InputError, SolverError
 from .filters import default_bias_filter, paper_backward_path_filter, paper_reference_filter
-from .lyapunov import balancing_scales_of, solve_stein
+from .lyapunov import balancing_scales_of, gramian_factor, solve_stein
 from .plant import Plant
 from .standard_problem import DEFAULT_EPS, StandardProblem, standard_problem
 from .synthesis import ControllerDesign, _check_assumptions, check_gbp, model_matrices
@@ -160,12 +160,14 @@ def fixed_modes(prob: StandardProblem, tol: float = 1e-9) -> np.ndarray:
     return np.asarray(out)
 
 
-def h2_norm(A, B, C, D=None) -> float:
-    """‖C(zI − A)⁻¹B + D‖₂ of a stable discrete system by the Stein equation (balanced basis)."""
+def h2_norm(A, B, C, D=None, *, extended: bool = True) -> float:
+    """‖C(zI − A)⁻¹B + D‖₂ of a stable discrete system by the Stein equation (balanced basis),
+    refined on extended-precision residuals unless `extended` is False (see
+    :func:`~workbench.lyapunov.solve_stein`)."""
     A, B, C = (np.asarray(M, dtype=float) for M in (A, B, C))
     d = balancing_scales_of(A)
     A, B, C = A * d[None, :] / d[:, None], B / d[:, None], C * d[None, :]
-    W = solve_stein(A, B @ B.T)
+    W = solve_stein(A, B @ B.T, extended=extended)
     val = np.trace(C @ W @ C.T) + (0.0 if D is None else float(np.sum(np.asarray(D) ** 2)))
     return float(np.sqrt(max(val, 0.0)))
 
@@ -556,18 +558,16 @@ def balanced_basis(A, B, C) -> tuple[np.ndarray, np.ndarray]:
     """
     Wc = solve_stein(A, B @ B.T)
     Wo = solve_stein(A.T, C.T @ C)
-    try:
-        Lc = np.linalg.cholesky(_sym(Wc))
-        Lo = np.linalg.cholesky(_sym(Wo))
-    except np.linalg.LinAlgError:
+    Lc, Lo = gramian_factor(Wc), gramian_factor(Wo)
+    if Lc is None or Lo is None:
         raise AssumptionError("stabilizable", "the generalized plant should be stable, "
                               "controllable from [w; u] and observable from [z; y] (a Gramian "
-                              "is not positive definite).") from None
+                              "is not positive definite).")
     U, S, Vt = np.linalg.svd(Lo.T @ Lc)
     return Lc @ Vt.T / np.sqrt(S), S
 
 
-def lqg_h2(A, B1, B2, C1, C2, D11, D12, D21, D22) -> float:
+def lqg_h2(A, B1, B2, C1, C2, D11, D12, D21, D22, *, extended: bool = True) -> float:
     """H2 norm of the LQG (predictor) loop: the optimum of the unconstrained synthesis."""
     from .riccati import solve_dare
 
@@ -576,16 +576,21 @@ def lqg_h2(A, B1, B2, C1, C2, D11, D12, D21, D22) -> float:
     K, L = ctrl.K, -est.K.T
     Ac = A + B2 @ K - L @ (C2 + D22 @ K)
     Acl = np.block([[A, B2 @ K], [L @ C2, Ac + L @ D22 @ K]])
-    return h2_norm(Acl, np.vstack([B1, L @ D21]), np.hstack([C1, D12 @ K]), D11)
+    return h2_norm(Acl, np.vstack([B1, L @ D21]), np.hstack([C1, D12 @ K]), D11,
+                   extended=extended)
 
 
 def _cost_scale(A, B1, B2, C1, C2, D11, D12, D21, D22) -> float:
     """The LQG optimum's H2 norm (a lower bound of every constrained design), else the open
     loop's: z is divided by it so that γ is of order one, which Clarabel needs."""
+    # Only a scale, so the plain Stein solution: the LMI's answers move with a round-off change
+    # of the scale (measured on the one-mass design of the tests: its H2 bound by 1.5e-4 when
+    # the scale came from the extended refinement), and the designs should not move with it.
     try:
-        val = lqg_h2(A, B1, B2, C1, C2, D11, D12, D21, D22)
+        val = lqg_h2(A, B1, B2, C1, C2, D11, D12, D21, D22, extended=False)
     except Exception:  # noqa: BLE001 - only a scale: any failure falls back to the open loop
-        val = h2_norm(A, B1, C1, D11) if max(abs(np.linalg.eigvals(A))) < 1 else 1.0
+        val = (h2_norm(A, B1, C1, D11, extended=False) if max(abs(np.linalg.eigvals(A))) < 1
+               else 1.0)
     return float(val) if np.isfinite(val) and val > 0 else 1.0
 
 

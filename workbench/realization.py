@@ -54,7 +54,7 @@ from ._choices import FORMS
 from ._results import Result
 from ._validation import as_signal, require_design
 from .errors import AssumptionError, InputError
-from .lyapunov import balancing_scales_of, solve_stein
+from .lyapunov import balancing_scales_of, gramian_factor, solve_stein
 
 __all__ = ["FORMS", "Implementation", "implementation_system", "implement", "quantize",
            "loop_signals", "loop_matrix", "loop_radius", "run_controller", "stability_margin",
@@ -105,13 +105,11 @@ def _balanced_basis(A, B, C, *, floor: float = 0.0, form: str = "balanced") -> n
     n = A.shape[0]
     if floor:
         Wc, Wo = (W + floor * np.trace(W) / n * np.eye(n) for W in (Wc, Wo))
-    try:
-        Lc = np.linalg.cholesky(Wc)
-        Lo = np.linalg.cholesky(Wo)
-    except np.linalg.LinAlgError:
+    Lc, Lo = gramian_factor(Wc), gramian_factor(Wo)
+    if Lc is None or Lo is None:
         raise AssumptionError("minimal controller", "the controller's Gramians are not "
                               "positive definite (a mode is uncontrollable or unobservable); "
-                              "the balanced form needs a minimal controller.") from None
+                              "the balanced form needs a minimal controller.")
     _, S, Vt = np.linalg.svd(Lo.T @ Lc)
     return Lc @ Vt.T / np.sqrt(S)
 

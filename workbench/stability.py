@@ -344,9 +344,11 @@ def certify_h2(sys: control.StateSpace, *, rtol: float = 1e-6, tol: float = 1e-1
     in `arbiter_digits`-digit arithmetic (:func:`h2_extended`) arbitrates: the norm is certified
     when it agrees with one of the double-precision methods to `rtol`.  With poles within 1e-9
     of the unit circle the Stein equation is ill-conditioned (eigenvalue pairs with
-    λ_i λ_j ≈ 1) and loses up to 1e-6 on this method's loops, while the LMI, posed in the basis
-    that whitens W, stays within ~1e-9.  python-control's ``norm`` and ``dlyap`` are evaluated
-    and reported as peers; they never decide the verdict.
+    λ_i λ_j ≈ 1): refined on a double-precision residual it lost up to 3e-6 on this method's
+    loops; refined on an extended-precision residual (``solve_stein(..., extended=True)``)
+    it stays within 5e-9 on the paper's loop and 2e-10 on the 3-mass chain's, and the LMI,
+    posed in the basis that whitens W, within ~1e-9.  python-control's ``norm`` and ``dlyap``
+    are evaluated and reported as peers; they never decide the verdict.
 
     Parameters
     ----------
@@ -381,8 +383,12 @@ def certify_h2(sys: control.StateSpace, *, rtol: float = 1e-6, tol: float = 1e-1
                          f"{max(abs(np.linalg.eigvals(A))):.12f}.")
     d = balancing_scales_of(A)  # exact similarity; the H2 norm is unchanged
     A, B, C = A * d[None, :] / d[:, None], B / d[:, None], C * d[None, :]
+    # The Lyapunov value from the extended refinement; the LMI's whitening basis from the plain
+    # solution, the one its accuracy was measured in (with the extended W as its basis the
+    # paper loop's LMI value was 1.2e-8 from the doubling instead of < 1e-9).
     W = solve_stein(A, B @ B.T)
-    h2_lyap = float(np.sqrt(np.trace(C @ W @ C.T) + np.trace(D @ D.T)))
+    W_ext = solve_stein(A, B @ B.T, extended=True)
+    h2_lyap = float(np.sqrt(np.trace(C @ W_ext @ C.T) + np.trace(D @ D.T)))
     h2_pc = float(control.norm(sys, 2, print_warning=False))
     Wpc = control.dlyap(np.asarray(sys.A), np.asarray(sys.B) @ np.asarray(sys.B).T)
     h2_dlyap = float(np.sqrt(np.trace(np.asarray(sys.C) @ Wpc @ np.asarray(sys.C).T)

@@ -181,6 +181,14 @@ def _strip_times(d: dict, prefix: str, times: dict) -> dict:
     return out
 
 
+def _h2_double_residual(sys) -> float:
+    """The Stein H2 refined once on a double-precision residual (the workbench's value before
+    the extended refinement), for the report's comparison."""
+    from workbench.lmi_synthesis import h2_norm
+
+    return h2_norm(sys.A, sys.B, sys.C, sys.D, extended=False)
+
+
 def _certificates(sc: Scenario, plant: wb.Plant, design: wb.LQGDesign):
     """Convex certificates of the study's design (issue: DARE vs SDP; workbench.stability)."""
     times = {}
@@ -197,7 +205,8 @@ def _certificates(sc: Scenario, plant: wb.Plant, design: wb.LQGDesign):
     out = {"control": _strip_times(cert.control.summary(), "control", times),
            "estimator": _strip_times(cert.estimator.summary(), "estimator", times),
            "stability": _strip_times(cert.stability.summary(), "stability", times),
-           "h2": _strip_times(h2.summary(), "h2", times),
+           "h2": {**_strip_times(h2.summary(), "h2", times),
+                  "lyapunov_double_residual": _h2_double_residual(loop_sys)},
            "quadratic_stability": qs,
            "open_loop_plant_quadratic_stability_0.1": _strip_times(open_loop.summary(),
                                                                    "open_loop", times)}
@@ -571,6 +580,8 @@ def _certificate_section(c: dict) -> list:
                      "certified" if e["certified"] else e["verdict"].replace("rejected: ",
                                                                               "rejected — ")])
     st, h2 = c["stability"], c["h2"]
+    off = {k: fmt(abs(h2[k] / h2["extended"] - 1))  # each H2 value's distance to the 40 digits
+           for k in ("lmi", "lyapunov", "lyapunov_double_residual", "python_control_dlyap")}
     qrows = [[f"±{100 * float(k):g} %", v["n_vertices"], f"{max(v['spectral_radii']):.12f}",
               fmt(v["margin"]), fmt(v["min_eig_X"]), fmt(v["min_eig_decrease"]),
               v["sdp_status"], "certified" if v["certified"] else "not certified"]
@@ -606,17 +617,21 @@ def _certificate_section(c: dict) -> list:
         "H2 norm of the design loop (w → z, the LQG cost):",
         "",
         markdown_table(["method", "‖T_zw‖₂"],
-                       [["Lyapunov equation (SLICOT SB03MD, balanced)", f"{h2['lyapunov']:.10g}"],
+                       [["Lyapunov equation (SLICOT SB03MD, balanced, refined on "
+                         "extended-precision residuals)", f"{h2['lyapunov']:.10g}"],
+                        ["the same, refined on a double-precision residual",
+                         f"{h2['lyapunov_double_residual']:.10g}"],
                         ["LMI (cvxpy + Clarabel, whitened basis)", f"{h2['lmi']:.10g}"],
                         ["python-control `norm(sys, 2)`", f"{h2['python_control']:.10g}"],
                         ["python-control `dlyap`", f"{h2['python_control_dlyap']:.10g}"],
                         ["Smith doubling in 40-digit arithmetic", f"{h2['extended']:.10g}"]]),
         "",
         "The 40-digit doubling sums the impulse response exactly for the float64 matrices; the "
-        f"LMI agrees with it to {fmt(abs(h2['lmi'] / h2['extended'] - 1))}, the Lyapunov "
-        f"equation to {fmt(abs(h2['lyapunov'] / h2['extended'] - 1))} and python-control's "
-        f"dlyap to {fmt(abs(h2['python_control_dlyap'] / h2['extended'] - 1))}: the loop has "
-        "eigenvalue pairs with λ_i λ_j ≈ 1, which makes the Stein equation ill-conditioned. "
+        f"LMI agrees with it to {off['lmi']}, the Lyapunov equation to {off['lyapunov']} "
+        f"(refined on a double-precision residual: {off['lyapunov_double_residual']}) and "
+        f"python-control's dlyap to {off['python_control_dlyap']}: the loop has "
+        "eigenvalue pairs with λ_i λ_j ≈ 1, which makes the Stein equation ill-conditioned, and "
+        "a residual in double precision is lost in the rounding of A X Aᵀ. "
         "python-control's `norm` returns inf because a pole lies within its 1e-5 tolerance of "
         "the unit circle.",
         "",

@@ -401,14 +401,25 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--from-summary", action="store_true",
+                    help="re-render the report and figure from the folder's summary.json, with "
+                         "the LMI designs' points read again from reports/feedback_design/ "
+                         "(no frontier is computed)")
     args = ap.parse_args(argv)
     sc = Scenario() if not args.quick else replace(Scenario(), **QUICK)
     out = args.out if args.out is not None else report_dir(sc.name)
     out.mkdir(parents=True, exist_ok=True)
-    s = run(sc)
+    if args.from_summary:
+        from workbench.reporting import read_json
+
+        s = read_json(out / "summary.json")
+        s["feedback_design"] = feedback_design_points()
+    else:
+        s = run(sc)
     _figure(out, sc, s)
     write_outputs(out, s, _report(sc, s))
-    print(f"wrote {out} in {s['elapsed_s']:.0f} s")
+    print(f"re-rendered {out} from its summary" if args.from_summary else
+          f"wrote {out} in {s['elapsed_s']:.0f} s")
     return 0
 
 

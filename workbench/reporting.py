@@ -177,6 +177,22 @@ def write_json(path: str | os.PathLike, data) -> Path:
     return write_text(path, text)
 
 
+_NON_FINITE = {"nan": float("nan"), "inf": float("inf"), "-inf": float("-inf")}
+
+
+def read_json(path: str | os.PathLike):
+    """A summary written by :func:`write_json`, with its non-finite numbers (stored as the
+    strings 'nan', 'inf', '-inf') floats again."""
+    def back(obj):
+        if isinstance(obj, dict):
+            return {k: back(v) for k, v in obj.items()}
+        if isinstance(obj, list):
+            return [back(v) for v in obj]
+        return _NON_FINITE.get(obj, obj) if isinstance(obj, str) else obj
+
+    return back(json.loads(Path(path).read_text()))
+
+
 def fmt(x, digits: int = 3) -> str:
     """A number for a report table: ``1.23e-05``, ``0.0123``, ``12.3``."""
     if isinstance(x, (complex, np.complexfloating)):

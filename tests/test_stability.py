@@ -144,7 +144,7 @@ def test_the_stein_h2_of_a_slow_loop_matches_the_40_digit_doubling(paper_design,
     assert abs(certify_h2(sys, sdp=False).lyapunov / exact - 1) <= 2e-8
 
 
-def test_the_extended_residual_is_the_same_in_both_precisions():
+def test_the_extended_residual_is_the_same_in_both_precisions(monkeypatch):
     # long double (64-bit significand) and 40-digit balls: the same A X Aᵀ − X + Q rounded to
     # double, on a slow loop's scales (‖X‖ = 1e8 ‖Q‖, the residual 1e-8 of the terms)
     from workbench import lyapunov
@@ -158,12 +158,8 @@ def test_the_extended_residual_is_the_same_in_both_precisions():
     if lyapunov.LONGDOUBLE_BITS < 64:
         pytest.skip("numpy's long double is a double on this platform")
     ld = lyapunov._extended_residual(A, X, Q)
-    lyapunov_bits = lyapunov.LONGDOUBLE_BITS
-    try:
-        lyapunov.LONGDOUBLE_BITS = 53
-        ball = lyapunov._extended_residual(A, X, Q)
-    finally:
-        lyapunov.LONGDOUBLE_BITS = lyapunov_bits
+    monkeypatch.setattr(lyapunov, "LONGDOUBLE_BITS", 53)
+    ball = lyapunov._extended_residual(A, X, Q)
     scale = np.abs(X).max()
     assert np.abs(ld - ball).max() <= 2.0 ** -60 * scale
     # the residual is 2e-15 of the terms, and in double precision it is 3e-16 of them off

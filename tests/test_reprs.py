@@ -50,22 +50,22 @@ def test_dare_certificate_repr_with_and_without_sdp():
     head = ("DareCertificate(control: certified\n  residual=1.0e-15, min eig M(P)/|M|=2.0e-03, "
             "gap/tr(P)=3.0e-14, dual residual=4.0e-16, closed form in 12.3 ms")
     assert repr(_dare_certificate(None)) == head + ")"
-    sdp = SdpResult(P=np.eye(2), status="optimal", solver="CLARABEL", solve_time_s=1.5,
-                    wall_time_s=2.0, iterations=12, formulation="whitened", reduced_states=2)
+    sdp = SdpResult(P=np.eye(2), status="optimal", solver="CLARABEL", solve_time_s=0.125,
+                    wall_time_s=0.25, iterations=12, formulation="whitened", reduced_states=2)
     assert repr(_dare_certificate(sdp)) == (
         head + "\n  SDP (CLARABEL, whitened): optimal, |P_sdp - P|/|P|=5.0e-10, "
-        "min eig M(P_sdp)/|M|=6.0e-04, 1.500 s)")
+        "min eig M(P_sdp)/|M|=6.0e-04, 0.125 s)")
 
 
 def test_lyapunov_certificate_repr():
     c = LyapunovCertificate(certified=False, verdict="not certified",
                             n_vertices=16, equation_certified=True, equation_residual=1e-14,
                             margin=-0.0123, min_eig_X=1.5e-3, min_eig_decrease=-2e-9,
-                            sdp_status="optimal", sdp_time_s=3.25,
+                            sdp_status="optimal", sdp_time_s=0.25,
                             spectral_radii=[0.99, 0.999999, 0.5])
     assert repr(c) == ("LyapunovCertificate(not certified; vertices=16, margin t=-0.0123, "
                        "λmin(X)=1.50e-03, λmin(X − AᵀXA)=-2.00e-09, max ρ=0.999999000000, "
-                       "SDP optimal in 3.25 s)")
+                       "SDP optimal in 0.25 s)")
 
 
 def test_design_certificate_html_is_the_object_rendered(paper_design):

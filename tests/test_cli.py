@@ -1,5 +1,7 @@
 """The command line and the model/design files: same numbers as the Python API, clear errors."""
 
+import json
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -290,6 +292,13 @@ def test_simulate_needs_the_true_plant(tmp_path, capsys, paper_design, model, co
     ('[design]\nmethod = "hinf"\n', "method should be one of"),
     ('[design]\nmethod = "lmi"\ntau_max = -3\n', "tau_max should be a finite number > 0"),
     ('[design]\nbias_pole = 1.0\n', "bias_pole should be a finite number in"),
+    ('[design]\nhinf = 2.0\n', "\\[design.hinf\\]: hinf should be a dict with a 'bound'"),
+    ('[design.hinf]\noutputs = ["z_pos"]\n', "hinf should be a dict with a 'bound'"),
+    ('[design.hinf]\nbound = 2.0\nchannel = "z"\n', "got \\{'bound': 2.0, 'channel': 'z'\\}"),
+    ('[design.hinf]\nbound = -1.0\n', "hinf\\['bound'\\] should be finite and > 0"),
+    ('[design.hinf]\nbound = true\n', "hinf\\['bound'\\] should be a real number"),
+    ('[design.hinf]\nbound = 1.0\ninputs = "w_d"\n', "hinf\\['inputs'\\] should be a non-empty"),
+    ('[design.hinf]\nbound = 1.0\noutputs = []\n', "hinf\\['outputs'\\] should be a non-empty"),
 ])
 def test_design_config_is_read_strictly(tmp_path, text, match):
     path = tmp_path / "design.toml"
@@ -373,3 +382,36 @@ def test_lmi_design_from_the_command_line(tmp_path, capsys):
     code, _, err = _run(capsys, "design", model_f, "--config", tmp_path / "bad.toml", "--out",
                         tmp_path / "d2.npz")
     assert code == cli.EXIT_INPUT and 'needs method = "lmi"' in err
+    # an H∞ bound on the force disturbance → position channel, 0.8 of this design's own norm
+    from workbench.hinf import hinf_norm
+    from workbench.stability import design_closed_loop
+
+    loop = design_closed_loop(design)
+    free = hinf_norm(np.asarray(loop.A), np.asarray(loop.B)[:, -1:], np.asarray(loop.C)[:1],
+                     np.zeros((1, 1)), 1e-3)
+    (tmp_path / "hinf.toml").write_text((tmp_path / "lmi.toml").read_text() + "[design.hinf]\n"
+                                        f'bound = {0.8 * free!r}\noutputs = ["z_pos"]\n'
+                                        'inputs = ["w_d"]\n')
+    hinf_f = tmp_path / "d_hinf.npz"
+    code, out, err = _run(capsys, "design", model_f, "--config", tmp_path / "hinf.toml",
+                          "--out", hinf_f, "--json")
+    assert code == 0, err
+    reply = json.loads(out)
+    assert reply["hinf_bound"] == 0.8 * free and reply["hinf"] <= 0.8 * free * (1 + 1e-6)
+    assert reply["config"]["hinf"] == {"bound": 0.8 * free, "outputs": ["z_pos"],
+                                       "inputs": ["w_d"]}
+    code, out, err = _run(capsys, "certify", hinf_f, "--plant", spec)
+    assert code == 0 and "hinf_bound: certified" in out and "bounded-real LMI holds" in out, out
+    code, out, err = _run(capsys, "certify", hinf_f, "--plant", spec, "--no-sdp")
+    assert code == 0 and "not checked: hinf_bound" in out, out
+    # the H∞ table belongs to the LMI method too
+    (tmp_path / "bad2.toml").write_text('[design.hinf]\nbound = 1.0\n')
+    code, _, err = _run(capsys, "design", model_f, "--config", tmp_path / "bad2.toml", "--out",
+                        tmp_path / "d3.npz")
+    assert code == cli.EXIT_INPUT and '[design.hinf] needs method = "lmi"' in err
+    # a channel label the standard problem does not have is named
+    (tmp_path / "bad3.toml").write_text((tmp_path / "lmi.toml").read_text()
+                                        + '[design.hinf]\nbound = 1.0\noutputs = ["z_vel"]\n')
+    code, _, err = _run(capsys, "design", model_f, "--config", tmp_path / "bad3.toml", "--out",
+                        tmp_path / "d4.npz")
+    assert code == cli.EXIT_INPUT and "'z_vel' is not one of" in err, err

@@ -78,10 +78,10 @@ def test_unconstrained_h2_synthesis_reaches_the_lqg_optimum(seed, ts):
 
 
 def _channel_hinf(loop, ts):
-    from workbench.lmi_synthesis import _hinf_norm
+    from workbench.hinf import hinf_norm
 
     Acl, Bcl, Ccl = (np.asarray(M) for M in loop[:3])
-    return _hinf_norm(Acl, Bcl[:, [0]], Ccl[[0]], np.zeros((1, 1)), ts)
+    return hinf_norm(Acl, Bcl[:, [0]], Ccl[[0]], np.zeros((1, 1)), ts)
 
 
 @pytest.mark.parametrize("seed,ts,tight", [(1, 1.0, 0.8), (2, 1.0, 0.8), (3, 1e-3, None),
@@ -132,7 +132,8 @@ def test_a_reconstruction_is_kept_only_within_the_hinf_bound(one_mass, one_mass_
     # the region design: feasible), a reconstruction is kept when its H∞ norm is within 1e-6
     # of the bound above (on that edge too), not a double beyond it, nor without a value.
     from workbench import lmi_synthesis
-    from workbench.lmi_synthesis import _d11, _hinf_channel, _hinf_norm, _prepare, balanced_basis
+    from workbench.hinf import hinf_norm as _hinf_norm
+    from workbench.lmi_synthesis import _d11, _hinf_channel, _prepare, balanced_basis
     from workbench.stability import design_closed_loop
 
     loop = design_closed_loop(one_mass_design)
@@ -292,17 +293,26 @@ def test_bad_design_inputs_get_clear_errors(one_mass):
         design_lmi(one_mass, hinf={"outputs": ["z_pos"]})
     with pytest.raises(InputError, match="not one of"):
         design_lmi(one_mass, hinf={"bound": 1.0, "inputs": ["w_nothing"]})
+    for bad, match in (({"bound": 1.0, "outputs": 5}, r"hinf\['outputs'\] should be a non-e"),
+                       ({"bound": 1.0, "inputs": "w_d"}, r"hinf\['inputs'\] should be a non-e"),
+                       ({"bound": 1.0, "outputs": []}, r"hinf\['outputs'\] should be a non-e"),
+                       ({"bound": float("nan")}, r"hinf\['bound'\] should be finite"),
+                       ({"bound": True}, r"hinf\['bound'\] should be a real number"),
+                       ({"bound": 1.0, "channel": "z"}, "hinf should be a dict"),
+                       ([1.0], "hinf should be a dict")):
+        with pytest.raises(InputError, match=match):
+            design_lmi(one_mass, hinf=bad)
 
 
 def test_hinf_bound_is_met_when_asked(one_mass, one_mass_design):
     d0 = one_mass_design
-    from workbench.lmi_synthesis import _hinf_norm
+    from workbench.hinf import hinf_norm
     from workbench.stability import design_closed_loop
 
     loop = design_closed_loop(d0)
     B = np.asarray(loop.B)[:, -1:]  # w_d: the force disturbance
     C = np.asarray(loop.C)[:1]  # z_pos
-    free = _hinf_norm(np.asarray(loop.A), B, C, np.zeros((1, 1)), 1e-3)
+    free = hinf_norm(np.asarray(loop.A), B, C, np.zeros((1, 1)), 1e-3)
     d = design_lmi(one_mass, E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0,
                    hinf={"bound": 0.7 * free, "inputs": ["w_d"], "outputs": ["z_pos"]})
     assert d.hinf <= 0.7 * free * (1 + 1e-6)
@@ -459,6 +469,14 @@ def test_lmi_design_file_round_trip_is_verified_not_trusted(one_mass, model_desi
     files._write_npz(tmp_path / "edited.npz", arrays, meta)
     with pytest.raises(FileFormatError, match="fails the design's own check"):
         files.load_design(tmp_path / "edited.npz")
+    # A malformed H∞ setting (hash recomputed) is refused by the schema, not iterated over.
+    with zipfile.ZipFile(path) as zf:
+        arrays["controller_A"] = np.load(io.BytesIO(zf.read("controller_A.npy")))
+    for bad in ({"bound": 1.0, "outputs": 5}, {"bound": -1.0}):
+        meta["settings"]["hinf"] = bad
+        files._write_npz(tmp_path / "hinf.npz", arrays, meta)
+        with pytest.raises(FileFormatError, match="hinf"):
+            files.load_design(tmp_path / "hinf.npz")
 
 
 def test_a_stored_enforced_compliance_tolerance_is_enforced_again(one_mass, model_design):
@@ -665,7 +683,7 @@ def test_an_unreachable_hinf_bound_is_a_solver_error_that_says_so(one_mass, one_
     H∞ bound 1e-6 of the free loop's is infeasible: the error names the LMIs and the likely
     cause, not only the solver's status."""
     from workbench.errors import SolverError
-    from workbench.lmi_synthesis import _hinf_norm
+    from workbench.hinf import hinf_norm as _hinf_norm
     from workbench.stability import design_closed_loop
 
     loop = design_closed_loop(one_mass_design)
@@ -683,11 +701,11 @@ def test_the_hinf_norm_is_never_below_its_frequency_grid_dc_included(monkeypatch
     next point, 1e-4 rad/s, gives 2(1 − 1e-8))."""
     import control
 
-    from workbench.lmi_synthesis import _hinf_norm
+    from workbench.hinf import hinf_norm
     A, B, C, D = np.array([[0.5]]), np.ones((1, 1)), np.ones((1, 1)), np.zeros((1, 1))
-    assert _hinf_norm(A, B, C, D, 1.0) == pytest.approx(2.0, rel=1e-12)
-    monkeypatch.setattr(control, "norm", lambda *a, **k: 0.0)
-    assert _hinf_norm(A, B, C, D, 1.0) == pytest.approx(2.0, rel=1e-12)
+    assert hinf_norm(A, B, C, D, 1.0) == pytest.approx(2.0, rel=1e-12)
+    monkeypatch.setattr(control, "linfnorm", lambda *a, **k: (0.0, 0.0))
+    assert hinf_norm(A, B, C, D, 1.0) == pytest.approx(2.0, rel=1e-12)
 
 
 def test_an_lmi_design_without_a_region_round_trips(one_mass, model_design_free, tmp_path):

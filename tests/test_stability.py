@@ -305,8 +305,9 @@ def test_design_certificate_summary_carries_every_part(design_cert):
     assert s["checks"] == design_cert.checks
     # every part is its own certificate's summary (or None where that part was not run)
     assert set(s) == {"certified", "checks", "scope", "control", "estimator", "stability",
-                      "claims", "h2", "quadratic_stability"}
-    for part in ("control", "estimator", "h2", "quadratic_stability"):
+                      "claims", "h2", "quadratic_stability", "hinf", "unchecked"}
+    assert s["unchecked"] == list(design_cert.unchecked)
+    for part in ("control", "estimator", "h2", "quadratic_stability", "hinf"):
         got = getattr(design_cert, part)
         assert s[part] == (None if got is None else got.summary()), part
     assert s["stability"] == design_cert.stability.summary()

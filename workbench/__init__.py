@@ -18,6 +18,7 @@ The pipeline, one module per stage (equation numbers are the paper's):
 - :mod:`workbench.synthesis` — the LQG controller (4.1)
 - :mod:`workbench.certificates` — DARE certificates: dual closed form and primal SDP
 - :mod:`workbench.stability` — design certificates: stability, H2, quadratic stability
+- :mod:`workbench.hinf` — H∞ norm and its bounded-real LMI certificate
 - :mod:`workbench.closed_loop` — the loop with the true plant, sensitivities (4.2)–(4.8)
 - :mod:`workbench.simulation` — tracking runs of Figs. 9–10 and baselines
 - :mod:`workbench.limits` — the bias–disturbance trade-off of every linear controller

@@ -15,6 +15,7 @@ from . import (
     filters,
     fixed_point,
     frequency,
+    hinf,
     identification,
     limits,
     lmi_synthesis,
@@ -72,6 +73,7 @@ from .filters import (
     smoothed_reference_filter,
 )
 from .frequency import frequency_response, magnitude_db
+from .hinf import HinfCertificate, certify_hinf, hinf_norm
 from .identification import (
     InertanceModel,
     as_inertance_model,
@@ -130,22 +132,23 @@ __version__: str
 __all__ = [
     "AssumptionError", "BiasDisturbanceLimit", "ClosedLoop", "ComplianceCheck", "ComplianceModel",
     "DEFAULT_EPS", "DEFAULT_E_U", "DareCertificate", "DesignCertificate", "ExperimentData",
-    "FileFormatError", "GridCheck", "H2Certificate", "HullSample", "InertanceModel", "InputError",
-    "LMIDesign",
+    "FileFormatError", "GridCheck", "H2Certificate", "HinfCertificate", "HullSample",
+    "InertanceModel", "InputError", "LMIDesign",
     "LQGDesign", "LyapunovCertificate", "NumericalError", "PAPER_BIAS", "PAPER_COMMANDS", "Plant",
     "ResourceError", "RiccatiSolution", "RobustDesign", "RobustStabilityCertificate", "Sinusoid",
     "SlowMode",
     "SolverError", "StandardProblem", "TimeLimitError", "TrackingRun", "VARIANTS",
     "ValidationResult", "WorkbenchError", "WorkbenchWarning", "as_inertance_model",
     "bias_disturbance_frontier", "bias_disturbance_identity", "bias_signal", "certificates",
-    "certify_dare", "certify_design", "certify_h2", "certify_robust_stability",
+    "certify_dare", "certify_design", "certify_h2", "certify_hinf", "certify_robust_stability",
     "certify_stability", "chain_plant", "check_compliance", "cli", "close_loop", "closed_loop",
     "codegen", "compliance", "compliance_check", "compliance_fit", "compliance_from_inertance",
     "continuous_model", "continuous_poles", "dc_gain", "default_bias", "default_bias_filter",
     "default_commands", "design_lmi", "design_lqg", "design_multi_model",
     "double_integration_estimate",
     "double_integrator", "errors", "experiment", "export_c", "files", "filters", "fixed_point",
-    "frequency", "frequency_response", "grid_stability", "hankel_singular_values",
+    "frequency", "frequency_response", "grid_stability", "hankel_singular_values", "hinf",
+    "hinf_norm",
     "identification", "identify_decimated", "identify_inertance", "identify_multirate",
     "identity_filter", "limits", "lmi_synthesis", "lyapunov", "magnitude_db", "markov_parameters",
     "mechanical_plant", "model_matrices", "multirate", "noise_model", "paper_backward_path_filter",

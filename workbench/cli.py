@@ -48,7 +48,9 @@ EXIT_SOLVER, EXIT_INTERRUPTED = 5, 130
 #: compliance (the method chosen at ``identify``), or ``"zoh"`` if it has none.
 DESIGN_DEFAULTS = {"E_u": DEFAULT_E_U, "eps": DEFAULT_EPS, "variant": "consistent",
                    "force_noise": 0.0, "compliance": None, "method": "lqg", "tau_max": None,
-                   "reference_cutoff_hz": None, "bias_gain": 0.1, "bias_pole": 0.999}
+                   "reference_cutoff_hz": None, "bias_gain": 0.1, "bias_pole": 0.999,
+                   "hinf": None}
+
 
 #: Synthesis methods of ``workbench design``: Riccati equations or LMIs.
 DESIGN_METHODS = ("lqg", "lmi")
@@ -83,6 +85,11 @@ design TOML ([design] table, every key optional):
   variant = "{VARIANTS[0]}"  or {", ".join(f'"{v}"' for v in VARIANTS[1:])}
   force_noise = 0.0     force-disturbance intensity of the design model (N)
   compliance = "zoh"    {", ".join(COMPLIANCE_METHODS)} (default: the model file's own)
+  method = "lqg"        or "lmi" (convex synthesis; needed by tau_max and [design.hinf])
+  tau_max = 10.0        slowest closed-loop time constant (s), method = "lmi"
+  reference_cutoff_hz, bias_gain = 0.1, bias_pole = 0.999   command and bias models
+  [design.hinf]         method = "lmi": bound = ..., outputs = ["z_pos"], inputs = ["w_d"]
+                        (labels of the standard problem's z and w; default all)
 
 plant TOML ([plant] table; PLANT may also be the word "paper" for the paper's two-mass system):
   M, C, K = q x q matrices (mass, damping, stiffness), F = q x m force matrix, ts = seconds;
@@ -176,12 +183,24 @@ def read_config(path) -> dict:
         if not (np.isfinite(value) and ok):
             raise InputError(f"{path}: [design] {key} should be a finite number {low}; got "
                              f"{value!r}.")
+    if "hinf" in table:
+        table["hinf"] = _hinf_table(table["hinf"], path)
     for key, choices in (("variant", VARIANTS), ("compliance", COMPLIANCE_METHODS),
                          ("method", DESIGN_METHODS)):
         if key in table and table[key] not in choices:
             raise InputError(f"{path}: [design] {key} should be one of {list(choices)}; got "
                              f"{table[key]!r}.")
     return {**DESIGN_DEFAULTS, **table}
+
+
+def _hinf_table(h, path) -> dict:
+    """The [design.hinf] table, checked by :func:`~workbench.lmi_synthesis.check_hinf`."""
+    from .lmi_synthesis import check_hinf
+
+    try:
+        return check_hinf(h)
+    except InputError as err:
+        raise InputError(f"{path}: [design.hinf]: {err}") from None
 
 
 def read_plant(spec):
@@ -408,13 +427,14 @@ def _cmd_design(args):
     if cfg["method"] == "lmi":
         _progress(args, "solving the LMIs (H2" + ("" if cfg["tau_max"] is None else
                                                  f", poles within tau_max = {cfg['tau_max']:g} s")
-                  + ")")
+                  + ("" if cfg["hinf"] is None else f", H∞ < {cfg['hinf']['bound']:g}") + ")")
         lmi = wb.design_lmi(model, comp, E_u=cfg["E_u"], eps=cfg["eps"], variant=cfg["variant"],
                             force_noise=cfg["force_noise"], tau_max=cfg["tau_max"],
-                            compliance_tol=tol, **filters)
+                            hinf=cfg["hinf"], compliance_tol=tol, **filters)
         files.save_design(out, lmi, model, comp, config=cfg)
         result = {"out": str(args.out), "config": cfg, "h2": lmi.h2, "h2_bound": lmi.h2_bound,
                   "spectral_radius": lmi.spectral_radius, "region_radius": lmi.region_radius,
+                  "hinf": lmi.hinf, "hinf_bound": lmi.hinf_bound,
                   "status": lmi.status, "solve_s": lmi.solve_s}
         if lmi.settings.get("compliance_check") is not None:
             result["compliance_check"] = lmi.settings["compliance_check"]
@@ -422,11 +442,16 @@ def _cmd_design(args):
                             f"design-loop spectral radius {lmi.spectral_radius:.9f}"
                             + ("" if lmi.region_radius is None else
                                f" (region {lmi.region_radius:.9f})")
+                            + ("" if lmi.hinf_bound is None else
+                               f", H∞ {lmi.hinf:.6g} (bound {lmi.hinf_bound:.6g})")
                             + f", solver {lmi.status!r} in {lmi.solve_s:.1f} s; wrote {args.out}")
         return EXIT_OK
     if cfg["tau_max"] is not None:
         raise InputError(f"{args.config}: [design] tau_max needs method = \"lmi\" (the LQG has "
                          "no pole region).")
+    if cfg["hinf"] is not None:
+        raise InputError(f"{args.config}: [design.hinf] needs method = \"lmi\" (the LQG has "
+                         "no H∞ constraint).")
     _progress(args, "solving the control and estimator Riccati equations")
     design = wb.design_lqg(model, comp, E_u=cfg["E_u"], eps=cfg["eps"], variant=cfg["variant"],
                            force_noise=cfg["force_noise"], compliance_tol=tol, **filters)

@@ -413,8 +413,8 @@ _LMI_SETTINGS = {
     "variant": _DESIGN_SETTINGS["variant"],
     "force_noise": _DESIGN_SETTINGS["force_noise"],
     "tau_max": (lambda x: x is None or _positive(x), True, "null or a number > 0 (s)"),
-    "hinf": (lambda x: x is None or (isinstance(x, dict) and _positive(x.get("bound"))), True,
-             "null or a table with a positive bound"),
+    "hinf": (lambda x: x is None or _is_hinf_spec(x), True,
+             "null or a table with a bound > 0 and optional lists of output and input labels"),
     "solver": (lambda x: isinstance(x, str), True, "a solver name"),
     "tol": (_positive, True, "a number > 0"),
     "reconstruction_margin": (_nonneg, True, "a number >= 0"),
@@ -424,6 +424,13 @@ _LMI_SETTINGS = {
     "h2_bound": (_positive, True, "a number > 0"),
     "compliance_check": _DESIGN_SETTINGS["compliance_check"],
 }
+
+
+def _is_hinf_spec(x) -> bool:
+    from .lmi_synthesis import is_hinf_spec
+
+    return is_hinf_spec(x)
+
 
 _CHECK_KEYS = {"trusted", "band", "band_error", "below_band_error", "valid_from", "horizon",
                "horizon_error", "dc_acceleration", "tol", "enforced"}

@@ -54,6 +54,7 @@ from ._validation import as_positive_scalar
 from .compliance_check import DEFAULT_COMPLIANCE_TOL, check_compliance
 from .errors import AssumptionError, InputError, SolverError
 from .filters import default_bias_filter, paper_backward_path_filter, paper_reference_filter
+from .hinf import hinf_norm
 from .lyapunov import balancing_scales_of, gramian_factor, solve_stein
 from .plant import Plant
 from .standard_problem import DEFAULT_EPS, StandardProblem, standard_problem
@@ -170,18 +171,6 @@ def h2_norm(A, B, C, D=None, *, extended: bool = True) -> float:
     W = solve_stein(A, B @ B.T, extended=extended)
     val = np.trace(C @ W @ C.T) + (0.0 if D is None else float(np.sum(np.asarray(D) ** 2)))
     return float(np.sqrt(max(val, 0.0)))
-
-
-def _hinf_norm(A, B, C, D, ts) -> float:
-    """‖G‖∞ of a stable discrete system: SLICOT AB13DD (Bruinsma–Steinbuch, through
-    python-control), never below the peak of σ_max on a frequency grid."""
-    sys = control.ss(A, B, C, D, ts)
-    w = np.concatenate([[0.0], np.logspace(-4, np.log10(np.pi / ts), 400)])
-    z = np.exp(1j * w * ts)
-    n = A.shape[0]
-    grid = max(np.linalg.svd(C @ np.linalg.solve(zk * np.eye(n) - A, B) + D,
-                             compute_uv=False)[0] for zk in z)
-    return float(max(control.norm(sys, "inf", print_warning=False), grid))
 
 
 def _sym(M):
@@ -545,7 +534,7 @@ def _loop_check(A, B1, B2, C1, C2, D11, D12, D21, D22, Ac, Bc, Cc, hinf, ts):
     hinf_val = None
     if hinf is not None:
         rows, cols, _ = hinf
-        hinf_val = _hinf_norm(Acl, Bcl[:, cols], Ccl[rows], D11[np.ix_(rows, cols)], ts)
+        hinf_val = hinf_norm(Acl, Bcl[:, cols], Ccl[rows], D11[np.ix_(rows, cols)], ts)
     return radius, h2_norm(Acl, Bcl, Ccl, D11), hinf_val
 
 
@@ -594,13 +583,61 @@ def _cost_scale(A, B1, B2, C1, C2, D11, D12, D21, D22) -> float:
     return float(val) if np.isfinite(val) and val > 0 else 1.0
 
 
+#: Keys of the `hinf` argument of :func:`design_lmi`.
+HINF_KEYS = ("bound", "outputs", "inputs")
+
+
+def check_hinf(hinf) -> dict:
+    """The `hinf` argument of :func:`design_lmi`, checked and normalized.
+
+    Parameters
+    ----------
+    hinf : dict
+        ``{"bound": γ∞}`` with γ∞ a finite number > 0, and optional ``"outputs"`` and
+        ``"inputs"``, non-empty lists of labels of the standard problem's z and w (checked
+        against the problem when it is built).
+
+    Returns
+    -------
+    dict
+        ``{"bound": float, "outputs": [...], "inputs": [...]}`` (the lists only if given).
+
+    Raises
+    ------
+    InputError
+        Naming the key that is wrong and what was expected.
+    """
+    if not isinstance(hinf, dict) or "bound" not in hinf or set(hinf) - set(HINF_KEYS):
+        raise InputError("hinf should be a dict with a 'bound' and optional 'inputs' and "
+                         "'outputs' (lists of labels of the standard problem's w and z, e.g. "
+                         f"['w_d'] and ['z_pos']); got {hinf!r}.")
+    out: dict = {"bound": as_positive_scalar(hinf["bound"], "hinf['bound']")}
+    for key in ("outputs", "inputs"):
+        names = hinf.get(key)
+        if names is None:
+            continue
+        if not (isinstance(names, (list, tuple)) and names
+                and all(isinstance(x, str) for x in names)):
+            raise InputError(f"hinf['{key}'] should be a non-empty list of labels (e.g. "
+                             f"['z_pos'] or ['w_d[0]']); got {names!r}.")
+        out[key] = list(names)
+    return out
+
+
+def is_hinf_spec(hinf) -> bool:
+    """Whether :func:`check_hinf` accepts `hinf` (the design file's schema)."""
+    try:
+        check_hinf(hinf)
+    except InputError:
+        return False
+    return True
+
+
 def _hinf_channel(prob: StandardProblem, hinf):
     if hinf is None:
         return None
-    if not isinstance(hinf, dict) or "bound" not in hinf:
-        raise InputError("hinf should be a dict with a 'bound' and optional 'inputs' and "
-                         "'outputs' (labels of the standard problem's w and z).")
-    bound = as_positive_scalar(hinf["bound"], "hinf['bound']")
+    hinf = check_hinf(hinf)
+    bound = hinf["bound"]
     nw, nz = prob.D1.shape[1], prob.E1.shape[0]
     w_labels = list(prob.system.input_labels[:nw])
     z_labels = list(prob.system.output_labels[:nz])

@@ -36,6 +36,7 @@ from .certificates import (
     zero_cost_subspace,
 )
 from .errors import InputError
+from .hinf import HinfCertificate, certify_hinf
 from .lyapunov import balancing_scales_of, solve_stein, stein_residual
 from .resources import check_memory
 
@@ -551,10 +552,12 @@ class DesignCertificate(Result):
     - ``h2`` (when ``h2=True``): the design loop's H2 norm certified by two of the workbench's own
       methods (:func:`certify_h2`; peers are reported, never counted);
     - ``quadratic_stability`` (when a polytope was given): one Lyapunov matrix for every vertex;
-    - ``claims``: what an LMI design (``region``, ``h2_bound``) or a multi-model design
-      (``robust_stability``) says of itself, checked.
+    - ``claims``: what an LMI design (``region``, ``h2_bound``, ``hinf_bound``) or a
+      multi-model design (``robust_stability``) says of itself, checked; :attr:`hinf` holds the
+      H∞ certificate (:func:`~workbench.hinf.certify_hinf`) behind ``hinf_bound``.
 
-    A lighter call (``sdp=False``, ``h2=False``) checks less; :attr:`scope` says what.
+    A lighter call (``sdp=False``, ``h2=False``) checks less; :attr:`scope` says what, and
+    names a claim it could not check (``hinf_bound`` needs the bounded-real LMI).
     """
 
     control: DareCertificate | None
@@ -564,6 +567,8 @@ class DesignCertificate(Result):
     quadratic_stability: LyapunovCertificate | None
     sdp: bool = True
     claims: dict | None = None
+    hinf: HinfCertificate | None = None
+    unchecked: tuple = ()
 
     @property
     def checks(self) -> dict:
@@ -589,14 +594,17 @@ class DesignCertificate(Result):
     @property
     def scope(self) -> str:
         """The parts that were run and whether the SDPs were part of them."""
-        return ", ".join(self.checks) + (" (with SDPs)" if self.sdp else
-                                         " (closed-form certificates, no SDP)")
+        return (", ".join(self.checks) + (" (with SDPs)" if self.sdp else
+                                          " (closed-form certificates, no SDP)")
+                + "".join(f"; not checked: {u}" for u in self.unchecked))
 
     def summary(self) -> dict:
         return {"certified": self.certified, "checks": self.checks, "scope": self.scope,
                 "control": None if self.control is None else self.control.summary(),
                 "estimator": None if self.estimator is None else self.estimator.summary(),
                 "stability": self.stability.summary(), "claims": self.claims,
+                "hinf": None if self.hinf is None else self.hinf.summary(),
+                "unchecked": list(self.unchecked),
                 "h2": None if self.h2 is None else self.h2.summary(),
                 "quadratic_stability": (None if self.quadratic_stability is None
                                         else self.quadratic_stability.summary())}
@@ -616,6 +624,10 @@ class DesignCertificate(Result):
             lines.append(f"  {key}: {'certified' if ok else 'rejected'}")
         if self.h2 is not None:
             lines.append(f"  H2: {self.h2!r}")
+        if self.hinf is not None:
+            lines.append(f"  H∞: {self.hinf!r}")
+        for u in self.unchecked:
+            lines.append(f"  not checked: {u}")
         if self.quadratic_stability is not None:
             lines.append(f"  quadratic stability over {self.quadratic_stability.n_vertices} "
                          f"plants: {self.quadratic_stability.verdict}")
@@ -630,10 +642,12 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
     :class:`~workbench.robust_synthesis.RobustDesign` in one call.
 
     An LMI design has no Riccati solutions: instead of the ``control`` and ``estimator``
-    parts, its claims are checked: ``region`` (the design loop's eigenvalues inside its disk)
-    and, with `h2`, ``h2_bound`` (the certified H2 norm within the LMI's bound).  A multi-model
-    design's claim, ``robust_stability`` over its ±spread, is certified again when `plant`
-    (its nominal plant) is given.
+    parts, its claims are checked: ``region`` (the design loop's eigenvalues inside its disk),
+    with `h2` ``h2_bound`` (the certified H2 norm within the LMI's bound) and, for a design
+    with an H∞ constraint and `sdp`, ``hinf_bound`` (:func:`~workbench.hinf.certify_hinf` on
+    the constrained channel of the design loop; without the SDP it is listed as not checked).
+    A multi-model design's claim, ``robust_stability`` over its ±spread, is certified again
+    when `plant` (its nominal plant) is given.
 
     Parameters
     ----------
@@ -714,7 +728,8 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
             stage(f"quadratic stability over {len(polytope)} plants")
             verts = [close_loop(p, design).A_cl for p in polytope]
             qs = certify_stability(A_nom, verts, sdp=True)
-        claims = None
+        claims, hinf_cert = None, None
+        unchecked: tuple[str, ...] = ()
         if lmi:
             stage("the LMI design's claims (pole region, H2 bound)")
             radius = float(max(abs(np.linalg.eigvals(np.asarray(loop_sys.A)))))
@@ -723,6 +738,12 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
             if h2_cert is not None:
                 claims["h2_bound"] = bool(h2_cert.certified and h2_cert.value
                                           <= design.h2_bound * (1 + 1e-6))
+            if design.hinf_bound is not None and sdp:
+                stage("the LMI design's H∞ bound (bounded-real LMI)")
+                hinf_cert = certify_hinf(_hinf_channel_of(design, loop_sys), design.hinf_bound)
+                claims["hinf_bound"] = hinf_cert.certified
+            elif design.hinf_bound is not None:
+                unchecked = ("hinf_bound (the bounded-real LMI needs the SDP)",)
         if multi and plant is not None:
             from .robust import certify_robust_stability
 
@@ -732,4 +753,15 @@ def certify_design(design, plant=None, *, sdp: bool = True, h2: bool = True,
             claims = {"robust_stability": certify_robust_stability(
                 verts, nominal=A_nom, ts=pr.ts).certified}
         check_deadline("the verdict")
-    return DesignCertificate(ctrl, est, stab, h2_cert, qs, sdp, claims)
+    return DesignCertificate(ctrl, est, stab, h2_cert, qs, sdp, claims, hinf_cert, unchecked)
+
+
+def _hinf_channel_of(design, loop_sys, hinf=None) -> control.StateSpace:
+    """The channel of the design loop that an LMI design's H∞ constraint (or `hinf`) names."""
+    from .lmi_synthesis import _hinf_channel
+
+    spec = hinf if hinf is not None else design.settings.get("hinf")
+    rows, cols, _ = _hinf_channel(design.problem, spec)
+    return control.ss(np.asarray(loop_sys.A), np.asarray(loop_sys.B)[:, cols],
+                      np.asarray(loop_sys.C)[rows],
+                      np.asarray(loop_sys.D)[np.ix_(rows, cols)], loop_sys.dt)

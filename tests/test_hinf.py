@@ -155,3 +155,14 @@ def test_the_ball_check_refuses_a_p_that_does_not_satisfy_the_lmi():
     # through a congruence: T = 4, Ti = 1/4, Pt = 16 · 0.5 gives the same P = Tiᵀ Pt Ti = 0.5
     # and the matrix scaled by T² in its first block (still negative definite)
     assert _ball_margin(A, B, C, D, 3.0, 4 * eye, eye / 4, 8 * eye) > 0
+
+
+def test_a_bounded_real_lmi_too_large_for_memory_is_refused_before_it_is_built(monkeypatch):
+    # order 400: 80 200 unknowns, a dense KKT matrix of ~2e11 bytes; with a 1 GB budget the
+    # certificate refuses at once (ResourceError names the LMI and what to do instead)
+    monkeypatch.setenv("WORKBENCH_MEMORY_LIMIT", "1G")
+    n = 400
+    A = np.diag(np.linspace(0.1, 0.9, n))
+    sys = control.ss(A, np.ones((n, 1)), np.ones((1, n)), 0, 1.0)
+    with pytest.raises(wb.ResourceError, match="bounded-real LMI of order 400"):
+        certify_hinf(sys, 1e6)

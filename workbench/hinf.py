@@ -40,6 +40,7 @@ from ._validation import as_positive_scalar
 from .certificates import solve_problem
 from .errors import InputError
 from .lyapunov import balancing_scales_of, solve_stein
+from .resources import check_memory
 
 __all__ = ["HinfCertificate", "certify_hinf", "hinf_norm"]
 
@@ -301,12 +302,16 @@ def certify_hinf(sys: control.StateSpace, bound: float, *, rtol: float = 1e-6,
         raise InputError("the H∞ norm needs a stable system; this one has spectral radius "
                          f"{max(abs(np.linalg.eigvals(A))):.12f}.")
     gamma = bound * (1 + rtol)
+    keep = _structural_part(A, B, C)
+    if sdp:  # P has n(n + 1)/2 unknowns; the KKT matrix is dense in them
+        n = keep.size
+        check_memory(8.0 * 4 * (n * (n + 1) / 2) ** 2, f"the bounded-real LMI of order {n}",
+                     "Certify a smaller realization (a minimal one, or the channel alone), or "
+                     "without the LMI (sdp=False: the grid can still refute the claim).")
     peak, peak_hz = _grid_peak(A, B, C, D, sys.dt)
     peer = _ab13dd(sys)
     margin, status, secs = float("nan"), "not run", 0.0
-    if sdp:
-        keep = _structural_part(A, B, C)
-        A, B, C = A[np.ix_(keep, keep)], B[keep], C[:, keep]
+    A, B, C = A[np.ix_(keep, keep)], B[keep], C[:, keep]
     if sdp and A.shape[0]:
         margin, status, secs = _brl_certificate(A, B, C, D, gamma, tol)
     elif sdp:  # a static gain

@@ -81,7 +81,7 @@ def test_frontier_answer_is_what_the_state_space_check_measures(frontier):
     assert frontier.settings["n_variables"] <= 4 * 6 - 4
     # the 5 ms simulation keeps the bound: the exchange added the samples that left it
     assert max(frontier.step_after_m) <= 1e-3 * (1 + limits.EXCHANGE_TOL)
-    assert all(1 <= r <= limits.MAX_EXCHANGE + 1 for r in frontier.rounds)
+    assert all(1 <= r <= limits.MAX_EXCHANGE + limits.MAX_RETRIES + 1 for r in frontier.rounds)
     # feedback helps, and a longer settling time cannot make the best worse
     assert frontier.ratio[0] < 1
     assert frontier.ratio[1] <= frontier.ratio[0] * (1 + 1e-3)
@@ -186,7 +186,8 @@ def test_an_unstable_plant_is_refused_by_name():
 
 def test_a_round_the_solver_fails_keeps_the_last_answer_and_says_so(monkeypatch, frontier):
     # the fixture's 20 s answer takes two rounds (the simulation left the first round's bound);
-    # here the second round's solve fails: the first round's answer is kept, with both statuses
+    # here every later solve fails: the round is tried again MAX_RETRIES times halfway from the
+    # level solved, then the first round's answer is kept, with both statuses
     from workbench import certificates
 
     assert frontier.rounds[0] == 2
@@ -200,12 +201,35 @@ def test_a_round_the_solver_fails_keeps_the_last_answer_and_says_so(monkeypatch,
     plant = wb.two_mass_plant()
     f = bias_disturbance_frontier(plant, [20.0], bias=[5.0, 3.0], n_functions=2,
                                   time_constants=(0.1, 1.0, 5.0), n_freq=1500, horizon_s=150.0)
-    assert len(calls) == 2 and f.rounds == [2]
-    assert f.status[0] in ("optimal (round 2: solver_error)",
-                           "optimal_inaccurate (round 2: solver_error)")
+    tries = 2 + limits.MAX_RETRIES
+    assert len(calls) == tries and f.rounds == [tries]
+    assert f.status[0] in (f"optimal (round {tries}: solver_error)",
+                           f"optimal_inaccurate (round {tries}: solver_error)")
     # the kept answer left the bound between the grid's points: "after" says by how much
     assert f.step_after_m[0] > 1e-3 * (1 + limits.EXCHANGE_TOL)
-    assert f.solve_s[0] >= 0.25 and np.isfinite(f.ratio[0])
+    assert f.solve_s[0] >= 0.25 * (tries - 1) and np.isfinite(f.ratio[0])
     unanswered = replace(f, coefficients=[[]], status=["solver_error"])
     with pytest.raises(InputError, match=r"settling time 20 s has no answer \(solver_error\)"):
         unanswered.disturbance_response(0, [1.0], plant)
+
+
+def test_a_round_the_solver_fails_is_tried_again_halfway_and_then_keeps_the_bound(monkeypatch,
+                                                                                   frontier):
+    # only the second solve fails (as Clarabel 0.11 did on the 60 s point of this fixture): the
+    # retry at the geometric mean of the two levels solves, and the exchange goes on to an
+    # answer whose simulation keeps the bound, as the fixture's own 20 s answer does
+    from workbench import certificates
+
+    real, calls = certificates.solve_problem, []
+
+    def second_fails(prob, solver):
+        calls.append(solver)
+        return ("solver_error", 0.25) if len(calls) == 2 else real(prob, solver)
+
+    monkeypatch.setattr(certificates, "solve_problem", second_fails)
+    f = bias_disturbance_frontier(wb.two_mass_plant(), [20.0], bias=[5.0, 3.0], n_functions=2,
+                                  time_constants=(0.1, 1.0, 5.0), n_freq=1500, horizon_s=150.0)
+    assert len(calls) >= 3 and f.rounds == [len(calls)]
+    assert f.status[0] in ("optimal", "optimal_inaccurate")
+    assert f.step_after_m[0] <= 1e-3 * (1 + limits.EXCHANGE_TOL)
+    assert f.ratio[0] == pytest.approx(frontier.ratio[0], rel=1e-2)

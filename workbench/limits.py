@@ -43,6 +43,11 @@ __all__ = ["BiasDisturbanceLimit", "bias_disturbance_frontier", "bias_disturbanc
 #: (at most MAX_EXCHANGE more rounds).
 EXCHANGE_TOL = 1e-3
 MAX_EXCHANGE = 6
+
+#: A round the solver fails on is tried again at a level halfway from the last one solved, at
+#: most this many times (Clarabel 0.11 stopped without a solution on a lowered level that a
+#: level between the two solves).
+MAX_RETRIES = 3
 #: Singular directions of the program's stacked rows below this fraction of the largest are
 #: dropped (they move nothing the program sees).
 BASIS_RCOND = 1e-8
@@ -383,19 +388,27 @@ def bias_disturbance_frontier(plant: Plant, settle_s, *, bias, within_m: float =
         # The constraints hold on the 0.25 s grid; between its points the 5 ms simulation may
         # leave the bound.  The grid's bound is then lowered by the overshoot and the program
         # solved again (same rows, so no degenerate duplicates), until the simulation keeps it.
-        solve_s, rounds, answer = 0.0, 0, None
+        # A later round the solver fails on (a lower level, tighter) is tried again halfway
+        # (geometrically) from the last level it solved, at most MAX_RETRIES times.
+        solve_s, rounds, answer, solved_level, retries = 0.0, 0, None, 1.0, 0
         while True:
             status, dt = solve_problem(prob, solver)
             solve_s += dt
             rounds += 1
             if w_var.value is None or status not in ("optimal", "optimal_inaccurate"):
-                break
+                if answer is None or retries >= MAX_RETRIES:
+                    break
+                retries += 1
+                tried = float(level.value)  # type: ignore[arg-type]
+                level.value = float(np.sqrt(solved_level * tried))
+                continue
             answer = (status, np.asarray(w_var.value), float(s.value))  # type: ignore[arg-type]
+            solved_level = float(level.value)  # type: ignore[arg-type]
             qb = np.einsum("kac,c->ka", (T @ answer[1]).reshape(nb, m, p), b).reshape(-1)
             after = float(np.abs(fine_rows[t_fine >= ts_settle] @ qb).max())
-            if after <= within_m * (1 + EXCHANGE_TOL) or rounds > MAX_EXCHANGE:
+            if after <= within_m * (1 + EXCHANGE_TOL) or rounds > MAX_EXCHANGE + retries:
                 break
-            level.value = float(level.value) * within_m / after  # type: ignore[arg-type]
+            level.value = solved_level * within_m / after
         out["solve_s"].append(solve_s)
         out["rounds"].append(rounds)
         if answer is None:

@@ -32,6 +32,7 @@ studies: reproduce
 	$(BIN)/python -m studies.integral_action
 	$(BIN)/python -m studies.feedback_design
 	$(BIN)/python -m studies.bias_limit
+	$(BIN)/python -m studies.hinf_bound
 	$(BIN)/python -m studies.implementation
 	$(BIN)/python -m studies.monte_carlo
 

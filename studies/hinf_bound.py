@@ -1,0 +1,245 @@
+"""An H∞ bound on the force-disturbance channel of the LMI design, and its certificate.
+
+Writes ``reports/hinf_bound/``: ``report.md``/``report.html``, ``summary.json`` and a figure.
+Run with ``python -m studies.hinf_bound [--out DIR] [--quick]``.
+
+On the paper's identified model (the feedback-design study's first LMI design: τ_max = 10 s,
+σ_d = 1 N, E_u = 1e-6, ε = 1e-3, the 5 Hz command model, W_b = 0.1/(z − 0.999)), the design is
+solved without an H∞ constraint and then with ``‖T_{w_d → z_pos}‖∞ < f · γ₀`` for several
+factors f of the free design's own norm γ₀.  Each design is certified by ``certify_design``
+with the true plant (its H∞ claim by the bounded-real LMI, checked in 40-digit balls:
+:func:`workbench.hinf.certify_hinf`).  ``--quick`` runs the one-mass plant of the tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import string
+import time
+from dataclasses import asdict, dataclass
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import workbench as wb  # noqa: E402
+from workbench.hinf import hinf_norm  # noqa: E402
+from workbench.reporting import environment, fmt, markdown_table, save_figure  # noqa: E402
+from workbench.stability import _hinf_channel_of, design_closed_loop  # noqa: E402
+
+try:
+    from studies.feedback_design import Scenario as FeedbackScenario
+    from studies.feedback_design import identified_model
+    from studies.paths import report_dir, write_outputs
+except ImportError:  # pragma: no cover
+    from feedback_design import Scenario as FeedbackScenario
+    from feedback_design import identified_model
+    from paths import report_dir, write_outputs
+
+CHANNEL = {"inputs": ["w_d"], "outputs": ["z_pos"]}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = "hinf_bound"
+    plant: str = "paper"  # or "one_mass" (the tests' plant, for --quick)
+    factors: tuple = (4.0, 2.0, 1.0, 0.7)
+    tau_max: float = 10.0
+    force_noise: float = 1.0
+    E_u: float = 1e-6
+    eps: float = 1e-3
+    W_r_cutoff_hz: float = 5.0
+    W_b_gain: float = 0.1
+    W_b_pole: float = 0.999
+
+
+QUICK = dict(plant="one_mass", factors=(2.0, 0.7), E_u=1e-2, eps=1e-2, tau_max=5.0)
+
+
+def _problem(sc: Scenario):
+    """(true plant, model, compliance, filters) of the scenario."""
+    if sc.plant == "paper":
+        plant = wb.two_mass_plant()
+        model, comp = identified_model(FeedbackScenario(), plant)
+    else:
+        plant = wb.chain_plant([2.0], [3.0], [0.2], ts=1e-3)
+        model, comp = plant, None
+    p, ts = plant.n_outputs, plant.ts
+    if sc.plant != "paper":  # the tests' design: the default filters
+        return plant, model, comp, {}
+    filters = dict(W_r=wb.smoothed_reference_filter(p, ts, cutoff_hz=sc.W_r_cutoff_hz),
+                   W_b=wb.default_bias_filter(p, ts, gain=sc.W_b_gain, pole=sc.W_b_pole))
+    return plant, model, comp, filters
+
+
+def _row(label, factor, design, solve_s, plant, free_h2):
+    channel = _hinf_channel_of(design, design_closed_loop(design), {"bound": 1.0, **CHANNEL})
+    A, B, C, D = (np.asarray(M) for M in (channel.A, channel.B, channel.C, channel.D))
+    t0 = time.perf_counter()
+    cert = wb.certify_design(design, plant)
+    w = np.logspace(-3, np.log10(0.5 / plant.ts), 300)
+    mag = [float(np.linalg.svd(np.atleast_2d(channel(np.exp(1j * 2 * np.pi * f * plant.ts))),
+                               compute_uv=False)[0]) for f in w]
+    return {"label": label, "factor": factor, "hinf_bound": design.hinf_bound,
+            "hinf": hinf_norm(A, B, C, D, plant.ts), "h2": design.h2, "h2_bound":
+                design.h2_bound, "h2_ratio": design.h2 / free_h2 if free_h2 else 1.0,
+            "spectral_radius": design.spectral_radius, "region_radius": design.region_radius,
+            "solve_s": solve_s, "certify_s": time.perf_counter() - t0,
+            "certified": cert.certified, "checks": cert.checks,
+            "hinf_certificate": None if cert.hinf is None else cert.hinf.summary(),
+            "freq_hz": w.tolist(), "sigma_max": mag}
+
+
+def run(sc: Scenario) -> dict:
+    plant, model, comp, filters = _problem(sc)
+    kw = dict(E_u=sc.E_u, eps=sc.eps, force_noise=sc.force_noise, tau_max=sc.tau_max,
+              **filters)
+    t0 = time.perf_counter()
+    free = wb.design_lmi(model, comp, **kw)
+    rows = [_row("no H∞ bound", None, free, time.perf_counter() - t0, plant, free.h2)]
+    gamma0 = rows[0]["hinf"]
+    for f in sc.factors:
+        t0 = time.perf_counter()
+        try:
+            d = wb.design_lmi(model, comp, hinf={"bound": f * gamma0, **CHANNEL}, **kw)
+        except wb.SolverError as err:
+            rows.append({"label": f"bound {f:g} γ₀", "factor": f, "hinf_bound": f * gamma0,
+                         "failed": str(err), "solve_s": time.perf_counter() - t0})
+            continue
+        rows.append(_row(f"bound {f:g} γ₀", f, d, time.perf_counter() - t0, plant, free.h2))
+    return {"scenario": asdict(sc), "gamma0": gamma0, "rows": rows,
+            "environment": environment()}
+
+
+def _figure(out, s):
+    fig, ax = plt.subplots(figsize=(7.5, 4.2), layout="constrained")
+    for k, r in enumerate(x for x in s["rows"] if "failed" not in x):
+        ax.loglog(r["freq_hz"], r["sigma_max"], color=f"C{k}",
+                  label=f"{r['label']}: H∞ {r['hinf']:.3g}, H2 × {r['h2_ratio']:.2f}")
+        if r["hinf_bound"] is not None:
+            ax.axhline(r["hinf_bound"], color=f"C{k}", ls="--", lw=0.8)
+    top = max(max(r["sigma_max"]) for r in s["rows"] if "failed" not in r)
+    bounds = [r["hinf_bound"] for r in s["rows"] if r["hinf_bound"] is not None]
+    ax.set_ylim(top * 1e-4, 2 * max([top, *bounds]))
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("σ_max of w_d → z_pos")
+    ax.set_title("Force disturbance to position of the design loop (dashed: the bounds)")
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    save_figure(fig, out / "fig_hinf.png")
+
+
+TEMPLATE = string.Template("""\
+# An H∞ bound on the force-disturbance channel, and its certificate
+
+Generated by `studies/hinf_bound.py`; every number is in `summary.json`. Plant: $plant. The LMI
+design of $what (τ_max = $tau_max s, σ_d = $force_noise N, E_u = $E_u, ε = $eps), solved free
+and then with ‖T‖∞ < f·γ₀ on the channel w_d → z_pos (the force disturbance to the position
+error of the design loop), γ₀ = $gamma0 being the free design's own norm. "Certified" is
+`certify_design` with the true plant: stability, H2 norm, pole region, H2 bound and, for the
+bounded designs, the H∞ bound by the bounded-real LMI checked in 40-digit ball arithmetic
+(margin: a rigorous lower bound of −λ_max of the LMI at the solver's answer).
+
+$table
+
+![H-infinity](fig_hinf.png)
+
+*σ_max of w_d → z_pos of each design loop against frequency; dashed lines: the bounds asked.*
+
+## What this shows
+
+$conclusion
+
+## Reproducibility
+
+No random numbers besides the identification record (the feedback-design study's, seed 1).
+Run time $elapsed s. $env
+""")
+
+
+def _report(sc, s) -> str:
+    rows = []
+    for r in s["rows"]:
+        if "failed" in r:
+            rows.append([r["label"], fmt(r["hinf_bound"]), "—", "—", "—",
+                         f"{r['solve_s']:.0f}", "no solution", "—"])
+            continue
+        hc = r["hinf_certificate"]
+        rows.append([r["label"], "—" if r["hinf_bound"] is None else fmt(r["hinf_bound"]),
+                     fmt(r["hinf"]), fmt(r["h2"]), f"{r['h2_ratio']:.3f}",
+                     f"{r['solve_s']:.0f}", "yes" if r["certified"] else
+                     "no: " + ", ".join(k for k, v in r["checks"].items() if not v),
+                     "—" if hc is None else fmt(hc["lmi_margin"])])
+    table = markdown_table(["design", "H∞ bound", "H∞ reached", "H2", "H2 / free", "solve (s)",
+                            "certified", "H∞ LMI margin"], rows)
+    return TEMPLATE.substitute(
+        plant="the paper's two-mass system" if sc.plant == "paper" else "one mass on a spring",
+        what="the feedback-design study" if sc.plant == "paper" else "the tests",
+        tau_max=f"{sc.tau_max:g}", force_noise=f"{sc.force_noise:g}", E_u=f"{sc.E_u:g}",
+        eps=f"{sc.eps:g}", gamma0=fmt(s["gamma0"]), table=table,
+        conclusion=_conclusion(s), elapsed=f"{s['elapsed_s']:.0f}",
+        env=f"Python {s['environment']['python']}; " + ", ".join(
+            f"{a} {b}" for a, b in s["environment"]["packages"].items()) + ".")
+
+
+def _conclusion(s) -> str:
+    bounded = [r for r in s["rows"] if r["factor"] is not None]
+    solved = [r for r in bounded if "failed" not in r]
+    failed = [r for r in bounded if "failed" in r]
+    parts = []
+    if solved:
+        met = all(r["hinf"] <= r["hinf_bound"] * (1 + 1e-6) for r in solved)
+        parts.append(
+            f"Every solved bound is met ({'yes' if met else 'NO'}) and "
+            + ("every design is certified, its H∞ claim included"
+               if all(r["certified"] for r in solved) else "not every design is certified")
+            + ". The H2 cost of a bound: " + "; ".join(
+                f"f = {r['factor']:g}: H∞ {r['hinf'] / s['gamma0']:.2f} γ₀ at "
+                f"{r['h2_ratio']:.2f}× the free H2" for r in solved) + ".")
+        loose = [r for r in solved if r["factor"] >= 2 and r["h2_ratio"] > 1.01]
+        if loose:
+            parts.append(
+                "A bound above the free design's norm still costs H2: the H∞ and H2 LMIs "
+                "share one Lyapunov matrix (Scherer, Gahinet & Chilali 1997), which is "
+                "conservative; the design reaches far below the bound it was given "
+                "(" + ", ".join(f"{r['hinf'] / r['hinf_bound']:.2f}" for r in loose)
+                + " of it).")
+    if failed:
+        parts.append("No solution for " + ", ".join(f"f = {r['factor']:g}" for r in failed)
+                     + " (the solver's message is in summary.json).")
+    return " ".join(parts)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=None, help="output folder (default reports/hinf_bound)")
+    ap.add_argument("--quick", action="store_true", help="the one-mass plant (for the tests)")
+    ap.add_argument("--from-summary", action="store_true", help="re-render the report and "
+                    "figure from the folder's summary.json (no designs)")
+    args = ap.parse_args(argv)
+    sc = Scenario(**QUICK) if args.quick else Scenario()
+    from pathlib import Path
+
+    out = Path(args.out) if args.out else report_dir(sc.name)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.from_summary:
+        from workbench.reporting import read_json
+
+        s = read_json(out / "summary.json")
+        sc = Scenario(**s["scenario"])
+        _figure(out, s)
+        write_outputs(out, s, _report(sc, s))
+        return 0
+    t0 = time.perf_counter()
+    s = run(sc)
+    s["elapsed_s"] = time.perf_counter() - t0
+    _figure(out, s)
+    write_outputs(out, s, _report(sc, s))
+    print(f"wrote {out} in {s['elapsed_s']:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

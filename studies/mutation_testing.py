@@ -321,8 +321,8 @@ EQUIVALENT_CHANGES = {
         "a column equals its sample 0 everywhere exactly when it equals its sample 1 everywhere "
         "(either needs u[0] == u[1]); the record has more than 2·block_rows samples "
         "(_check_record_length runs first) and no NaN (as_record), so u[1] exists",
-    ("if after <= within_m * (1 + EXCHANGE_TOL) or rounds > MAX_EXCHANGE:",
-     "if after < within_m * (1 + EXCHANGE_TOL) or rounds > MAX_EXCHANGE:"):
+    ("if after <= within_m * (1 + EXCHANGE_TOL) or rounds > MAX_EXCHANGE + retries:",
+     "if after < within_m * (1 + EXCHANGE_TOL) or rounds > MAX_EXCHANGE + retries:"):
         "equivalent except on an exact tie: the two differ only when the simulated deviation "
         "after the settling time (a maximum over a 5 ms trace of the Youla answer) equals "
         "within_m·(1 + EXCHANGE_TOL) to the last bit; then one more exchange round would run, "

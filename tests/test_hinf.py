@@ -166,3 +166,35 @@ def test_a_bounded_real_lmi_too_large_for_memory_is_refused_before_it_is_built(m
     sys = control.ss(A, np.ones((n, 1)), np.ones((1, n)), 0, 1.0)
     with pytest.raises(wb.ResourceError, match="bounded-real LMI of order 400"):
         certify_hinf(sys, 1e6)
+
+
+def test_the_design_loop_keeps_the_direct_term_of_a_static_command_model():
+    # W_r = I (a static command model) puts r on z_pos at once: D11 = 1.  The design's own H2
+    # and H∞ values count it; the certificates must see the same loop (without the direct
+    # term the certified H2 was sqrt(h2² − 1) and an H∞ claim on z_pos ← w_r was checked on
+    # a system whose norm lacks the feedthrough, so a false claim could pass)
+    from workbench.lmi_synthesis import _d11
+
+    one = wb.chain_plant([2.0], [3.0], [0.2], ts=1e-3)
+    kw = dict(E_u=1e-2, eps=1e-2, force_noise=1.0, tau_max=5.0,
+              W_r=wb.identity_filter(1, 1e-3))
+    free = design_lmi(one, **kw)
+    assert np.abs(_d11(free.problem)).max() == 1.0
+    loop = design_closed_loop(free)
+    assert np.asarray(loop.D)[0, 0] == -1.0  # z_pos = y_pos − W_r r
+    cert = wb.certify_design(free, one)
+    assert cert.h2.value == pytest.approx(free.h2, rel=1e-6) and cert.certified
+    ch = {"inputs": ["w_r"], "outputs": ["z_pos"]}
+    from workbench.stability import _hinf_channel_of
+
+    channel = _hinf_channel_of(free, loop, {"bound": 1.0, **ch})
+    norm = hinf_norm(channel.A, channel.B, channel.C, channel.D, 1e-3)
+    assert norm >= 1.0  # the feedthrough alone is 1
+    d = design_lmi(one, hinf={"bound": 1.5 * norm, **ch}, **kw)
+    cert = wb.certify_design(d, one)
+    assert cert.claims["hinf_bound"] is True and cert.hinf.peer == pytest.approx(d.hinf, rel=1e-6)
+    # the same controller claiming a bound below the feedthrough is refused
+    import dataclasses
+
+    false = wb.certify_design(dataclasses.replace(d, hinf_bound=0.99), one)
+    assert false.claims["hinf_bound"] is False

@@ -455,8 +455,9 @@ def _h2_lmi(A, B, C, D, W, tol):
 def design_closed_loop(design) -> control.StateSpace:
     """The design model closed by the controller: w → z of the standard problem (the LQG cost).
 
-    ``x⁺ = 𝒜x + ℬu + 𝒟₁w``, ``y = 𝒞x + 𝒟u + 𝒟₂w``, ``z = ℰ₁x + ℰ₂u``, with the strictly
-    proper controller ``x_c⁺ = A_c x_c + B_c y``, ``u = C_c x_c``.
+    ``x⁺ = 𝒜x + ℬu + 𝒟₁w``, ``y = 𝒞x + 𝒟u + 𝒟₂w``, ``z = ℰ₁x + ℰ₂u + D₁₁w``, with the
+    strictly proper controller ``x_c⁺ = A_c x_c + B_c y``, ``u = C_c x_c``; D₁₁ (the
+    problem's own w → z feedthrough, zero unless W_r has one) is the loop's direct term.
 
     Parameters
     ----------
@@ -473,7 +474,10 @@ def design_closed_loop(design) -> control.StateSpace:
     A = np.block([[pr.A, pr.B @ Cc], [Bc @ pr.C, Ac + Bc @ pr.D @ Cc]])
     B = np.vstack([pr.D1, Bc @ pr.D2])
     C = np.hstack([pr.E1, pr.E2 @ Cc])
-    return control.ss(A, B, C, np.zeros((C.shape[0], B.shape[1])), pr.ts)
+    # the direct term w → z (a command model W_r with a feedthrough puts r on z_pos at once);
+    # a strictly proper controller cannot change it, but the H2 and H∞ norms count it
+    D = np.asarray(pr.system.D, dtype=float)[:C.shape[0], :B.shape[1]]
+    return control.ss(A, B, C, D, pr.ts)
 
 
 def default_vary(plant) -> list:

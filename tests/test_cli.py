@@ -369,6 +369,7 @@ def test_lmi_design_from_the_command_line(tmp_path, capsys):
                           "--out", design_f)
     assert code == 0, err
     assert "LMI design" in out and "region" in out
+    free_out = out
     design, *_ = files.load_design(design_f)
     assert isinstance(design, wb.LMIDesign) and design.in_region
     code, out, err = _run(capsys, "certify", design_f, "--plant", spec)
@@ -389,6 +390,8 @@ def test_lmi_design_from_the_command_line(tmp_path, capsys):
     loop = design_closed_loop(design)
     free = hinf_norm(np.asarray(loop.A), np.asarray(loop.B)[:, -1:], np.asarray(loop.C)[:1],
                      np.zeros((1, 1)), 1e-3)
+    # without a bound, design says the force → position norm (to choose a bound from)
+    assert f"H∞ of w_d → z_pos {free:.6g} (no bound asked)" in free_out
     (tmp_path / "hinf.toml").write_text((tmp_path / "lmi.toml").read_text() + "[design.hinf]\n"
                                         f'bound = {0.8 * free!r}\noutputs = ["z_pos"]\n'
                                         'inputs = ["w_d"]\n')
@@ -398,6 +401,8 @@ def test_lmi_design_from_the_command_line(tmp_path, capsys):
     assert code == 0, err
     reply = json.loads(out)
     assert reply["hinf_bound"] == 0.8 * free and reply["hinf"] <= 0.8 * free * (1 + 1e-6)
+    assert reply["hinf_w_d_to_z_pos"] is None  # (a bound was asked: its value is "hinf")
+    assert design.channel_hinf(["z_pos"], ["w_d"]) == pytest.approx(free, rel=1e-12)
     assert reply["config"]["hinf"] == {"bound": 0.8 * free, "outputs": ["z_pos"],
                                        "inputs": ["w_d"]}
     code, out, err = _run(capsys, "certify", hinf_f, "--plant", spec)

@@ -432,9 +432,13 @@ def _cmd_design(args):
                             force_noise=cfg["force_noise"], tau_max=cfg["tau_max"],
                             hinf=cfg["hinf"], compliance_tol=tol, **filters)
         files.save_design(out, lmi, model, comp, config=cfg)
+        # without a bound, the force → position norm, to choose one from (if there is a force)
+        force = None
+        if cfg["hinf"] is None and cfg["force_noise"] > 0:
+            force = lmi.channel_hinf(outputs=["z_pos"], inputs=["w_d"])
         result = {"out": str(args.out), "config": cfg, "h2": lmi.h2, "h2_bound": lmi.h2_bound,
                   "spectral_radius": lmi.spectral_radius, "region_radius": lmi.region_radius,
-                  "hinf": lmi.hinf, "hinf_bound": lmi.hinf_bound,
+                  "hinf": lmi.hinf, "hinf_bound": lmi.hinf_bound, "hinf_w_d_to_z_pos": force,
                   "status": lmi.status, "solve_s": lmi.solve_s}
         if lmi.settings.get("compliance_check") is not None:
             result["compliance_check"] = lmi.settings["compliance_check"]
@@ -444,6 +448,8 @@ def _cmd_design(args):
                                f" (region {lmi.region_radius:.9f})")
                             + ("" if lmi.hinf_bound is None else
                                f", H∞ {lmi.hinf:.6g} (bound {lmi.hinf_bound:.6g})")
+                            + ("" if force is None else
+                               f", H∞ of w_d → z_pos {force:.6g} (no bound asked)")
                             + f", solver {lmi.status!r} in {lmi.solve_s:.1f} s; wrote {args.out}")
         return EXIT_OK
     if cfg["tau_max"] is not None:

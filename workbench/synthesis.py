@@ -72,6 +72,30 @@ class ControllerDesign:
         """Columns of B_c fed by r."""
         return self.B_c[:, self.G_bp.noutputs:]
 
+    def channel_hinf(self, outputs=None, inputs=None) -> float:
+        """H∞ norm of a channel of the design loop (w → z of the standard problem).
+
+        Parameters
+        ----------
+        outputs, inputs : list of str, optional
+            Labels of z and w (``["z_pos"]``, ``["w_d[0]"]``), as in ``design_lmi(hinf=)``;
+            default all.
+
+        Returns
+        -------
+        float
+            SLICOT AB13DD, never below a frequency grid (:func:`~workbench.hinf.hinf_norm`):
+            a value to choose an H∞ bound from, not a certificate
+            (:func:`~workbench.hinf.certify_hinf` is).
+        """
+        from .hinf import hinf_norm
+        from .stability import _hinf_channel_of, design_closed_loop
+
+        spec = {"bound": 1.0, **({} if outputs is None else {"outputs": outputs}),
+                **({} if inputs is None else {"inputs": inputs})}
+        ch = _hinf_channel_of(self, design_closed_loop(self), spec)
+        return hinf_norm(ch.A, ch.B, ch.C, ch.D, self.problem.ts)
+
 
 @dataclass(frozen=True, repr=False, eq=False)
 class LQGDesign(Result, ControllerDesign):

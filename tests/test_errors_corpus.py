@@ -57,6 +57,12 @@ _DUP_U = np.repeat(_rng.standard_normal((4000, 1)), 2, axis=1)  # two identical 
 _DUP_Y = _response(PLANT, _DUP_U)
 
 
+def _ss(A, B, C):
+    import control
+
+    return control.ss(A, B, C, 0, 1.0)
+
+
 @functools.cache
 def _one():
     """One mass on a spring (p = m = 1): not the paper's plant."""
@@ -273,6 +279,21 @@ CASES = [
      wb.InputError, "hinf['bound']"),
     ("tau_max negative", lambda: wb.design_lmi(_one(), tau_max=-1.0), wb.InputError,
      "tau_max (s)"),
+    ("H-infinity certificate of a NaN system",
+     lambda: wb.certify_hinf(_ss([[np.nan]], [[1.0]], [[1.0]]), 1.0), wb.InputError,
+     "sys.A should be finite"),
+    ("H-infinity certificate of a system too large to square",
+     lambda: wb.certify_hinf(_ss([[0.5]], [[1e200]], [[1.0]]), 1.0), wb.InputError,
+     "sys.B has entries up to 1e+200"),
+    ("H-infinity certificate with a negative rtol",
+     lambda: wb.certify_hinf(_ss([[0.5]], [[1.0]], [[1.0]]), 3.0, rtol=-1.0), wb.InputError,
+     "rtol should be finite and >= 0"),
+    ("H-infinity certificate of an unstable system",
+     lambda: wb.certify_hinf(_ss([[1.5]], [[1.0]], [[1.0]]), 3.0), wb.InputError,
+     "needs a stable system"),
+    ("H2 certificate of a NaN system",
+     lambda: wb.certify_h2(_ss([[0.5]], [[np.inf]], [[1.0]])), wb.InputError,
+     "sys.B should be finite"),
     ("fixed-point implementation stepped as floating point",
      lambda: realization.run_controller(realization.implement(_one_design(), "delta",
                                                               "fixed16"),

@@ -36,7 +36,7 @@ import numpy as np
 
 from . import _arb
 from ._results import Result
-from ._validation import as_positive_scalar
+from ._validation import as_positive_scalar, finite_system_matrices
 from .certificates import solve_problem
 from .errors import InputError
 from .lyapunov import balancing_scales_of, solve_stein
@@ -297,7 +297,11 @@ def certify_hinf(sys: control.StateSpace, bound: float, *, rtol: float = 1e-6,
     if not isinstance(sys, control.StateSpace) or not sys.isdtime(strict=True):
         raise InputError("sys should be a discrete-time control.StateSpace.")
     bound = as_positive_scalar(bound, "bound")
-    A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
+    rtol = as_positive_scalar(rtol, "rtol", allow_zero=True)
+    tol = as_positive_scalar(tol, "tol")
+    if not np.isfinite(bound * (1 + rtol)):
+        raise InputError(f"bound · (1 + rtol) should be finite; got {bound!r} and {rtol!r}.")
+    A, B, C, D = finite_system_matrices(sys)
     if not max(abs(np.linalg.eigvals(A)), default=0.0) < 1:
         raise InputError("the H∞ norm needs a stable system; this one has spectral radius "
                          f"{max(abs(np.linalg.eigvals(A))):.12f}.")

@@ -27,7 +27,7 @@ import numpy as np
 
 from . import _arb
 from ._results import Result
-from ._validation import as_positive_scalar, require_plant
+from ._validation import as_positive_scalar, finite_system_matrices, require_plant
 from .certificates import (
     DareCertificate,
     _complement,
@@ -378,7 +378,7 @@ def certify_h2(sys: control.StateSpace, *, rtol: float = 1e-6, tol: float = 1e-1
     """
     if not isinstance(sys, control.StateSpace) or not sys.isdtime(strict=True):
         raise InputError("sys should be a discrete-time control.StateSpace.")
-    A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
+    A, B, C, D = finite_system_matrices(sys)
     if not max(abs(np.linalg.eigvals(A))) < 1:
         raise InputError("the H2 norm needs a stable system; this one has spectral radius "
                          f"{max(abs(np.linalg.eigvals(A))):.12f}.")

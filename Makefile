@@ -8,6 +8,11 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: reproduce studies bench mutation test lint docs venv clean
 
+# One BLAS thread: the committed reports were made so, and with two threads the identification's
+# round-off differs (the paper study's Markov error 3.35e-12 against 1.01e-12), so the reports
+# are byte-identical to the committed ones only single-threaded.
+ONE_THREAD := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
@@ -18,7 +23,7 @@ venv: $(STAMP)
 
 ## Run the paper study; writes reports/paper_two_mass/
 reproduce: $(STAMP)
-	$(BIN)/python -m studies.paper_two_mass
+	$(ONE_THREAD) $(BIN)/python -m studies.paper_two_mass
 
 ## Run every study (over an hour: the feedback-design and implementation studies, the Monte Carlo,
 ## the DARE-vs-SDP comparison and the mass chain take the most)
@@ -53,8 +58,7 @@ mutation: $(STAMP)
 ## fixtures computed once), one BLAS thread per worker (two workers with two BLAS threads each
 ## oversubscribe a 2-core machine)
 test: $(STAMP)
-	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 \
-	    $(BIN)/python -m pytest -q -n auto --dist loadfile
+	$(ONE_THREAD) $(BIN)/python -m pytest -q -n auto --dist loadfile
 
 ## Style (ruff) and types (mypy, configured in pyproject.toml)
 lint: $(STAMP)

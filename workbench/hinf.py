@@ -318,8 +318,9 @@ def certify_hinf(sys: control.StateSpace, bound: float, *, rtol: float = 1e-6,
     A, B, C = A[np.ix_(keep, keep)], B[keep], C[:, keep]
     if sdp and A.shape[0]:
         margin, status, secs = _brl_certificate(A, B, C, D, gamma, tol)
-    elif sdp:  # a static gain
-        margin = 1 - float(np.linalg.norm(D, 2)) / gamma
+    elif sdp:  # a static gain: ‖D‖₂ by the SVD, with its rounding (a few ε of ‖D‖_F)
+        margin = 1 - (float(np.linalg.norm(D, 2)) + 4 * max(D.shape, default=1)
+                      * np.finfo(float).eps * float(np.linalg.norm(D))) / gamma
         status = "static gain"
     if peak > gamma:
         certified, basis = False, (f"refuted: σ_max = {peak:.10g} > {gamma:.10g} at "

@@ -30,12 +30,14 @@ from workbench.reporting import environment, fmt, markdown_table, save_figure  #
 from workbench.stability import _hinf_channel_of, design_closed_loop  # noqa: E402
 
 try:
+    from studies.feedback_design import QUICK as FEEDBACK_QUICK
     from studies.feedback_design import Scenario as FeedbackScenario
-    from studies.feedback_design import identified_model
+    from studies.feedback_design import evaluate, identified_model
     from studies.paths import report_dir, write_outputs
 except ImportError:  # pragma: no cover
+    from feedback_design import QUICK as FEEDBACK_QUICK
     from feedback_design import Scenario as FeedbackScenario
-    from feedback_design import identified_model
+    from feedback_design import evaluate, identified_model
     from paths import report_dir, write_outputs
 
 CHANNEL = {"inputs": ["w_d"], "outputs": ["z_pos"]}
@@ -74,7 +76,18 @@ def _problem(sc: Scenario):
     return plant, model, comp, filters
 
 
-def _row(label, factor, design, solve_s, plant, free_h2):
+def _evaluation_scenario(sc: Scenario) -> FeedbackScenario:
+    """The feedback-design study's evaluation (tracking with the biases, 1 N white force, bias
+    step), shortened and with one bias for the one-mass plant."""
+    if sc.plant == "paper":
+        return FeedbackScenario()
+    short = {k: FEEDBACK_QUICK[k] for k in ("track_duration_s", "steady_window_s",
+                                            "force_duration_s", "force_skip_s",
+                                            "step_duration_s")}
+    return FeedbackScenario(bias=(5.0,), **short)
+
+
+def _row(label, factor, design, solve_s, plant, free_h2, ev_sc):
     channel = _hinf_channel_of(design, design_closed_loop(design), {"bound": 1.0, **CHANNEL})
     A, B, C, D = (np.asarray(M) for M in (channel.A, channel.B, channel.C, channel.D))
     t0 = time.perf_counter()
@@ -82,7 +95,11 @@ def _row(label, factor, design, solve_s, plant, free_h2):
     w = np.logspace(-3, np.log10(0.5 / plant.ts), 300)
     mag = [float(np.linalg.svd(np.atleast_2d(channel(np.exp(1j * 2 * np.pi * f * plant.ts))),
                                compute_uv=False)[0]) for f in w]
+    ev = evaluate(ev_sc, plant, design)
     return {"label": label, "factor": factor, "hinf_bound": design.hinf_bound,
+            "tracking_rms_relative": ev.get("tracking_rms_relative"),
+            "disturbance_position_rms": ev.get("disturbance_position_rms"),
+            "step_within_s": ev.get("step_within_s"), "loop_stable": ev["stable"],
             "hinf": hinf_norm(A, B, C, D, plant.ts), "h2": design.h2, "h2_bound":
                 design.h2_bound, "h2_ratio": design.h2 / free_h2 if free_h2 else 1.0,
             "spectral_radius": design.spectral_radius, "region_radius": design.region_radius,
@@ -94,11 +111,12 @@ def _row(label, factor, design, solve_s, plant, free_h2):
 
 def run(sc: Scenario) -> dict:
     plant, model, comp, filters = _problem(sc)
+    ev_sc = _evaluation_scenario(sc)
     kw = dict(E_u=sc.E_u, eps=sc.eps, force_noise=sc.force_noise, tau_max=sc.tau_max,
               **filters)
     t0 = time.perf_counter()
     free = wb.design_lmi(model, comp, **kw)
-    rows = [_row("no H∞ bound", None, free, time.perf_counter() - t0, plant, free.h2)]
+    rows = [_row("no H∞ bound", None, free, time.perf_counter() - t0, plant, free.h2, ev_sc)]
     gamma0 = rows[0]["hinf"]
     for f in sc.factors:
         t0 = time.perf_counter()
@@ -106,9 +124,11 @@ def run(sc: Scenario) -> dict:
             d = wb.design_lmi(model, comp, hinf={"bound": f * gamma0, **CHANNEL}, **kw)
         except wb.SolverError as err:
             rows.append({"label": f"bound {f:g} γ₀", "factor": f, "hinf_bound": f * gamma0,
-                         "failed": str(err), "solve_s": time.perf_counter() - t0})
+                         "failed": str(err), "solver_status": err.status,
+                         "solve_s": time.perf_counter() - t0})
             continue
-        rows.append(_row(f"bound {f:g} γ₀", f, d, time.perf_counter() - t0, plant, free.h2))
+        rows.append(_row(f"bound {f:g} γ₀", f, d, time.perf_counter() - t0, plant, free.h2,
+                         ev_sc))
     return {"scenario": asdict(sc), "gamma0": gamma0, "rows": rows,
             "environment": environment()}
 
@@ -140,7 +160,11 @@ and then with ‖T‖∞ < f·γ₀ on the channel w_d → z_pos (the force dist
 error of the design loop), γ₀ = $gamma0 being the free design's own norm. "Certified" is
 `certify_design` with the true plant: stability, H2 norm, pole region, H2 bound and, for the
 bounded designs, the H∞ bound by the bounded-real LMI checked in 40-digit ball arithmetic
-(margin: a rigorous lower bound of −λ_max of the LMI at the solver's answer).
+(margin: a rigorous lower bound of −λ_max of the LMI at the solver's answer). The last three
+columns close each controller around the true plant as `reports/feedback_design/` does:
+tracking of its commands with the biases from t = 0 (m1 / m2, % of the amplitude), position
+RMS under a white force of 1 N per sample (mm), and the time after a bias step from which the
+positions stay within 1 mm.
 
 $table
 
@@ -154,7 +178,7 @@ $conclusion
 
 ## Reproducibility
 
-No random numbers besides the identification record (the feedback-design study's, seed 1).
+Seeds: the identification record 1 and the white force 3, both the feedback-design study's.
 Run time $elapsed s. $env
 """)
 
@@ -164,16 +188,20 @@ def _report(sc, s) -> str:
     for r in s["rows"]:
         if "failed" in r:
             rows.append([r["label"], fmt(r["hinf_bound"]), "—", "—", "—",
-                         f"{r['solve_s']:.0f}", "no solution", "—"])
+                         f"{r['solve_s']:.0f}", _no_solution(r), "—", "—", "—", "—"])
             continue
         hc = r["hinf_certificate"]
         rows.append([r["label"], "—" if r["hinf_bound"] is None else fmt(r["hinf_bound"]),
                      fmt(r["hinf"]), fmt(r["h2"]), f"{r['h2_ratio']:.3f}",
                      f"{r['solve_s']:.0f}", "yes" if r["certified"] else
                      "no: " + ", ".join(k for k, v in r["checks"].items() if not v),
-                     "—" if hc is None else fmt(hc["lmi_margin"])])
+                     "—" if hc is None else fmt(hc["lmi_margin"]),
+                     _slash(r["tracking_rms_relative"], 100, "%"),
+                     _slash(r["disturbance_position_rms"], 1e3, ""), _within(r["step_within_s"])])
     table = markdown_table(["design", "H∞ bound", "H∞ reached", "H2", "H2 / free", "solve (s)",
-                            "certified", "H∞ LMI margin"], rows)
+                            "certified", "H∞ LMI margin", "tracking RMS (true plant)",
+                            "position RMS, 1 N force (mm)", "bias step: within 1 mm after (s)"],
+                           rows)
     return TEMPLATE.substitute(
         plant="the paper's two-mass system" if sc.plant == "paper" else "one mass on a spring",
         what="the feedback-design study" if sc.plant == "paper" else "the tests",
@@ -182,6 +210,31 @@ def _report(sc, s) -> str:
         conclusion=_conclusion(s), elapsed=f"{s['elapsed_s']:.0f}",
         env=f"Python {s['environment']['python']}; " + ", ".join(
             f"{a} {b}" for a, b in s["environment"]["packages"].items()) + ".")
+
+
+def _status(r) -> str:
+    if "solver_status" in r:
+        return r["solver_status"]
+    import re
+
+    found = re.search(r"solver status '([^']*)'", r.get("failed", ""))
+    return found.group(1) if found else ""
+
+
+def _no_solution(r) -> str:
+    status = _status(r)
+    return ("infeasible (the solver's certificate)" if status.startswith("infeasible")
+            else "no solution: the solver stopped (" + status.split(" (")[0] + ")")
+
+
+def _slash(values, scale, unit) -> str:
+    if values is None:
+        return "—"
+    return " / ".join(f"{scale * v:.3g}" + (f" {unit}" if unit else "") for v in values)
+
+
+def _within(t) -> str:
+    return "—" if t is None else ("not settled" if not np.isfinite(t) else f"{t:.1f}")
 
 
 def _conclusion(s) -> str:
@@ -198,6 +251,15 @@ def _conclusion(s) -> str:
             + ". The H2 cost of a bound: " + "; ".join(
                 f"f = {r['factor']:g}: H∞ {r['hinf'] / s['gamma0']:.2f} γ₀ at "
                 f"{r['h2_ratio']:.2f}× the free H2" for r in solved) + ".")
+        free = s["rows"][0]
+        if free.get("disturbance_position_rms") is not None:
+            parts.append(
+                "On the true plant the worse-mass position RMS under the 1 N force goes from "
+                f"{1e3 * max(free['disturbance_position_rms']):.3g} mm (free) to " + ", ".join(
+                    f"{1e3 * max(r['disturbance_position_rms']):.3g} mm (f = {r['factor']:g})"
+                    for r in solved if r.get("disturbance_position_rms") is not None)
+                + ": the H∞ bound on the design model's force channel lowers its peak, "
+                "not necessarily the RMS on the plant.")
         loose = [r for r in solved if r["factor"] >= 2 and r["h2_ratio"] > 1.01]
         if loose:
             parts.append(
@@ -207,8 +269,14 @@ def _conclusion(s) -> str:
                 "(" + ", ".join(f"{r['hinf'] / r['hinf_bound']:.2f}" for r in loose)
                 + " of it).")
     if failed:
+        stopped = [r for r in failed if not _status(r).startswith("infeasible")]
         parts.append("No solution for " + ", ".join(f"f = {r['factor']:g}" for r in failed)
-                     + " (the solver's message is in summary.json).")
+                     + (": Clarabel stopped without one (" + ", ".join(
+                         f"f = {r['factor']:g}" for r in stopped) + "), which is not a proof "
+                        "of infeasibility: near the edge of feasibility the solves are "
+                        "sensitive to round-off, so another BLAS thread count can solve one of "
+                        "these" if stopped else "")
+                     + ". The solver's messages are in summary.json.")
     return " ".join(parts)
 
 

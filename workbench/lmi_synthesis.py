@@ -209,8 +209,8 @@ def design_lmi(inertance, compliance=None, *, G_bp=None, W_r=None, W_b=None,
         named inputs of w (labels of ``problem.system``, e.g. ``"w_d[0]"``) to the named
         outputs of z (e.g. ``"z_pos[0]"``); both lists default to all.  The bounded-real LMI
         shares the H2 LMIs' Lyapunov matrix, which is conservative: on the paper problem
-        (τ_max = 10 s) bounds of 4 and 2 times the free design's w_d → z_pos norm γ₀ cost
-        1.49× and 1.73× its H2, and γ₀ itself has no solution (``reports/hinf_bound/``).
+        (τ_max = 10 s) a bound of 4 times the free design's w_d → z_pos norm γ₀ costs 1.48×
+        its H2, and from 2γ₀ down Clarabel stops without a solution (``reports/hinf_bound/``).
         :meth:`~workbench.synthesis.ControllerDesign.channel_hinf` gives a design's norm to
         choose a bound from; :func:`~workbench.stability.certify_design` certifies the claim.
     variant : str, keyword-only

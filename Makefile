@@ -8,9 +8,10 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: reproduce studies bench mutation test lint docs venv clean
 
-# One BLAS thread: the committed reports were made so, and with two threads the identification's
-# round-off differs (the paper study's Markov error 3.35e-12 against 1.01e-12), so the reports
-# are byte-identical to the committed ones only single-threaded.
+# One BLAS thread: the committed reports were made so.  With two the round-off differs (the
+# paper study's Markov error 3.35e-12 against 1.01e-12; the first LMI design's H2 2.370 against
+# 2.386, and an H∞-bounded design that one count solves and the other does not), so a report is
+# byte-identical to the committed one, on any machine, only single-threaded.
 ONE_THREAD := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 
 $(STAMP): pyproject.toml
@@ -28,18 +29,18 @@ reproduce: $(STAMP)
 ## Run every study (over an hour: the feedback-design and implementation studies, the Monte Carlo,
 ## the DARE-vs-SDP comparison and the mass chain take the most)
 studies: reproduce
-	$(BIN)/python -m studies.dare_vs_sdp
-	$(BIN)/python -m studies.compliance_methods
-	$(BIN)/python -m studies.slow_mode
-	$(BIN)/python -m studies.bias_drift
-	$(BIN)/python -m studies.design_tradeoffs
-	$(BIN)/python -m studies.mass_chain
-	$(BIN)/python -m studies.integral_action
-	$(BIN)/python -m studies.feedback_design
-	$(BIN)/python -m studies.bias_limit
-	$(BIN)/python -m studies.hinf_bound
-	$(BIN)/python -m studies.implementation
-	$(BIN)/python -m studies.monte_carlo
+	$(ONE_THREAD) $(BIN)/python -m studies.dare_vs_sdp
+	$(ONE_THREAD) $(BIN)/python -m studies.compliance_methods
+	$(ONE_THREAD) $(BIN)/python -m studies.slow_mode
+	$(ONE_THREAD) $(BIN)/python -m studies.bias_drift
+	$(ONE_THREAD) $(BIN)/python -m studies.design_tradeoffs
+	$(ONE_THREAD) $(BIN)/python -m studies.mass_chain
+	$(ONE_THREAD) $(BIN)/python -m studies.integral_action
+	$(ONE_THREAD) $(BIN)/python -m studies.feedback_design
+	$(ONE_THREAD) $(BIN)/python -m studies.bias_limit
+	$(ONE_THREAD) $(BIN)/python -m studies.hinf_bound
+	$(ONE_THREAD) $(BIN)/python -m studies.implementation
+	$(ONE_THREAD) $(BIN)/python -m studies.monte_carlo
 
 ## The identification benchmark against public tools and the real-data study (installs the
 ## optional peers)

@@ -8,7 +8,8 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: reproduce studies bench mutation test lint docs venv clean
 
-# One BLAS thread: the committed reports were made so.  With two the round-off differs (the
+# One BLAS thread, as the committed paper, DARE-vs-SDP, feedback-design, bias-limit and H∞-bound
+# reports were made (the older ones may not have been).  With two the round-off differs (the
 # paper study's Markov error 3.35e-12 against 1.01e-12; the first LMI design's H2 2.370 against
 # 2.386, and an H∞-bounded design that one count solves and the other does not), so a report is
 # byte-identical to the committed one, on any machine, only single-threaded.

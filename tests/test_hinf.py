@@ -198,3 +198,17 @@ def test_the_design_loop_keeps_the_direct_term_of_a_static_command_model():
 
     false = wb.certify_design(dataclasses.replace(d, hinf_bound=0.99), one)
     assert false.claims["hinf_bound"] is False
+
+
+def test_channel_hinf_of_an_lqg_design_is_its_loops_channel_norm():
+    one = wb.chain_plant([2.0], [3.0], [0.2], ts=1e-3)
+    d = wb.design_lqg(one, E_u=1e-2, eps=1e-2, force_noise=1.0)
+    loop = design_closed_loop(d)
+    labels = list(d.problem.system.input_labels)
+    col = labels.index("w_d[0]")
+    A, B, C = np.asarray(loop.A), np.asarray(loop.B)[:, [col]], np.asarray(loop.C)[:1]
+    assert d.channel_hinf(["z_pos"], ["w_d"]) == pytest.approx(
+        hinf_norm(A, B, C, np.zeros((1, 1)), 1e-3), rel=1e-12)
+    assert d.channel_hinf() >= d.channel_hinf(["z_pos"], ["w_d"])  # a sub-channel's is smaller
+    with pytest.raises(InputError, match="hinf output 'z_vel' is not one of"):
+        d.channel_hinf(["z_vel"])

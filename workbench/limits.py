@@ -45,8 +45,8 @@ EXCHANGE_TOL = 1e-3
 MAX_EXCHANGE = 6
 
 #: A round the solver fails on is tried again at a level halfway from the last one solved, at
-#: most this many times (Clarabel 0.11 stopped without a solution on a lowered level that a
-#: level between the two solves).
+#: most this many times (Clarabel 0.11 stopped without a solution on a lowered level where a
+#: level between that one and the last one solved was solved).
 MAX_RETRIES = 3
 #: Singular directions of the program's stacked rows below this fraction of the largest are
 #: dropped (they move nothing the program sees).

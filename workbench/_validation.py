@@ -185,23 +185,10 @@ def as_discrete_system(value, name: str, *, ts: float | None = None,
     return value
 
 
-#: Largest matrix entry a norm certificate accepts: products of two stay below 1e300.
-MAX_SYSTEM_ENTRY = 1e150
-
-
 def finite_system_matrices(sys, name: str = "sys") -> tuple[np.ndarray, ...]:
-    """(A, B, C, D) of a ``control.StateSpace`` as float arrays, refused (InputError) when an
-    entry is not finite or so large that the products of a norm computation overflow."""
-    mats = tuple(np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
-    for label, M in zip("ABCD", mats, strict=True):
-        if not np.all(np.isfinite(M)):
-            raise InputError(f"{name}.{label} should be finite; it has "
-                             f"{int(np.sum(~np.isfinite(M)))} NaN or infinite entries.")
-        if M.size and float(np.abs(M).max()) > MAX_SYSTEM_ENTRY:
-            raise InputError(f"{name}.{label} has entries up to {float(np.abs(M).max()):.3g}; "
-                             f"at most {MAX_SYSTEM_ENTRY:g} (scale the system's inputs and "
-                             "outputs first: the norm scales with them).")
-    return mats
+    """(A, B, C, D) of a ``control.StateSpace`` checked by :func:`as_matrix` (finite, at most
+    MAX_ABS in magnitude), named ``sys.A`` … in the messages."""
+    return tuple(as_matrix(getattr(sys, label), f"{name}.{label}") for label in "ABCD")
 
 
 def as_dare_data(A, B, Q, R, S=None):

@@ -92,9 +92,9 @@ def _row(label, factor, design, solve_s, plant, free_h2, ev_sc):
     A, B, C, D = (np.asarray(M) for M in (channel.A, channel.B, channel.C, channel.D))
     t0 = time.perf_counter()
     cert = wb.certify_design(design, plant)
-    w = np.logspace(-3, np.log10(0.5 / plant.ts), 300)
-    mag = [float(np.linalg.svd(np.atleast_2d(channel(np.exp(1j * 2 * np.pi * f * plant.ts))),
-                               compute_uv=False)[0]) for f in w]
+    w = np.logspace(-3, np.log10(0.49 / plant.ts), 300)  # (frequency_response: below Nyquist)
+    resp = wb.frequency_response(channel, w)  # (p, m, n_freq)
+    mag = np.linalg.svd(np.moveaxis(resp, 2, 0), compute_uv=False)[:, 0].tolist()
     ev = evaluate(ev_sc, plant, design)
     return {"label": label, "factor": factor, "hinf_bound": design.hinf_bound,
             "tracking_rms_relative": ev.get("tracking_rms_relative"),

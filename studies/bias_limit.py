@@ -12,7 +12,10 @@ as a step.  For every linear controller ``T_v P_acc = T_d − P_pos``
 double integral.  The study measures (1) the identity on the study's designs, (2) where the
 open loop's position RMS lies in frequency, and (3) the best force rejection for each settling
 time over every stabilizing linear controller (:func:`workbench.limits.bias_disturbance_frontier`,
-a cone program over the Youla parameter on several Laguerre bases).
+a cone program over the Youla parameter on several Laguerre bases), and (4) what no linear
+controller can do: proved lower bounds of the same ratio
+(:func:`workbench.limit_bound.bias_disturbance_lower_bound`, a Lagrange dual evaluated in ball
+arithmetic).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import workbench as wb  # noqa: E402
+from workbench.limit_bound import bias_disturbance_lower_bound  # noqa: E402
 from workbench.limits import _freq, bias_disturbance_frontier, bias_disturbance_identity  # noqa: E402
 from workbench.reporting import environment, fmt, markdown_table, save_figure  # noqa: E402
 
@@ -53,6 +57,9 @@ class Scenario:
                     ((0.02, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0), 8, None),
                     ((0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 4.0, 8.0, 16.0, 30.0), 8, (30.0,)))
     n_freq: int = 3000
+    # the proved lower bound: settling times and the spacing of the constraint's times
+    bound_settle_s: tuple = (10.0, 20.0, 30.0, 60.0, 120.0)
+    bound_grid_s: float = 0.25
     band_edges_hz: tuple = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)
     identity_freqs_hz: tuple = (1e-3, 0.01, 0.1, 0.26, 1.0, 10.0, 100.0)
     # designs whose identity residual is measured (E_u, σ_d), on the paper's identified model
@@ -62,7 +69,8 @@ class Scenario:
 
 
 QUICK = dict(settle_s=(30.0,), horizon_s=150.0, n_freq=1500,
-             bases=(((0.1, 1.0, 5.0), 2, None),), lqg=((1e-6, 1.0),))
+             bases=(((0.1, 1.0, 5.0), 2, None),), lqg=((1e-6, 1.0),),
+             bound_settle_s=(30.0,), bound_grid_s=1.0)
 
 
 def band_budget(plant, edges_hz, target_ratio: float, n_freq: int = 20000) -> dict:
@@ -124,10 +132,16 @@ def run(sc: Scenario) -> dict:
             if r.coefficients[k] else None for k in range(len(r.settle_s))]
         row["curve_freqs_hz"] = f.tolist()
         frontiers.append(row)
+    lb = bias_disturbance_lower_bound(plant, list(sc.bound_settle_s), bias=sc.bias,
+                                      within_m=sc.within_m, horizon_s=sc.horizon_s,
+                                      grid_s=sc.bound_grid_s)
+    lower = {k: getattr(lb, k) for k in ("settle_s", "ratio_lower", "worse_lower", "rms_lower_m",
+                                          "open_loop_rms_m", "dual_value", "radius", "status",
+                                          "solve_s")}
     f = np.logspace(-3, 1, 400)
     P = _freq(plant.A, plant.B, plant.C_pos, np.zeros((2, 2)),
               np.exp(2j * np.pi * f * plant.ts))
-    return {"scenario": asdict(sc), "identity": identity,
+    return {"scenario": asdict(sc), "identity": identity, "lower_bound": lower,
             "budget": band_budget(plant, sc.band_edges_hz, sc.target_ratio),
             "open_loop_curve": np.linalg.norm(P, axis=2).tolist(), "frontiers": frontiers,
             "feedback_design": feedback_design_points(),
@@ -154,6 +168,14 @@ def best_at(s, settle) -> tuple[dict, int] | tuple[None, None]:
     return best[0], best[1]
 
 
+def bound_at(s, settle) -> float | None:
+    """The proved lower bound of the worse mass's ratio at `settle`, if it was computed."""
+    lb = s.get("lower_bound")
+    if not lb or settle not in lb["settle_s"]:
+        return None
+    return float(lb["worse_lower"][lb["settle_s"].index(settle)])
+
+
 def _figure(out, sc, s):
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.4), layout="constrained")
     ax = axes[0]
@@ -166,6 +188,12 @@ def _figure(out, sc, s):
     if pts:
         ax.plot([x["within_s"] for x in pts], [x["rejection"] for x in pts], "kx", ms=8,
                 label="LMI designs (feedback-design study)")
+    lb = s.get("lower_bound")
+    if lb and any(x > 0 for x in lb["worse_lower"]):
+        ts_ = [t for t, x in zip(lb["settle_s"], lb["worse_lower"], strict=True) if x > 0]
+        top = [1 / x for x in lb["worse_lower"] if x > 0]
+        ax.plot(ts_, top, "k--", lw=1.2, label="proved: no linear controller above")
+        ax.fill_between(ts_, top, 10 / sc.target_ratio, color="0.6", alpha=0.25, lw=0)
     ax.plot([sc.target_settle_s], [1 / sc.target_ratio], "r*", ms=14, label="issue 13's target")
     ax.set_xlabel("bias step: within 1 mm from (s after the step)")
     ax.set_xlim(0, max(130.0, *[x["within_s"] + 10 for x in pts]) if pts else 130.0)
@@ -173,7 +201,7 @@ def _figure(out, sc, s):
     ax.set_ylim(0, 1.2 / sc.target_ratio)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title("Best rejection found, by settling time")
+    ax.set_title("Best rejection found and proved limit")
     row, k = best_at(s, sc.target_settle_s)
     f = np.asarray(s["frontiers"][0]["curve_freqs_hz"])
     ax = axes[1]
@@ -253,12 +281,30 @@ frequency grid was fooled), and the checked value is the one reported.
 ![limit](fig_limit.png)
 
 *Left: the best rejection found against the settling time, for each basis (crosses: the LMI
-designs of the feedback-design study); the star is issue 13's target. Middle: the m2 row of
+designs of the feedback-design study); the dashed line is the proved limit of the next section
+(shaded: what no linear controller reaches); the star is issue 13's target. Middle: the m2 row of
 T_d for the best controller that settles in $target_settle s, against the open loop (in this
 run it moves the masses more than the open loop above about 0.5 Hz, where little of the RMS
 lies). Right: its bias step response.*
 
 $residual_text
+
+## What no linear controller can do
+
+The answers above are controllers, so they bound the best rejection from one side only. From
+the other side: with D_acc invertible, the identity gives the bias-to-position row of mass i
+as T_v,i = (T_d,i − P_pos,i) P_acc⁻¹, so the bias step response of mass i is a linear function
+of the impulse response of the row T_d,i alone. Keeping only what that says (mass i within
+$within mm at the times of a $grid s grid from the settling time to $horizon s; nothing about
+the other mass, the controller's stability, Q(1) = 0, or the times between and after) leaves
+a minimum-norm problem whose Lagrange dual bounds RMS_i(T_d) from below for **every linear
+time-invariant controller**, of any order, designed with any knowledge of the plant
+(`workbench.limit_bound.bias_disturbance_lower_bound`: multipliers from a cone program, the
+bound then evaluated in 128-bit ball arithmetic on the plant's float64 matrices, the open
+loop's RMS enclosed the same way). On a coarse-sampled plant the tests solve the relaxed
+problem's primal directly and meet the bound to 1e-6.
+
+$bound_table
 
 ## What this shows
 
@@ -301,6 +347,23 @@ def _report(sc, s) -> str:
                 f"{e:g} Hz: " + " / ".join(f"{1e3 * v:.1f}" for v in below)
                 for e, below in zip(bud["edges_hz"], rb["below_m"], strict=True))
             + "; all: " + " / ".join(f"{1e3 * v:.1f}" for v in rb["total_m"]) + " mm.")
+    bound_rows = []
+    lb = s.get("lower_bound")
+    for j, st in enumerate(lb["settle_s"] if lb else []):
+        found = best_at(s, st)
+        rb = (float(found[0]["ratio"][found[1]]) if found[0] is not None else None)
+        worse = lb["worse_lower"][j]
+        bound_rows.append([
+            f"{st:g}", " / ".join(f"{x:.4f}" for x in lb["ratio_lower"][j]),
+            f"{1 / worse:.2f}×" if worse > 0 else "—",
+            f"{rb:.3f} ({1 / rb:.2f}×)" if rb is not None else "—",
+            " / ".join(f"{v:.4g} ± {r:.1g}" for v, r in zip(lb["dual_value"][j],
+                                                          lb["radius"][j], strict=True)),
+            ", ".join(sorted(set(lb["status"][j]))), f"{lb['solve_s'][j]:.0f}"])
+    bound_table = markdown_table(
+        ["settling (s)", "proved: ratio ≥ (m1 / m2)", "so rejection (worse mass) at most",
+         "best found: ratio (rejection)", "dual value ± ball radius (m², m1 / m2)",
+         "dual status", "time (s)"], bound_rows) if bound_rows else "(not computed)"
     best = [r for r in s["frontiers"] for x in r["ratio"] if np.isfinite(x)]
     conclusion = _conclusion(sc, s, row, k, target) if best else "No answer was found."
     env = s["environment"]
@@ -319,6 +382,7 @@ def _report(sc, s) -> str:
              "ratio (program)", "RMS m1 / m2 (mm)", "after: max |x| (mm)", "status",
              "rounds", "solve (s)"], frontier_rows),
         residual_text=residual_text, conclusion=conclusion, id_seed=sc.id_seed,
+        bound_table=bound_table, grid=f"{sc.bound_grid_s:g}",
         elapsed=f"{s['elapsed_s']:.0f}",
         env=f"Python {env['python']}; " + ", ".join(
             f"{a} {b}" for a, b in env["packages"].items()) + ".")
@@ -334,16 +398,27 @@ def _conclusion(sc, s, row, k, target) -> str:
               for r in s["frontiers"] if sc.target_settle_s in r["settle_s"]]
         at = [(n, x) for n, x in at if np.isfinite(x)]  # (shown whether settled or not)
         reached = ratio <= sc.target_ratio
+        proved = bound_at(s, sc.target_settle_s)
+        if reached:
+            verdict = "the pair of targets is reachable by a linear controller on this plant."
+        elif proved is not None and proved > sc.target_ratio:
+            verdict = (f"{100 * (1 / ratio) / (1 / sc.target_ratio):.0f} % of the way, and no "
+                       f"linear controller gets further than {1 / proved:.2f}×: the proved "
+                       f"bound is a ratio of at least {proved:.4f}, so "
+                       f"{1 / sc.target_ratio:g}× with {sc.target_settle_s:g} s of settling is "
+                       "impossible on this plant, whatever the design method.")
+        else:
+            verdict = (f"{100 * (1 / ratio) / (1 / sc.target_ratio):.0f} % of the way. The "
+                       "numbers are achievable (each is a controller, checked), not the "
+                       f"infimum, and the proved bound ({proved:.4f}) does not exclude "
+                       f"{1 / sc.target_ratio:g}×." if proved is not None else
+                       f"{100 * (1 / ratio) / (1 / sc.target_ratio):.0f} % of the way (no "
+                       "proved bound at this settling time).")
         parts.append(
             f"With the bias step settled within {1e3 * sc.within_m:g} mm from "
             f"{sc.target_settle_s:g} s, the best controller found rejects the force "
             f"{1 / ratio:.2f}× (ratio {ratio:.3f}, worse mass, {row['n_basis']} Laguerre "
-            f"functions); issue 13 asks {1 / sc.target_ratio:g}×: "
-            + ("the pair of targets is reachable by a linear controller on this plant."
-               if reached else
-               f"{100 * (1 / ratio) / (1 / sc.target_ratio):.0f} % of the way. The numbers "
-               "are achievable (each is a controller, checked), not the infimum, so whether "
-               f"{1 / sc.target_ratio:g}× itself is reachable is not settled here.")
+            f"functions); issue 13 asks {1 / sc.target_ratio:g}×: " + verdict
             + f" Its bias step response peaks at {peak:.1f} m before it settles.")
         if len(at) > 1:
             parts.append("By basis at this settling time: " + ", ".join(

@@ -19,5 +19,13 @@ def test_quick_study_writes_a_checked_frontier(tmp_path):
     assert 0 < row["ratio"][0] < 1 and row["step_after_m"][0] <= 1.001e-3
     # the open loop's budget: m2's 10x budget fills just above 0.02 Hz (14.3 of 14.5 mm)
     assert 0.02 < s["budget"]["fill_hz"][1] < 0.025
+    # the proved bound: below the controller found at the same settling time, and above the
+    # 0.1 of issue 13's 10× on m1 even with the quick scenario's coarse grid and short horizon
+    lb = s["lower_bound"]
+    assert lb["settle_s"] == row["settle_s"] == [30.0]
+    assert lb["worse_lower"][0] <= row["ratio"][0]
+    assert lb["ratio_lower"][0][0] > 0.1 > lb["ratio_lower"][0][1] > 0
+    assert max(lb["radius"][0]) < 1e-15
     report = (tmp_path / "report.md").read_text()
+    assert "10× with 30 s of settling is impossible on this plant" in report
     assert "issue 13 asks 10×" in report and (tmp_path / "fig_limit.png").stat().st_size > 0

@@ -22,6 +22,7 @@ The pipeline, one module per stage (equation numbers are the paper's):
 - :mod:`workbench.closed_loop` — the loop with the true plant, sensitivities (4.2)–(4.8)
 - :mod:`workbench.simulation` — tracking runs of Figs. 9–10 and baselines
 - :mod:`workbench.limits` — the bias–disturbance trade-off of every linear controller
+- :mod:`workbench.limit_bound` — proved lower bounds of that trade-off (what no controller does)
 
 Sign convention, once: ``u = K x̂`` as in the paper; closed loops are ``A + B K``.
 """

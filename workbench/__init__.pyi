@@ -17,6 +17,7 @@ from . import (
     frequency,
     hinf,
     identification,
+    limit_bound,
     limits,
     lmi_synthesis,
     lyapunov,
@@ -84,6 +85,7 @@ from .identification import (
     pole_error,
     relative_markov_error,
 )
+from .limit_bound import BiasDisturbanceBound, bias_disturbance_lower_bound
 from .limits import BiasDisturbanceLimit, bias_disturbance_frontier, bias_disturbance_identity
 from .lmi_synthesis import LMIDesign, design_lmi
 from .lyapunov import solve_stein
@@ -130,7 +132,8 @@ from .synthesis import DEFAULT_E_U, DEFAULT_EPS, LQGDesign, design_lqg, model_ma
 __version__: str
 
 __all__ = [
-    "AssumptionError", "BiasDisturbanceLimit", "ClosedLoop", "ComplianceCheck", "ComplianceModel",
+    "AssumptionError", "BiasDisturbanceBound", "BiasDisturbanceLimit", "ClosedLoop",
+    "ComplianceCheck", "ComplianceModel",
     "DEFAULT_EPS", "DEFAULT_E_U", "DareCertificate", "DesignCertificate", "ExperimentData",
     "FileFormatError", "GridCheck", "H2Certificate", "HinfCertificate", "HullSample",
     "InertanceModel", "InputError", "LMIDesign",
@@ -139,7 +142,8 @@ __all__ = [
     "SlowMode",
     "SolverError", "StandardProblem", "TimeLimitError", "TrackingRun", "VARIANTS",
     "ValidationResult", "WorkbenchError", "WorkbenchWarning", "as_inertance_model",
-    "bias_disturbance_frontier", "bias_disturbance_identity", "bias_signal", "certificates",
+    "bias_disturbance_frontier", "bias_disturbance_identity", "bias_disturbance_lower_bound",
+    "bias_signal", "certificates",
     "certify_dare", "certify_design", "certify_h2", "certify_hinf", "certify_robust_stability",
     "certify_stability", "chain_plant", "check_compliance", "cli", "close_loop", "closed_loop",
     "codegen", "compliance", "compliance_check", "compliance_fit", "compliance_from_inertance",
@@ -150,7 +154,8 @@ __all__ = [
     "frequency", "frequency_response", "grid_stability", "hankel_singular_values", "hinf",
     "hinf_norm",
     "identification", "identify_decimated", "identify_inertance", "identify_multirate",
-    "identity_filter", "limits", "lmi_synthesis", "lyapunov", "magnitude_db", "markov_parameters",
+    "identity_filter", "limit_bound", "limits", "lmi_synthesis", "lyapunov", "magnitude_db",
+    "markov_parameters",
     "mechanical_plant", "model_matrices", "multirate", "noise_model", "paper_backward_path_filter",
     "paper_reference_filter", "pem", "perturbed_plant", "plant", "plant_polytope", "pole_error",
     "quality", "realization", "records", "refine_pem", "relative_markov_error", "reporting",

@@ -21,6 +21,7 @@ arithmetic).
 from __future__ import annotations
 
 import argparse
+import itertools
 import string
 import time
 from dataclasses import asdict, dataclass, replace
@@ -60,6 +61,8 @@ class Scenario:
     # the proved lower bound: settling times and the spacing of the constraint's times
     bound_settle_s: tuple = (10.0, 20.0, 30.0, 60.0, 120.0)
     bound_grid_s: float = 0.25
+    # the settling time from which the bound stops excluding the target, to this resolution
+    crossing_tol_s: float = 0.5
     band_edges_hz: tuple = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2)
     identity_freqs_hz: tuple = (1e-3, 0.01, 0.1, 0.26, 1.0, 10.0, 100.0)
     # designs whose identity residual is measured (E_u, σ_d), on the paper's identified model
@@ -70,7 +73,7 @@ class Scenario:
 
 QUICK = dict(settle_s=(30.0,), horizon_s=150.0, n_freq=1500,
              bases=(((0.1, 1.0, 5.0), 2, None),), lqg=((1e-6, 1.0),),
-             bound_settle_s=(30.0,), bound_grid_s=1.0)
+             bound_settle_s=(30.0,), bound_grid_s=1.0, crossing_tol_s=0.0)
 
 
 def band_budget(plant, edges_hz, target_ratio: float, n_freq: int = 20000) -> dict:
@@ -138,6 +141,7 @@ def run(sc: Scenario) -> dict:
     lower = {k: getattr(lb, k) for k in ("settle_s", "ratio_lower", "worse_lower", "rms_lower_m",
                                           "open_loop_rms_m", "dual_value", "radius", "status",
                                           "solve_s")}
+    lower["crossing"] = crossing(plant, sc, lb) if sc.crossing_tol_s > 0 else None
     f = np.logspace(-3, 1, 400)
     P = _freq(plant.A, plant.B, plant.C_pos, np.zeros((2, 2)),
               np.exp(2j * np.pi * f * plant.ts))
@@ -146,6 +150,30 @@ def run(sc: Scenario) -> dict:
             "open_loop_curve": np.linalg.norm(P, axis=2).tolist(), "frontiers": frontiers,
             "feedback_design": feedback_design_points(),
             "elapsed_s": time.perf_counter() - t0, "environment": environment()}
+
+
+def crossing(plant, sc, lb) -> dict | None:
+    """Bisection on the settling time between two of `lb`'s points that bracket the target
+    ratio: the last time at which the proved bound still excludes it and the first at which
+    it does not, `sc.crossing_tol_s` apart."""
+    pts = list(zip(lb.settle_s, lb.worse_lower, strict=True))
+    pairs = [(a, b) for a, b in itertools.pairwise(pts) if a[1] > sc.target_ratio >= b[1]]
+    if not pairs:
+        return None
+    (lo, r_lo), (hi, r_hi) = pairs[0]
+    steps = []
+    while hi - lo > sc.crossing_tol_s:
+        mid = 0.5 * (lo + hi)
+        r = bias_disturbance_lower_bound(plant, [mid], bias=sc.bias, within_m=sc.within_m,
+                                         horizon_s=sc.horizon_s,
+                                         grid_s=sc.bound_grid_s).worse_lower[0]
+        steps.append([mid, r])
+        if r > sc.target_ratio:
+            lo, r_lo = mid, r
+        else:
+            hi, r_hi = mid, r
+    return {"excluded_up_to_s": lo, "ratio_there": r_lo, "not_excluded_from_s": hi,
+            "ratio_from": r_hi, "steps": steps}
 
 
 def settled(s, row, k) -> bool:
@@ -166,6 +194,15 @@ def best_at(s, settle) -> tuple[dict, int] | tuple[None, None]:
             if st == settle and np.isfinite(r) and settled(s, row, k) and r < best[2]:
                 best = (row, k, r)
     return best[0], best[1]
+
+
+def _first_reaching(s, target) -> float | None:
+    """The shortest settling time at which a frontier answer keeps the bound with a ratio at
+    most `target`."""
+    times = [row["settle_s"][k] for row in s["frontiers"] for k in range(len(row["settle_s"]))
+             if np.isfinite(float(row["ratio"][k])) and settled(s, row, k)
+             and float(row["ratio"][k]) <= target]
+    return min(times) if times else None
 
 
 def bound_at(s, settle) -> float | None:
@@ -306,6 +343,8 @@ problem's primal directly and meet the bound to 1e-6.
 
 $bound_table
 
+$crossing_text
+
 ## What this shows
 
 $conclusion
@@ -364,6 +403,19 @@ def _report(sc, s) -> str:
         ["settling (s)", "proved: ratio ≥ (m1 / m2)", "so rejection (worse mass) at most",
          "best found: ratio (rejection)", "dual value ± ball radius (m², m1 / m2)",
          "dual status", "time (s)"], bound_rows) if bound_rows else "(not computed)"
+    cr = lb.get("crossing") if lb else None
+    crossing_text = (
+        f"Where the bound stops excluding {1 / sc.target_ratio:g}× (bisection on the settling "
+        f"time to {sc.crossing_tol_s:g} s): at {cr['excluded_up_to_s']:g} s it is still a ratio "
+        f"of at least {cr['ratio_there']:.4f}, at {cr['not_excluded_from_s']:g} s "
+        f"{cr['ratio_from']:.4f}. So no linear controller rejects the force "
+        f"{1 / sc.target_ratio:g}× unless the bias step may take more than "
+        f"{cr['excluded_up_to_s']:g} s to settle within {1e3 * sc.within_m:g} mm; the bound "
+        "being a relaxation, the time actually needed may be longer" + (
+            f" (of the settling times tried, the controllers found reach it from {reach:g} s)."
+            if (reach := _first_reaching(s, sc.target_ratio)) is not None else
+            " (no controller found reaches it at the settling times tried).")
+        if cr else "")
     best = [r for r in s["frontiers"] for x in r["ratio"] if np.isfinite(x)]
     conclusion = _conclusion(sc, s, row, k, target) if best else "No answer was found."
     env = s["environment"]
@@ -382,7 +434,7 @@ def _report(sc, s) -> str:
              "ratio (program)", "RMS m1 / m2 (mm)", "after: max |x| (mm)", "status",
              "rounds", "solve (s)"], frontier_rows),
         residual_text=residual_text, conclusion=conclusion, id_seed=sc.id_seed,
-        bound_table=bound_table, grid=f"{sc.bound_grid_s:g}",
+        bound_table=bound_table, grid=f"{sc.bound_grid_s:g}", crossing_text=crossing_text,
         elapsed=f"{s['elapsed_s']:.0f}",
         env=f"Python {env['python']}; " + ", ".join(
             f"{a} {b}" for a, b in env["packages"].items()) + ".")

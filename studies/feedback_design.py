@@ -602,6 +602,11 @@ def _limit_text(ds: dict) -> str:
     even = (f" ({1 / min(at_longest):.2f}× with {longest:g} s)"
             if at_longest and longest > settle else "")
     reached = row["ratio"][k] <= lim["scenario"]["target_ratio"]
+    proved = bias_limit.bound_at(lim, settle)
+    proof = (f" No linear controller can reach it: every one that keeps the bias step within "
+             f"1 mm from {settle:g} s has a ratio of at least {proved:.4f} (so at most "
+             f"{1 / proved:.2f}×), a lower bound proved there (Lagrange dual, ball arithmetic)."
+             if proved is not None and proved > lim["scenario"]["target_ratio"] else "")
     paper = ds["paper"]["disturbance_position_rms"]
     lmi = [min(a / b for a, b in zip(paper, r["disturbance_position_rms"], strict=True))
            for key, r in ds.items() if key.startswith("lmi") and r.get("stable")]
@@ -612,7 +617,7 @@ def _limit_text(ds: dict) -> str:
             f"found with the bias step within 1 mm from {settle:g} s is "
             f"{1 / row['ratio'][k]:.2f}× (worse mass){even}"
             + (": the pair of targets is reachable." if reached else
-               ", against the 10× asked.")
+               ", against the 10× asked." + proof)
             + (f" The LMI designs above reach at most {max(lmi):.2f}×: an H2 cost with a pole "
                "region does not ask for the bias step's settling" if inside else
                " An H2 cost with a pole region does not ask for the bias step's settling")

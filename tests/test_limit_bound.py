@@ -16,7 +16,7 @@ from workbench.errors import AssumptionError, InputError
 from workbench.limit_bound import bias_disturbance_lower_bound
 from workbench.limits import bias_disturbance_frontier
 
-TS = 0.05  # a coarse sampling keeps the primal small (800 samples for 40 s)
+TS = 0.05  # a coarse sampling keeps the primal small (600 samples for 30 s)
 
 
 def _markov(A, B, C, D, n):
@@ -32,7 +32,8 @@ def _markov(A, B, C, D, n):
 
 def _primal(plant, i, settle, horizon, grid, bias, within):
     """min ‖e‖² over the row e = h + v * P_acc with v the Markov parameters of T_v,i (free,
-    causal) and |Σ_{k ≤ t} v(k)·b| ≤ within at the grid's times: the relaxed problem itself."""
+    causal) and |Σ_{k ≤ t} v(k)·b| ≤ within at the grid's times: the relaxed problem itself,
+    built from P_acc's Markov parameters (not from the state-space inverse the bound uses)."""
     import cvxpy as cp
 
     n = int(round(horizon / plant.ts)) + 1
@@ -40,10 +41,10 @@ def _primal(plant, i, settle, horizon, grid, bias, within):
     Pacc = _markov(plant.A, plant.B, plant.C_acc, plant.D_acc, n)  # (n, p, m)
     h = _markov(plant.A, plant.B, plant.C_pos, np.zeros((p, m)), n)[:, i, :]  # (n, m)
     # e(j) = h(j) + Σ_{k ≤ j} v(k) Pacc(j − k): lower block-Toeplitz in v = (v(0), v(1), ...)
-    Tm = np.zeros((n * m, n * p))
-    for j in range(n):
-        for k in range(j + 1):
-            Tm[j * m:(j + 1) * m, k * p:(k + 1) * p] = Pacc[j - k].T
+    lag = np.arange(n)[:, None] - np.arange(n)[None, :]  # j − k
+    blocks = np.where((lag >= 0)[..., None, None], Pacc.transpose(0, 2, 1)[np.clip(lag, 0, None)],
+                      0.0)  # (j, k, m, p)
+    Tm = blocks.transpose(0, 2, 1, 3).reshape(n * m, n * p)
     S = np.arange(int(round(settle / plant.ts)), n, int(round(grid / plant.ts)))
     Cs = np.zeros((len(S), n * p))
     for r, s in enumerate(S):
@@ -59,14 +60,14 @@ def _primal(plant, i, settle, horizon, grid, bias, within):
 
 @pytest.mark.parametrize("plant", [
     wb.two_mass_plant(ts=TS),
-    wb.chain_plant([1.0, 2.0, 0.5], [2.0, 3.0, 4.0], [0.1, 0.2, 0.3], ts=TS),
+    wb.chain_plant([1.0, 2.0, 0.5], [2.0, 3.0, 4.0], [0.1, 0.2, 0.3], ts=2 * TS),
 ], ids=["two-mass", "three-mass chain"])
 def test_the_bound_is_the_relaxed_problem_solved_directly(plant):
     bias = np.linspace(5.0, 2.0, plant.n_outputs)
-    kw = dict(bias=bias, within_m=1e-3, horizon_s=40.0, grid_s=1.0)
+    kw = dict(bias=bias, within_m=1e-3, horizon_s=30.0, grid_s=1.0)
     r = bias_disturbance_lower_bound(plant, [10.0], **kw)
     for i in range(plant.n_outputs):
-        best, open_sq = _primal(plant, i, 10.0, 40.0, 1.0, bias, 1e-3)
+        best, open_sq = _primal(plant, i, 10.0, 30.0, 1.0, bias, 1e-3)
         # the relaxation is not empty: feedback must leave a good part of the open loop
         assert 1e-4 < best / open_sq < 1
         # weak duality (the proved value is below the primal) and strong duality (it meets it:

@@ -71,3 +71,17 @@ def test_the_bias_limit_sentence_quotes_its_summary():
     longest = [float(r["ratio"][r["settle_s"].index(120.0)]) for r in lim["frontiers"]
                if 120.0 in r["settle_s"] and settled(lim, r, r["settle_s"].index(120.0))]
     assert f"{1 / min(longest):.2f}× with 120 s of settling" in README
+
+
+def test_the_proved_bias_limit_sentence_quotes_its_summary():
+    from studies.bias_limit import best_at, bound_at
+
+    lim = json.loads((ROOT / "reports" / "bias_limit" / "summary.json").read_text())
+    proved = bound_at(lim, 30.0)
+    assert proved > 0.1  # the README says 10× with 30 s is impossible
+    lb = lim["lower_bound"]
+    m1 = lb["ratio_lower"][lb["settle_s"].index(30.0)][0]
+    assert f"leaves m1 at least {m1:.4f} of its open-loop RMS: at most {1 / proved:.2f}×" in README
+    row, k = best_at(lim, 30.0)
+    gap = 100 * (row["ratio"][k] / proved - 1)
+    assert f"{1 / row['ratio'][k]:.2f}×, is within {gap:.0f} % of the bound" in README

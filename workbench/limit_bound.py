@@ -202,16 +202,31 @@ def _solve_dual(G, T, c, w, scale, solver):
     return status, TD @ np.asarray(nu.value)
 
 
-def _ball_basis(A):
+def _ball_basis(A, A_ball=None):
     """``(V, V⁻¹ A V, V⁻¹)`` as complex balls, V the float eigenvectors of A: a basis where a
     recursion by A multiplies the radii by about its spectral radius (in the standard basis
-    |A| can exceed 1 entrywise-summed although A is stable: the wrapping effect)."""
+    |A| can exceed 1 entrywise-summed although A is stable: the wrapping effect).  `A_ball`,
+    when given, is the exact matrix (a ball) that the float `A` approximates."""
     from ._arb import acb_matrix
 
     _, V = np.linalg.eig(A)
     Vb = acb_matrix(V)
     Vi = Vb.inv()
-    return Vb, Vi * acb_matrix(A.astype(complex)) * Vb, Vi
+    return Vb, Vi * (acb_matrix(A.astype(complex)) if A_ball is None else A_ball) * Vb, Vi
+
+
+def _inverse_balls(plant: Plant, b):
+    """``P_acc⁻¹`` driven by b as complex balls from the plant's exact float64 matrices
+    (not from the rounded ones of :func:`_inverse`): (A_i, B_i b, C_i, D_i b)."""
+    from ._arb import acb_matrix
+
+    def ball(M):
+        return acb_matrix(np.atleast_2d(np.asarray(M, dtype=float)).astype(complex))
+
+    Di = ball(plant.D_acc).inv()
+    B, C = ball(plant.B), ball(plant.C_acc)
+    bb = ball(np.asarray(b, dtype=float).reshape(-1, 1))
+    return ball(plant.A) - B * Di * C, B * (Di * bb), -(Di * C), Di * bb
 
 
 def _abs_upper(M) -> np.ndarray:
@@ -220,7 +235,7 @@ def _abs_upper(M) -> np.ndarray:
                      for x in M.entries()]).reshape(M.nrows(), M.ncols())
 
 
-def _ball_value(plant, i, lam, S, w, Ai, Bb, Ci, Db):
+def _ball_value(plant, i, lam, S, w, b, Ai, Db):
     """``‖h‖² − ‖h − e_λ‖² − w‖λ‖₁`` and ``‖h‖²`` (with the tail after the grid), as real
     balls, computed on the exact float64 matrices: (value, open_loop_sq)."""
     import flint
@@ -238,10 +253,11 @@ def _ball_value(plant, i, lam, S, w, Ai, Bb, Ci, Db):
     if bits > MAX_BITS:
         return flint.arb(0, float("inf")), flint.arb(0, float("inf"))
     flint.ctx.prec = bits
-    Vb, Lt, Vi = _ball_basis(Ai)
-    u = Vi * acb_matrix(Bb.reshape(-1, 1).astype(complex))
-    CV = acb_matrix(Ci.astype(complex)) * Vb
-    Dbb = acb_matrix(Db.reshape(-1, 1).astype(complex))
+    Ai_b, Bb_b, Ci_b, Db_b = _inverse_balls(plant, b)
+    Vb, Lt, Vi = _ball_basis(Ai, Ai_b)
+    u = Vi * Bb_b
+    CV = Ci_b * Vb
+    Dbb = Db_b
     half = flint.acb(-0.5)
     y = acb_matrix(np.zeros((Ai.shape[0], 1), complex))
     phi = flint.acb(0)
@@ -397,12 +413,16 @@ def bias_disturbance_lower_bound(plant: Plant, settle_s, *, bias, within_m: floa
                 # c = K h on the grid: the drift of the bias response when T_d,i = 0
                 status, lam = _solve_dual(G, T, drift[S, i], within_m, open_rms[i] ** 2,
                                           solver)
-                value, open_sq = _ball_value(plant, i, lam, S, within_m, Ai, Bb, Ci, Db)
+                value, open_sq = _ball_value(plant, i, lam, S, within_m, b, Ai, Db)
+                # rounded outwards: float() of a ball's end rounds to nearest
                 lo = float(value.lower()) if value.is_finite() else -np.inf
-                hi_open = float(open_sq.upper()) if open_sq.is_finite() else np.inf
+                lo = lo * (1 - 2.0 ** -50) if lo > 0 else lo
+                hi_open = (float(open_sq.upper()) * (1 + 2.0 ** -50) if open_sq.is_finite()
+                           else np.inf)
                 open_hi[i] = max(open_hi[i], float(np.sqrt(hi_open)))
-                rms = float(np.sqrt(lo)) if lo > 0 else 0.0
-                row["ratio"].append(rms / float(np.sqrt(hi_open)) if rms else 0.0)
+                rms = float(np.sqrt(lo)) * (1 - 2.0 ** -50) if lo > 0 else 0.0
+                row["ratio"].append(rms / float(np.sqrt(hi_open)) * (1 - 2.0 ** -50)
+                                    if rms else 0.0)
                 row["rms"].append(rms)
                 row["value"].append(float(value.mid()) if value.is_finite() else float("nan"))
                 row["radius"].append(float(value.rad()) if value.is_finite() else float("inf"))

@@ -227,8 +227,10 @@ def _figure(out, sc, s):
                 label="LMI designs (feedback-design study)")
     lb = s.get("lower_bound")
     if lb and any(x > 0 for x in lb["worse_lower"]):
-        ts_ = [t for t, x in zip(lb["settle_s"], lb["worse_lower"], strict=True) if x > 0]
-        top = [1 / x for x in lb["worse_lower"] if x > 0]
+        proved = sorted([(t, x) for t, x in zip(lb["settle_s"], lb["worse_lower"], strict=True)]
+                        + [tuple(p) for p in (lb.get("crossing") or {}).get("steps", [])])
+        ts_ = [t for t, x in proved if x > 0]
+        top = [1 / x for t, x in proved if x > 0]
         ax.plot(ts_, top, "k--", lw=1.2, label="proved: no linear controller above")
         ax.fill_between(ts_, top, 10 / sc.target_ratio, color="0.6", alpha=0.25, lw=0)
     ax.plot([sc.target_settle_s], [1 / sc.target_ratio], "r*", ms=14, label="issue 13's target")
@@ -343,6 +345,8 @@ problem's primal directly and meet the bound to 1e-6.
 
 $bound_table
 
+$both_text
+
 $crossing_text
 
 ## What this shows
@@ -392,25 +396,43 @@ def _report(sc, s) -> str:
         found = best_at(s, st)
         rb = (float(found[0]["ratio"][found[1]]) if found[0] is not None else None)
         worse = lb["worse_lower"][j]
+        both = float(np.sqrt(np.sum(np.square(lb["rms_lower_m"][j]))
+                             / np.sum(np.square(lb["open_loop_rms_m"]))))
         bound_rows.append([
-            f"{st:g}", " / ".join(f"{x:.4f}" for x in lb["ratio_lower"][j]),
+            f"{st:g}", " / ".join(f"{x:.4f}" for x in lb["ratio_lower"][j]), f"{both:.4f}",
             f"{1 / worse:.2f}×" if worse > 0 else "—",
             f"{rb:.3f} ({1 / rb:.2f}×)" if rb is not None else "—",
             " / ".join(f"{v:.4g} ± {r:.1g}" for v, r in zip(lb["dual_value"][j],
                                                           lb["radius"][j], strict=True)),
             ", ".join(sorted(set(lb["status"][j]))), f"{lb['solve_s'][j]:.0f}"])
     bound_table = markdown_table(
-        ["settling (s)", "proved: ratio ≥ (m1 / m2)", "so rejection (worse mass) at most",
+        ["settling (s)", "proved: ratio ≥ (m1 / m2)", "both positions' RMS together ≥",
+         "so rejection (worse mass) at most",
          "best found: ratio (rejection)", "dual value ± ball radius (m², m1 / m2)",
          "dual status", "time (s)"], bound_rows) if bound_rows else "(not computed)"
+    both_text = ""
+    if lb and sc.target_settle_s in lb["settle_s"]:
+        j = lb["settle_s"].index(sc.target_settle_s)
+        worst = int(np.argmax(lb["ratio_lower"][j]))
+        both = float(np.sqrt(np.sum(np.square(lb["rms_lower_m"][j]))
+                             / np.sum(np.square(lb["open_loop_rms_m"]))))
+        weaker = max(min(lb["ratio_lower"][j]), both)
+        both_text = (
+            "Each mass's bound holds for every controller at once, so the RMS of both positions "
+            f"together is bounded by them too (third column). At {sc.target_settle_s:g} s it "
+            f"is m{worst + 1}'s bound ({lb['ratio_lower'][j][worst]:.4f}) that decides: issue "
+            f"13 asks {1 / sc.target_ratio:g}× on each position; the other mass alone "
+            f"({min(lb['ratio_lower'][j]):.4f}) and both together ({both:.4f}) have weaker "
+            "bounds" + (f", which do not exclude {1 / sc.target_ratio:g}×."
+                        if weaker <= sc.target_ratio else "."))
     cr = lb.get("crossing") if lb else None
     crossing_text = (
         f"Where the bound stops excluding {1 / sc.target_ratio:g}× (bisection on the settling "
-        f"time to {sc.crossing_tol_s:g} s): at {cr['excluded_up_to_s']:g} s it is still a ratio "
-        f"of at least {cr['ratio_there']:.4f}, at {cr['not_excluded_from_s']:g} s "
+        f"time to {sc.crossing_tol_s:g} s): at {cr['excluded_up_to_s']:.3f} s it is still a ratio "
+        f"of at least {cr['ratio_there']:.4f}, at {cr['not_excluded_from_s']:.3f} s "
         f"{cr['ratio_from']:.4f}. So no linear controller rejects the force "
         f"{1 / sc.target_ratio:g}× unless the bias step may take more than "
-        f"{cr['excluded_up_to_s']:g} s to settle within {1e3 * sc.within_m:g} mm; the bound "
+        f"{cr['excluded_up_to_s']:.3f} s to settle within {1e3 * sc.within_m:g} mm; the bound "
         "being a relaxation, the time actually needed may be longer" + (
             f" (of the settling times tried, the controllers found reach it from {reach:g} s)."
             if (reach := _first_reaching(s, sc.target_ratio)) is not None else
@@ -435,6 +457,7 @@ def _report(sc, s) -> str:
              "rounds", "solve (s)"], frontier_rows),
         residual_text=residual_text, conclusion=conclusion, id_seed=sc.id_seed,
         bound_table=bound_table, grid=f"{sc.bound_grid_s:g}", crossing_text=crossing_text,
+        both_text=both_text,
         elapsed=f"{s['elapsed_s']:.0f}",
         env=f"Python {env['python']}; " + ", ".join(
             f"{a} {b}" for a, b in env["packages"].items()) + ".")

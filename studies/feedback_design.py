@@ -517,6 +517,7 @@ def _yes(ok) -> str:
 def _targets(sc, ds, alone=None) -> tuple[list, list]:
     paper = ds["paper"]
     rows, missed = [], []
+    proved = _proved_limit()
     tau, sd, _, _, E_u, _ = sc.lmi[0]
     first_lmi = ds.get(f"lmi_tau{tau:g}_sd{sd:g}_Eu{E_u:g}")
     for r in ds.values():
@@ -537,8 +538,10 @@ def _targets(sc, ds, alone=None) -> tuple[list, list]:
             ("within 1 mm from 30 s after the bias step",
              f"{w:.1f} s" if w is not None else "not within the run",
              w is not None and w <= 30.0),
-            ("position RMS under 1 N ≥ 10× below the paper design's", f"{ratio:.3g}×",
-             ratio >= 10),
+            ("position RMS under 1 N ≥ 10× below the paper design's", f"{ratio:.3g}×" + (
+                f" (with the bias step within 1 mm from {proved[0]:g} s no linear controller "
+                f"exceeds {1 / proved[1]:.2f}×: proved, `reports/bias_limit/`)"
+                if proved and proved[1] > 0.1 else ""), ratio >= 10),
             ("tracking RMS ≤ 2 % with biases [5, 3]",
              _pct(r["tracking_rms_relative"]), max(r["tracking_rms_relative"]) <= 0.02),
             ("recomputed H2 ≤ bound × (1 + 1e-6)", f"{r['h2']:.6g} ≤ {r['h2_bound']:.6g}",
@@ -576,6 +579,24 @@ def _targets(sc, ds, alone=None) -> tuple[list, list]:
     return rows, missed
 
 
+def _proved_limit() -> tuple[float, float] | None:
+    """(settling time, proved lower bound of the worse mass's ratio) from the bias-limit
+    study's summary, if it has one at its target settling time."""
+    import json
+
+    try:
+        from studies import bias_limit
+    except ImportError:  # pragma: no cover
+        import bias_limit
+    path = report_dir("bias_limit") / "summary.json"
+    if not path.exists():
+        return None
+    lim = json.loads(path.read_text())
+    settle = lim["scenario"]["target_settle_s"]
+    proved = bias_limit.bound_at(lim, settle)
+    return None if proved is None else (settle, proved)
+
+
 def _limit_text(ds: dict) -> str:
     """What the bias-limit study found for issue 13's pair of targets (its summary.json),
     against this run's LMI designs `ds`."""
@@ -602,11 +623,11 @@ def _limit_text(ds: dict) -> str:
     even = (f" ({1 / min(at_longest):.2f}× with {longest:g} s)"
             if at_longest and longest > settle else "")
     reached = row["ratio"][k] <= lim["scenario"]["target_ratio"]
-    proved = bias_limit.bound_at(lim, settle)
+    proved = _proved_limit()
     proof = (f" No linear controller can reach it: every one that keeps the bias step within "
-             f"1 mm from {settle:g} s has a ratio of at least {proved:.4f} (so at most "
-             f"{1 / proved:.2f}×), a lower bound proved there (Lagrange dual, ball arithmetic)."
-             if proved is not None and proved > lim["scenario"]["target_ratio"] else "")
+             f"1 mm from {settle:g} s has a ratio of at least {proved[1]:.4f} (so at most "
+             f"{1 / proved[1]:.2f}×), a lower bound proved there (Lagrange dual, ball "
+             "arithmetic)." if proved and proved[1] > lim["scenario"]["target_ratio"] else "")
     paper = ds["paper"]["disturbance_position_rms"]
     lmi = [min(a / b for a, b in zip(paper, r["disturbance_position_rms"], strict=True))
            for key, r in ds.items() if key.startswith("lmi") and r.get("stable")]

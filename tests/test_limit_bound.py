@@ -147,3 +147,16 @@ def test_the_bound_refuses_what_it_cannot_prove():
     same = wb.chain_plant([1.0, 2.0], [2.0, 3.0], [0.1, 0.2], [[1.0, 1.0], [0.0, 0.0]], ts=TS)
     with pytest.raises(AssumptionError, match="causal only when D_acc is invertible.*singular"):
         bias_disturbance_lower_bound(same, [10.0], **kw)
+
+
+def test_a_ball_evaluation_that_does_not_close_claims_nothing(monkeypatch):
+    """Where the eigenvector basis cannot be inverted in ball arithmetic (a defective matrix),
+    the bound is 0 and the status says why, whatever the float64 dual says."""
+    def singular(*args):
+        raise ZeroDivisionError
+
+    monkeypatch.setattr(limit_bound, "_ball_basis", singular)
+    r = bias_disturbance_lower_bound(wb.two_mass_plant(ts=TS), [10.0], bias=[5.0, 3.0],
+                                     horizon_s=40.0, grid_s=1.0)
+    assert r.worse_lower == [0.0] and r.rms_lower_m == [[0.0, 0.0]]
+    assert all("not proved" in st for st in r.status[0])

@@ -85,3 +85,5 @@ def test_the_proved_bias_limit_sentence_quotes_its_summary():
     row, k = best_at(lim, 30.0)
     gap = 100 * (row["ratio"][k] / proved - 1)
     assert f"{1 / row['ratio'][k]:.2f}×, is within {gap:.0f} % of the bound" in README
+    cr = lb["crossing"]
+    assert f"between {cr['excluded_up_to_s']:.3f} and {cr['not_excluded_from_s']:.3f} s" in README

@@ -211,7 +211,7 @@ def _ball_basis(A, A_ball=None):
 
     _, V = np.linalg.eig(A)
     Vb = acb_matrix(V)
-    Vi = Vb.inv()
+    Vi = Vb.inv()  # ZeroDivisionError when the balls cannot exclude a singular V (defective A)
     return Vb, Vi * (acb_matrix(A.astype(complex)) if A_ball is None else A_ball) * Vb, Vi
 
 
@@ -254,7 +254,10 @@ def _ball_value(plant, i, lam, S, w, b, Ai, Db):
         return flint.arb(0, float("inf")), flint.arb(0, float("inf"))
     flint.ctx.prec = bits
     Ai_b, Bb_b, Ci_b, Db_b = _inverse_balls(plant, b)
-    Vb, Lt, Vi = _ball_basis(Ai, Ai_b)
+    try:
+        Vb, Lt, Vi = _ball_basis(Ai, Ai_b)
+    except ZeroDivisionError:
+        return flint.arb(0, float("inf")), flint.arb(0, float("inf"))
     u = Vi * Bb_b
     CV = Ci_b * Vb
     Dbb = Db_b
@@ -280,7 +283,10 @@ def _ball_value(plant, i, lam, S, w, b, Ai, Db):
     # forward pass for h(j) = C_pos,i A^{j−1} B, in the eigenvector basis of A; every ANCHOR
     # steps the power is computed afresh (by squaring: a few products, so the rotation of
     # complex modes cannot inflate the radii over the whole pass)
-    Ub, La, Ui = _ball_basis(plant.A)
+    try:
+        Ub, La, Ui = _ball_basis(plant.A)
+    except ZeroDivisionError:
+        return flint.arb(0, float("inf")), flint.arb(0, float("inf"))
     X1 = Ui * acb_matrix(plant.B.astype(complex))
     X = X1
     # a step rotates the balls by the modes' angles θ (growth up to 1 + θ): fresh powers every
@@ -426,7 +432,9 @@ def bias_disturbance_lower_bound(plant: Plant, settle_s, *, bias, within_m: floa
                 row["rms"].append(rms)
                 row["value"].append(float(value.mid()) if value.is_finite() else float("nan"))
                 row["radius"].append(float(value.rad()) if value.is_finite() else float("inf"))
-                row["status"].append(status)
+                row["status"].append(status if value.is_finite() and open_sq.is_finite()
+                                     else f"{status} (not proved: the ball evaluation did not "
+                                          "close; the bound is 0)")
             out["ratio_lower"].append(row["ratio"])
             out["worse_lower"].append(max(row["ratio"]))
             out["rms_lower_m"].append(row["rms"])

@@ -136,6 +136,16 @@ def test_the_bound_refuses_what_it_cannot_prove():
         bias_disturbance_lower_bound(plant, [10.0], **{**kw, "bias": [1.0, 2.0, 3.0]})
     with pytest.raises(InputError, match="settle_s should lie in"):
         bias_disturbance_lower_bound(plant, [50.0], **kw)
+    # hostile values get the workbench's errors, not numpy's (the frontier shares the checks)
+    for settle, match in ((float("nan"), r"settle_s should lie in .*got \[nan\]"),
+                          ("thirty", "settle_s should be settling times"),
+                          ([], "settle_s should lie in")):
+        for fn in (bias_disturbance_lower_bound, bias_disturbance_frontier):
+            with pytest.raises(InputError, match=match):
+                fn(plant, settle, **kw)
+    with pytest.raises(InputError, match="bias should be one number per accelerometer; got a "
+                                         "string"):
+        bias_disturbance_lower_bound(plant, [10.0], **{**kw, "bias": "5, 3"})
     with pytest.raises(InputError, match="grid_s"):
         bias_disturbance_lower_bound(plant, [10.0], grid_s=-1.0, **kw)
     with pytest.raises(InputError, match="plant should be a Plant"):

@@ -37,8 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._results import Result
-from ._validation import as_positive_scalar, require_plant
-from .errors import AssumptionError, InputError
+from ._validation import as_positive_scalar
+from .errors import AssumptionError
 from .plant import Plant
 
 __all__ = ["BiasDisturbanceBound", "bias_disturbance_lower_bound"]
@@ -372,21 +372,12 @@ def bias_disturbance_lower_bound(plant: Plant, settle_s, *, bias, within_m: floa
     stable; it is a statement about these float64 matrices and sampling time, not about a family
     of plants.  It is a relaxation: the best controller may be worse than the bound.
     """
-    start = time.perf_counter()
-    require_plant(plant)
-    from .limits import _check_plant
+    from .limits import _limit_arguments
 
-    _check_plant(plant)
+    start = time.perf_counter()
+    settle, b, within_m, horizon_s = _limit_arguments(plant, settle_s, bias, within_m, horizon_s)
     p, ts = plant.n_outputs, plant.ts
-    within_m = as_positive_scalar(within_m, "within_m (m)")
-    horizon_s = as_positive_scalar(horizon_s, "horizon_s (s)")
     grid_s = as_positive_scalar(grid_s, "grid_s (s)")
-    b = np.asarray(bias, dtype=float).reshape(-1)
-    if b.shape != (p,) or not np.all(np.isfinite(b)):
-        raise InputError(f"bias should hold {p} finite values; got {np.asarray(bias).shape}.")
-    settle = [float(s) for s in np.atleast_1d(settle_s)]
-    if not settle or min(settle) <= 0 or max(settle) >= horizon_s:
-        raise InputError(f"settle_s should lie in (0, horizon_s = {horizon_s:g}); got {settle}.")
     stride = max(1, int(round(grid_s / ts)))
     n = int(round(horizon_s / ts)) + 1
     from .resources import check_memory

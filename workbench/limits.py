@@ -70,6 +70,25 @@ def _check_plant(plant) -> None:
                               f"stable plant; its spectral radius is {rho:.12g}.")
 
 
+def _limit_arguments(plant, settle_s, bias, within_m, horizon_s):
+    """The arguments both sides of the limit (the frontier and its proved bound) share,
+    checked: (settling times, bias vector, within_m, horizon_s)."""
+    from ._validation import as_positive_scalar, as_real_array
+
+    _check_plant(plant)
+    p = plant.n_outputs
+    within_m = as_positive_scalar(within_m, "within_m (m)")
+    horizon_s = as_positive_scalar(horizon_s, "horizon_s (s)")
+    b = as_real_array(bias, "bias", "one number per accelerometer").reshape(-1)
+    if b.shape != (p,) or not np.all(np.isfinite(b)):
+        raise InputError(f"bias should hold {p} finite values; got {np.asarray(bias).shape}.")
+    settle = [float(s) for s in np.atleast_1d(as_real_array(settle_s, "settle_s",
+                                                            "settling times (s)"))]
+    if not settle or not all(0 < s < horizon_s for s in settle):
+        raise InputError(f"settle_s should lie in (0, horizon_s = {horizon_s:g}); got {settle}.")
+    return settle, b, within_m, horizon_s
+
+
 def _freq(A, B, C, D, z):
     """C (zI − A)⁻¹ B + D at every point of z: (len(z), rows, cols), by one solve per point
     (no eigenvector basis: the Laguerre banks are defective)."""
@@ -281,15 +300,12 @@ def bias_disturbance_frontier(plant: Plant, settle_s, *, bias, within_m: float =
     """
     import cvxpy as cp
 
-    from ._validation import as_positive_scalar
     from .certificates import solve_problem
     from .resources import check_memory
 
     start = time.perf_counter()
-    _check_plant(plant)
+    settle, b, within_m, horizon_s = _limit_arguments(plant, settle_s, bias, within_m, horizon_s)
     p, m, ts = plant.n_outputs, plant.n_inputs, plant.ts
-    within_m = as_positive_scalar(within_m, "within_m (m)")
-    horizon_s = as_positive_scalar(horizon_s, "horizon_s (s)")
     taus = np.atleast_1d(np.asarray(time_constants, dtype=float))
     if taus.ndim != 1 or not taus.size or not np.all(np.isfinite(taus) & (taus > 0)):
         raise InputError(f"time_constants should be positive numbers (s); got "
@@ -307,12 +323,6 @@ def bias_disturbance_frontier(plant: Plant, settle_s, *, bias, within_m: float =
                  lambda: f"the bias-disturbance frontier with {nb_all} Laguerre functions, "
                          f"{n_freq} frequencies and {horizon_s:g} s of step response",
                  "use fewer functions, frequencies or a shorter horizon")
-    b = np.asarray(bias, dtype=float).reshape(-1)
-    if b.shape != (p,) or not np.all(np.isfinite(b)):
-        raise InputError(f"bias should hold {p} finite values; got {np.asarray(bias).shape}.")
-    settle = [float(s) for s in np.atleast_1d(settle_s)]
-    if not settle or min(settle) <= 0 or max(settle) >= horizon_s:
-        raise InputError(f"settle_s should lie in (0, horizon_s = {horizon_s:g}); got {settle}.")
     La, Lb, Lc = laguerre_basis(ts, time_constants, n_functions)
     nb = La.shape[0]
     # Q(z) = Σ_k φ_k(z) Q_k, Q_k ∈ R^{m×p}: variables q = vec of Q_k (k, i, j).

@@ -954,7 +954,9 @@ def _report(sc: Scenario, s: dict, figs: dict) -> str:
         "`reports/feedback_design/` compares them with these LQGs on the same identified model "
         "(tracking, force-disturbance rejection, bias steps and ramps, robust stability by a "
         "parameter-dependent certificate and a grid of the plant family) and says which of "
-        "their targets are not met yet.",
+        "their targets are not met; `reports/bias_limit/` bounds what any linear controller "
+        "can do there, from both sides (the best controllers found, and a proved lower bound "
+        "of the trade-off between rejecting a force and forgetting a bias step).",
         "",
         "### LQG designed on the true model",
         "",

@@ -56,7 +56,8 @@ class Scenario:
     # Laguerre bases of Q: (time constants, functions per set, settling times to solve)
     bases: tuple = (((0.02, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0), 4, None),
                     ((0.02, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0), 8, None),
-                    ((0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 4.0, 8.0, 16.0, 30.0), 8, (30.0,)))
+                    ((0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 4.0, 8.0, 16.0, 30.0), 8, (30.0,)),
+                    ((0.01, 0.03, 0.1, 0.3, 1.0, 2.0, 4.0, 8.0, 16.0, 30.0), 16, (30.0,)))
     n_freq: int = 3000
     # the proved lower bound: settling times and the spacing of the constraint's times
     bound_settle_s: tuple = (10.0, 20.0, 30.0, 60.0, 120.0)

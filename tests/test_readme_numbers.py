@@ -85,5 +85,9 @@ def test_the_proved_bias_limit_sentence_quotes_its_summary():
     row, k = best_at(lim, 30.0)
     gap = 100 * (row["ratio"][k] / proved - 1)
     assert f"{1 / row['ratio'][k]:.2f}×, is within {gap:.0f} % of the bound" in README
+    at = sorted((r["n_basis"], float(r["ratio"][r["settle_s"].index(30.0)]))
+                for r in lim["frontiers"] if 30.0 in r["settle_s"])
+    assert (f"({', '.join(str(n) for n, _ in at)} functions: "
+            + ", ".join(f"{1 / x:.2f}×" for _, x in at) + ")") in README
     cr = lb["crossing"]
     assert f"between {cr['excluded_up_to_s']:.3f} and {cr['not_excluded_from_s']:.3f} s" in README

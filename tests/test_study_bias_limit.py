@@ -29,3 +29,25 @@ def test_quick_study_writes_a_checked_frontier(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "10× with 30 s of settling is impossible on this plant" in report
     assert "issue 13 asks 10×" in report and (tmp_path / "fig_limit.png").stat().st_size > 0
+
+
+def test_the_crossing_brackets_the_settling_time_where_the_bound_meets_the_target():
+    """The bisection keeps a time whose proved bound still exceeds the target and one whose
+    bound does not, closer than the tolerance (on a coarse plant, in seconds)."""
+    from dataclasses import replace
+
+    import workbench as wb
+    from workbench.limit_bound import bias_disturbance_lower_bound
+
+    plant = wb.two_mass_plant(ts=0.05)
+    sc = replace(bias_limit.Scenario(), horizon_s=40.0, bound_grid_s=1.0, crossing_tol_s=1.0)
+    lb = bias_disturbance_lower_bound(plant, [5.0, 25.0], bias=sc.bias, horizon_s=40.0,
+                                      grid_s=1.0)
+    target = 0.5 * (lb.worse_lower[0] + lb.worse_lower[1])
+    cr = bias_limit.crossing(plant, replace(sc, target_ratio=target), lb)
+    assert 5.0 <= cr["excluded_up_to_s"] < cr["not_excluded_from_s"] <= 25.0
+    assert cr["not_excluded_from_s"] - cr["excluded_up_to_s"] <= 1.0
+    assert cr["ratio_there"] > target >= cr["ratio_from"]
+    assert len(cr["steps"]) == 5  # 20 s halved to 0.625 s
+    # no pair brackets a target below both: nothing to bisect
+    assert bias_limit.crossing(plant, replace(sc, target_ratio=0.0), lb) is None

@@ -19,7 +19,8 @@ discrete Laguerre functions of several time constants, and the best position RMS
 force is a second-order cone program (cvxpy, Clarabel) subject to the bias step response staying
 within a bound after a settling time.  The basis makes every answer *achievable* (an upper bound
 of the infimum over all controllers, reached by the Q returned, which is checked by state-space
-H2 norms and a simulated step); richer bases that do not lower it show how close it is.
+H2 norms and a simulated step); richer bases that do not lower it show how close it is.  The
+other side, proved lower bounds of the same ratio, is :mod:`workbench.limit_bound`.
 """
 
 from __future__ import annotations

@@ -539,11 +539,15 @@ def feedback_design_points() -> list:
     if not path.exists():
         return []
     ds = json.loads(path.read_text())["designs"]
-    paper = ds.get("paper", {}).get("disturbance_position_rms")
+    try:
+        from studies.feedback_design import rejection
+    except ImportError:  # pragma: no cover
+        from feedback_design import rejection
+    paper = ds.get("paper", {})
     out = []
     for key, r in sorted(ds.items()):
-        if key.startswith("lmi") and r.get("stable") and paper:
-            rej = min(a / b for a, b in zip(paper, r["disturbance_position_rms"], strict=True))
+        if key.startswith("lmi") and r.get("stable") and paper.get("disturbance_position_rms"):
+            rej = rejection(paper, r)
             out.append({"label": r["label"], "rejection": rej, "within_s": r["step_within_s"]})
     return out
 

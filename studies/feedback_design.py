@@ -190,6 +190,29 @@ def _time_within(dy, t, t0, bound):
     return float(max(t[outside[-1] + 1] - t0, 0.0))
 
 
+def exact_disturbance_rms(cl, plant, force_std: float) -> list:
+    """Steady-state position RMS under the white force, exactly: σ times the H2 norm of each
+    position's row of the loop's force input (the simulation above only estimates it: over its
+    80 s the paper design's comes out 5 % high, the modes' correlation times being tens of
+    seconds)."""
+    from workbench.lmi_synthesis import h2_norm
+
+    S = cl.system
+    p, m = plant.n_outputs, plant.n_inputs
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (S.A, S.B, S.C, S.D))
+    d = slice(2 * p, 2 * p + m)  # inputs [r; v; d], outputs [z_pos; y_pos; ...]
+    return [float(force_std * h2_norm(A, B[:, d], C[p + i:p + i + 1], D[p + i:p + i + 1, d]))
+            for i in range(p)]
+
+
+def rejection(paper: dict, r: dict) -> float:
+    """Worse position's force rejection against the paper design: exact RMS where the summary
+    has it, else the simulated one (older summaries)."""
+    key = ("disturbance_position_exact" if "disturbance_position_exact" in paper
+           and "disturbance_position_exact" in r else "disturbance_position_rms")
+    return min(a / b for a, b in zip(paper[key], r[key], strict=True))
+
+
 def evaluate(sc: Scenario, plant, design) -> dict:
     ts, p, m = plant.ts, plant.n_outputs, plant.n_inputs
     cl = wb.close_loop(plant, design)
@@ -221,6 +244,7 @@ def evaluate(sc: Scenario, plant, design) -> dict:
                                 force=f, commands=quiet, steady_window_s=1.0)
     keep = dist.t >= sc.force_skip_s
     out["disturbance_position_rms"] = np.sqrt(np.mean(dist.y_pos[keep] ** 2, axis=0)).tolist()
+    out["disturbance_position_exact"] = exact_disturbance_rms(cl, plant, sc.force_std)
     out["disturbance_force_rms"] = np.sqrt(np.mean(dist.u[keep] ** 2, axis=0)).tolist()
     ns = int(round(sc.step_duration_s / ts))
     t = np.arange(ns) * ts
@@ -436,9 +460,12 @@ made on the model identified from the paper's record (20 s, seed $id_seed, order
 closed around the true two-mass plant. Tracking: the paper's commands with the biases
 [5, 3] m/s² from t = 0, RMS error over the last $steady s of $track s, m1 / m2, % of each
 amplitude. Disturbance: white force of $force_std N per sample on both inputs (seed
-$force_seed), position RMS after $skip s, m1 / m2. Bias step: the paper's biases appear at
-t = $step_t s with no command; "within 1 mm" is the time after the step from which both
-positions stay within 1 mm. Ramp: $ramp m/s² per s on top of [5, 3], tracking RMS.
+$force_seed), position RMS after $skip s, m1 / m2, and in parentheses the exact steady-state
+RMS (σ times the H2 norm of the loop's force-to-position rows), which the 10× target is checked
+on (the simulation estimates it with a sampling error of several per cent). Bias step: the
+paper's biases appear at t = $step_t s with no command; "within 1 mm" is the time after the
+step from which both positions stay within 1 mm. Ramp: $ramp m/s² per s on top of [5, 3],
+tracking RMS.
 
 ## Designs
 
@@ -526,8 +553,7 @@ def _targets(sc, ds, alone=None) -> tuple[list, list]:
         tau = -1e-3 / np.log(r["region_radius"])
         if abs(tau - 10.0) > 1e-6 or not r["stable"]:
             continue
-        ratio = min(a / b for a, b in zip(paper["disturbance_position_rms"],
-                                          r["disturbance_position_rms"], strict=True))
+        ratio = rejection(paper, r)
         w = r["step_within_s"]
         checks = [
             ("max |G_sens,v(1)| ≤ 1e-10", f"{r['G_sens_v_dc']:.1e} by its factors (the whole "
@@ -628,9 +654,8 @@ def _limit_text(ds: dict) -> str:
              f"1 mm from {settle:g} s has a ratio of at least {proved[1]:.4f} (so at most "
              f"{1 / proved[1]:.2f}×), a lower bound proved there (Lagrange dual, ball "
              "arithmetic)." if proved and proved[1] > lim["scenario"]["target_ratio"] else "")
-    paper = ds["paper"]["disturbance_position_rms"]
-    lmi = [min(a / b for a, b in zip(paper, r["disturbance_position_rms"], strict=True))
-           for key, r in ds.items() if key.startswith("lmi") and r.get("stable")]
+    lmi = [rejection(ds["paper"], r) for key, r in ds.items()
+           if key.startswith("lmi") and r.get("stable")]
     inside = bool(lmi) and max(lmi) < 1 / row["ratio"][k]
     return (f"**What is possible.** Over every stabilizing linear controller of the true plant "
             f"(Youla parameter on {row['n_basis']} Laguerre functions, "
@@ -669,7 +694,10 @@ def _report(sc, s) -> str:
         slow = r["slow_modes"][0]
         w = r["step_within_s"]
         rows.append([r["label"], _pct(r["tracking_rms_relative"]),
-                     _mm(r["disturbance_position_rms"]), f"{1e3 * r['step_peak_m']:.3g}",
+                     _mm(r["disturbance_position_rms"]) + (
+                         f" ({_mm(r['disturbance_position_exact'])})"
+                         if "disturbance_position_exact" in r else ""),
+                     f"{1e3 * r['step_peak_m']:.3g}",
                      f"{w:.1f}" if w is not None else f"> {sc.step_duration_s - sc.step_time_s:g}",
                      _pct(r["ramp_tracking_rms_relative"]),
                      f"{slow['time_constant_s']:.3g}, {slow['where']}",
@@ -875,9 +903,8 @@ def _conclusion(ds, missed) -> str:
             + "): their slowest modes are " + ", ".join(
                 f"{r['slow_modes'][0]['time_constant_s']:.3g} s" for r in lqgs) + ".")
     if lmis:
-        best = min(lmis, key=lambda r: max(r["disturbance_position_rms"]))
-        ratio = min(a / b for a, b in zip(paper["disturbance_position_rms"],
-                                          best["disturbance_position_rms"], strict=True))
+        best = max(lmis, key=lambda r: rejection(paper, r))
+        ratio = rejection(paper, best)
         fastest = min((r for r in lmis if r["step_within_s"] is not None),
                       key=lambda r: r["step_within_s"], default=None)
         parts.append(

@@ -43,6 +43,23 @@ def test_feedback_rejects_the_force_disturbance_better_than_the_paper_design(sum
             assert max(r["disturbance_position_rms"]) < paper
 
 
+def test_the_exact_disturbance_rms_is_the_loops_force_rows(summary):
+    """The paper design does not feed back: its exact position RMS under the force is the open
+    loop's H2 norm (σ = 1 N); the quick run's short simulation only estimates it (a 0.1 Hz
+    mode with a 50 s time constant in a 20 s window: 34 % low on the σ_d = 0 LQG), so each
+    design's simulated value is only checked to lie within 50 % of its exact one (the channel
+    r or v instead of d would be off by orders of magnitude)."""
+    import numpy as np
+
+    ds = summary["designs"]
+    np.testing.assert_allclose(ds["paper"]["disturbance_position_exact"],
+                               [0.0946180, 0.1450773], rtol=1e-5)
+    for r in ds.values():
+        if r["stable"]:
+            np.testing.assert_allclose(r["disturbance_position_rms"],
+                                       r["disturbance_position_exact"], rtol=0.5)
+
+
 def test_robustness_certifies_the_issue_spread_even_after_a_larger_one():
     """The study certifies from the largest grid-stable spread down until one is certified, and
     the issue's spread as well when the grid finds it stable (a multi-model design is certified

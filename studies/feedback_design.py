@@ -411,7 +411,7 @@ def _figures(out, sc, s):
 
     for i, row in enumerate(r for r in ds.values() if r.get("stable")):
         x = 100 * max(row["tracking_rms_relative"])
-        y = 1e3 * max(row["disturbance_position_rms"])
+        y = 1e3 * max(row.get("disturbance_position_exact", row["disturbance_position_rms"]))
         w = row["step_within_s"]
         settle = f"{w:.0f} s" if w is not None else "not settled"
         ax.scatter(x, y, s=60, marker="os^"[i // 10 % 3],
@@ -424,7 +424,7 @@ def _figures(out, sc, s):
         axis.set_major_formatter(FormatStrFormatter("%g"))
         axis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("worse tracking RMS with biases [5, 3] (% of amplitude)")
-    ax.set_ylabel("worse position RMS, force disturbance (mm)")
+    ax.set_ylabel("worse position RMS, force disturbance (exact, mm)")
     ax.set_title("Trade-off: tracking, disturbance rejection, bias settling")
     # below the axes, one column: the labels are long, and beside the axes they squeeze
     # the plot until its title and axis labels are cut off

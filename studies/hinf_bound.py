@@ -98,7 +98,8 @@ def _row(label, factor, design, solve_s, plant, free_h2, ev_sc):
     ev = evaluate(ev_sc, plant, design)
     return {"label": label, "factor": factor, "hinf_bound": design.hinf_bound,
             "tracking_rms_relative": ev.get("tracking_rms_relative"),
-            "disturbance_position_rms": ev.get("disturbance_position_rms"),
+            "disturbance_position_rms": ev.get("disturbance_position_exact",
+                                               ev.get("disturbance_position_rms")),
             "step_within_s": ev.get("step_within_s"), "loop_stable": ev["stable"],
             "hinf": hinf_norm(A, B, C, D, plant.ts), "h2": design.h2, "h2_bound":
                 design.h2_bound, "h2_ratio": design.h2 / free_h2 if free_h2 else 1.0,
@@ -163,8 +164,8 @@ bounded designs, the H∞ bound by the bounded-real LMI checked in 40-digit ball
 (margin: a rigorous lower bound of −λ_max of the LMI at the solver's answer). The last three
 columns close each controller around the true plant as `reports/feedback_design/` does:
 tracking of its commands with the biases from t = 0 (m1 / m2, % of the amplitude), position
-RMS under a white force of 1 N per sample (mm), and the time after a bias step from which the
-positions stay within 1 mm.
+RMS under a white force of 1 N per sample (mm; exact, σ times the H2 norm of the loop's force
+rows), and the time after a bias step from which the positions stay within 1 mm.
 
 $table
 

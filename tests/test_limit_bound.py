@@ -68,7 +68,8 @@ def test_the_bound_is_the_relaxed_problem_solved_directly(plant):
     r = bias_disturbance_lower_bound(plant, [10.0], **kw)
     for i in range(plant.n_outputs):
         best, open_sq = _primal(plant, i, 10.0, 30.0, 1.0, bias, 1e-3)
-        # the relaxation is not empty: feedback must leave a good part of the open loop
+        # not a trivial case: the constraint keeps part of the open loop (the bound is not 0)
+        # and the rest can be rejected (it is not the open loop itself)
         assert 1e-4 < best / open_sq < 1
         # weak duality (the proved value is below the primal) and strong duality (it meets it:
         # the two solvers' tolerances, 1e-6 of the open loop's energy)

@@ -89,5 +89,7 @@ def test_the_proved_bias_limit_sentence_quotes_its_summary():
                 for r in lim["frontiers"] if 30.0 in r["settle_s"])
     assert (f"({', '.join(str(n) for n, _ in at)} functions: "
             + ", ".join(f"{1 / x:.2f}×" for _, x in at) + ")") in README
+    rej = [x["rejection"] for x in lim["feedback_design"]]
+    assert f"reach {min(rej):.2f}× to {max(rej):.2f}×" in README
     cr = lb["crossing"]
     assert f"between {cr['excluded_up_to_s']:.3f} and {cr['not_excluded_from_s']:.3f} s" in README

@@ -355,9 +355,11 @@ def bias_disturbance_lower_bound(plant: Plant, settle_s, *, bias, within_m: floa
     within_m : float, keyword-only
         The bound on every position from the settling time on.
     horizon_s : float, keyword-only
-        The constraint is used up to this time (a longer horizon can only raise the bound).
+        The constraint is used up to this time.
     grid_s : float, keyword-only
-        Spacing (s) of the times the constraint is used at (a finer grid can only raise it).
+        Spacing (s) of the times the constraint is used at.  More times (a longer horizon, a
+        grid holding these times and others) can only raise the relaxation's optimum, which
+        the dual reaches to the solver's tolerance.
     solver : str, keyword-only
         cvxpy solver of the dual programs.
 

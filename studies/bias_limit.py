@@ -206,6 +206,13 @@ def _first_reaching(s, target) -> float | None:
     return min(times) if times else None
 
 
+def _both_positions(lb, j) -> float:
+    """The bound of both positions' RMS together at settling time j: each mass's bound holds
+    for every controller at once."""
+    return float(np.sqrt(np.sum(np.square(lb["rms_lower_m"][j]))
+                         / np.sum(np.square(lb["open_loop_rms_m"]))))
+
+
 def bound_at(s, settle) -> float | None:
     """The proved lower bound of the worse mass's ratio at `settle`, if it was computed."""
     lb = s.get("lower_bound")
@@ -397,8 +404,7 @@ def _report(sc, s) -> str:
         found = best_at(s, st)
         rb = (float(found[0]["ratio"][found[1]]) if found[0] is not None else None)
         worse = lb["worse_lower"][j]
-        both = float(np.sqrt(np.sum(np.square(lb["rms_lower_m"][j]))
-                             / np.sum(np.square(lb["open_loop_rms_m"]))))
+        both = _both_positions(lb, j)
         bound_rows.append([
             f"{st:g}", " / ".join(f"{x:.4f}" for x in lb["ratio_lower"][j]), f"{both:.4f}",
             f"{1 / worse:.2f}×" if worse > 0 else "—",
@@ -415,8 +421,7 @@ def _report(sc, s) -> str:
     if lb and sc.target_settle_s in lb["settle_s"]:
         j = lb["settle_s"].index(sc.target_settle_s)
         worst = int(np.argmax(lb["ratio_lower"][j]))
-        both = float(np.sqrt(np.sum(np.square(lb["rms_lower_m"][j]))
-                             / np.sum(np.square(lb["open_loop_rms_m"]))))
+        both = _both_positions(lb, j)
         weaker = max(min(lb["ratio_lower"][j]), both)
         both_text = (
             "Each mass's bound holds for every controller at once, so the RMS of both positions "

@@ -206,11 +206,9 @@ def exact_disturbance_rms(cl, plant, force_std: float) -> list:
 
 
 def rejection(paper: dict, r: dict) -> float:
-    """Worse position's force rejection against the paper design: exact RMS where the summary
-    has it, else the simulated one (older summaries)."""
-    key = ("disturbance_position_exact" if "disturbance_position_exact" in paper
-           and "disturbance_position_exact" in r else "disturbance_position_rms")
-    return min(a / b for a, b in zip(paper[key], r[key], strict=True))
+    """Worse position's force rejection against the paper design (exact RMS)."""
+    return min(a / b for a, b in zip(paper["disturbance_position_exact"],
+                                      r["disturbance_position_exact"], strict=True))
 
 
 def evaluate(sc: Scenario, plant, design) -> dict:
@@ -411,7 +409,7 @@ def _figures(out, sc, s):
 
     for i, row in enumerate(r for r in ds.values() if r.get("stable")):
         x = 100 * max(row["tracking_rms_relative"])
-        y = 1e3 * max(row.get("disturbance_position_exact", row["disturbance_position_rms"]))
+        y = 1e3 * max(row["disturbance_position_exact"])
         w = row["step_within_s"]
         settle = f"{w:.0f} s" if w is not None else "not settled"
         ax.scatter(x, y, s=60, marker="os^"[i // 10 % 3],
@@ -605,9 +603,8 @@ def _targets(sc, ds, alone=None) -> tuple[list, list]:
     return rows, missed
 
 
-def _proved_limit() -> tuple[float, float] | None:
-    """(settling time, proved lower bound of the worse mass's ratio) from the bias-limit
-    study's summary, if it has one at its target settling time."""
+def _bias_limit():
+    """The bias-limit study's module and its committed summary (None if it has not run)."""
     import json
 
     try:
@@ -615,9 +612,15 @@ def _proved_limit() -> tuple[float, float] | None:
     except ImportError:  # pragma: no cover
         import bias_limit
     path = report_dir("bias_limit") / "summary.json"
-    if not path.exists():
+    return bias_limit, (json.loads(path.read_text()) if path.exists() else None)
+
+
+def _proved_limit() -> tuple[float, float] | None:
+    """(settling time, proved lower bound of the worse mass's ratio) from the bias-limit
+    study's summary, if it has one at its target settling time."""
+    bias_limit, lim = _bias_limit()
+    if lim is None:
         return None
-    lim = json.loads(path.read_text())
     settle = lim["scenario"]["target_settle_s"]
     proved = bias_limit.bound_at(lim, settle)
     return None if proved is None else (settle, proved)
@@ -626,18 +629,11 @@ def _proved_limit() -> tuple[float, float] | None:
 def _limit_text(ds: dict) -> str:
     """What the bias-limit study found for issue 13's pair of targets (its summary.json),
     against this run's LMI designs `ds`."""
-    import json
-
-    try:
-        from studies import bias_limit
-    except ImportError:  # pragma: no cover
-        import bias_limit
-    path = report_dir("bias_limit") / "summary.json"
-    if not path.exists():
+    bias_limit, lim = _bias_limit()
+    if lim is None:
         return ("(The bias-limit study, `python -m studies.bias_limit`, has not been run: it "
                 "measures how much force rejection any linear controller can have with the bias "
                 "step settled in 30 s.)")
-    lim = json.loads(path.read_text())
     settle = lim["scenario"]["target_settle_s"]
     row, k = bias_limit.best_at(lim, settle)
     if row is None:
@@ -649,11 +645,12 @@ def _limit_text(ds: dict) -> str:
     even = (f" ({1 / min(at_longest):.2f}× with {longest:g} s)"
             if at_longest and longest > settle else "")
     reached = row["ratio"][k] <= lim["scenario"]["target_ratio"]
-    proved = _proved_limit()
+    proved = bias_limit.bound_at(lim, settle)
     proof = (f" No linear controller can reach it: every one that keeps the bias step within "
-             f"1 mm from {settle:g} s has a ratio of at least {proved[1]:.4f} (so at most "
-             f"{1 / proved[1]:.2f}×), a lower bound proved there (Lagrange dual, ball "
-             "arithmetic)." if proved and proved[1] > lim["scenario"]["target_ratio"] else "")
+             f"1 mm from {settle:g} s has a ratio of at least {proved:.4f} (so at most "
+             f"{1 / proved:.2f}×), a lower bound proved there (Lagrange dual, ball "
+             "arithmetic)." if proved is not None and proved > lim["scenario"]["target_ratio"]
+             else "")
     lmi = [rejection(ds["paper"], r) for key, r in ds.items()
            if key.startswith("lmi") and r.get("stable")]
     inside = bool(lmi) and max(lmi) < 1 / row["ratio"][k]
@@ -694,9 +691,8 @@ def _report(sc, s) -> str:
         slow = r["slow_modes"][0]
         w = r["step_within_s"]
         rows.append([r["label"], _pct(r["tracking_rms_relative"]),
-                     _mm(r["disturbance_position_rms"]) + (
-                         f" ({_mm(r['disturbance_position_exact'])})"
-                         if "disturbance_position_exact" in r else ""),
+                     f"{_mm(r['disturbance_position_rms'])} "
+                     f"({_mm(r['disturbance_position_exact'])})",
                      f"{1e3 * r['step_peak_m']:.3g}",
                      f"{w:.1f}" if w is not None else f"> {sc.step_duration_s - sc.step_time_s:g}",
                      _pct(r["ramp_tracking_rms_relative"]),

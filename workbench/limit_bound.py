@@ -36,10 +36,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._arb import acb_matrix
 from ._results import Result
 from ._validation import as_positive_scalar
 from .errors import AssumptionError
+from .limits import _h2_rows, _limit_arguments
 from .plant import Plant
+from .resources import check_memory
 
 __all__ = ["BiasDisturbanceBound", "bias_disturbance_lower_bound"]
 
@@ -207,8 +210,6 @@ def _ball_basis(A, A_ball=None):
     recursion by A multiplies the radii by about its spectral radius (in the standard basis
     |A| can exceed 1 entrywise-summed although A is stable: the wrapping effect).  `A_ball`,
     when given, is the exact matrix (a ball) that the float `A` approximates."""
-    from ._arb import acb_matrix
-
     _, V = np.linalg.eig(A)
     Vb = acb_matrix(V)
     Vi = Vb.inv()  # ZeroDivisionError when the balls cannot exclude a singular V (defective A)
@@ -218,8 +219,6 @@ def _ball_basis(A, A_ball=None):
 def _inverse_balls(plant: Plant, b):
     """``P_acc⁻¹`` driven by b as complex balls from the plant's exact float64 matrices
     (not from the rounded ones of :func:`_inverse`): (A_i, B_i b, C_i, D_i b)."""
-    from ._arb import acb_matrix
-
     def ball(M):
         return acb_matrix(np.atleast_2d(np.asarray(M, dtype=float)).astype(complex))
 
@@ -235,12 +234,18 @@ def _abs_upper(M) -> np.ndarray:
                      for x in M.entries()]).reshape(M.nrows(), M.ncols())
 
 
+def _tail_bound(X, cu, beta) -> float:
+    """Upper bound of ``Σ_{k ≥ 0} ‖h(j + k)‖²`` from the state X = X(j) (balls), with
+    ``|h(j + k)| ≤ cu β^k max|X(j)|`` column by column."""
+    xs = _abs_upper(X)
+    tail = sum((cu * float(np.max(xs[:, a]))) ** 2 for a in range(xs.shape[1])) / (1 - beta ** 2)
+    return tail * (1 + 1e-9)  # the float sums above, rounded up by far more than their round-off
+
+
 def _ball_value(plant, i, lam, S, w, b, Ai, Db):
     """``‖h‖² − ‖h − e_λ‖² − w‖λ‖₁`` and ``‖h‖²`` (with the tail after the grid), as real
     balls, computed on the exact float64 matrices: (value, open_loop_sq)."""
     import flint
-
-    from ._arb import acb_matrix
 
     n_last = int(S[-1])
     at = {int(s): float(v) for s, v in zip(S, lam, strict=True) if v != 0.0}
@@ -294,45 +299,35 @@ def _ball_value(plant, i, lam, S, w, b, Ai, Db):
     theta = float(np.max(np.abs(np.angle(np.linalg.eigvals(plant.A)))))
     anchor = int(max(1, min(ANCHOR, np.floor(1.0 / max(theta, 1e-300)))))
     CU = acb_matrix(plant.C_pos[i:i + 1].astype(complex)) * Ub
+    # after the grid e = 0, and ‖h‖² is summed on until the bound of what is left is below TAIL
+    # of it: |h(j + k)| ≤ ‖C U‖₁ β^k max|X(j)|, β = max row sum of |V⁻¹AV|
+    beta = float(np.max(np.sum(_abs_upper(La), axis=1))) * (1 + 1e-12)
+    if beta >= 1:
+        return flint.arb(0, float("inf")), flint.arb(0, float("inf"))
+    cu = float(np.sum(_abs_upper(CU))) * (1 + 1e-12)
     gain = flint.arb(0)
     open_sq = flint.arb(0)
     # ‖h‖² − ‖h − e‖² = Σ_j (2 h·e − e·e); h(0) = 0 (strictly proper)
     for a in range(m):
         e0 = flint.arb(e_mid[0, a], e_rad[0, a])
         gain -= e0 * e0
-    for j in range(1, n_last + 1):
+    j = 1
+    while True:
+        if j > n_last and (j - n_last - 1) % ANCHOR == 0:
+            tail = _tail_bound(X, cu, beta)
+            if tail <= TAIL * float(open_sq.mid()) or j > MAX_TAIL_STEPS:
+                break
         if j > 1 and (j - 1) % anchor == 0:
             X = (La ** (j - 1)) * X1
         h = CU * X
         for a in range(m):
             hr = h[0, a].real
-            e = flint.arb(e_mid[j, a], e_rad[j, a])
-            gain += (2 * hr - e) * e
             open_sq += hr * hr
+            if j <= n_last:
+                e = flint.arb(e_mid[j, a], e_rad[j, a])
+                gain += (2 * hr - e) * e
         X = La * X
-    # the rest of ‖h‖² (e = 0 there), until the bound of what is left is below TAIL of it:
-    # |h(j + k)| ≤ ‖C U‖₁ β^k max|X(j)|, β = max row sum of |V⁻¹AV|
-    beta = float(np.max(np.sum(_abs_upper(La), axis=1))) * (1 + 1e-12)
-    if beta >= 1:
-        return gain, flint.arb(0, float("inf"))
-    cu = float(np.sum(_abs_upper(CU))) * (1 + 1e-12)
-    j = n_last + 1
-    while True:
-        xs = _abs_upper(X)
-        tail = sum((cu * float(np.max(xs[:, a]))) ** 2
-                   for a in range(xs.shape[1])) / (1 - beta ** 2)
-        tail *= 1 + 1e-9  # the float sums above, rounded up by far more than their round-off
-        if tail <= TAIL * float(open_sq.mid()) or j > MAX_TAIL_STEPS:
-            break
-        for _ in range(ANCHOR):
-            if (j - 1) % anchor == 0:
-                X = (La ** (j - 1)) * X1
-            h = CU * X
-            for a in range(m):
-                hr = h[0, a].real
-                open_sq += hr * hr
-            X = La * X
-            j += 1
+        j += 1
     open_sq += flint.arb(tail / 2, tail / 2)  # the tail lies in [0, tail]
     ell1 = sum(abs(flint.arb(v)) for v in at.values())
     return gain - w * ell1, open_sq
@@ -374,16 +369,12 @@ def bias_disturbance_lower_bound(plant: Plant, settle_s, *, bias, within_m: floa
     stable; it is a statement about these float64 matrices and sampling time, not about a family
     of plants.  It is a relaxation: the best controller may be worse than the bound.
     """
-    from .limits import _limit_arguments
-
     start = time.perf_counter()
     settle, b, within_m, horizon_s = _limit_arguments(plant, settle_s, bias, within_m, horizon_s)
     p, ts = plant.n_outputs, plant.ts
     grid_s = as_positive_scalar(grid_s, "grid_s (s)")
     stride = max(1, int(round(grid_s / ts)))
     n = int(round(horizon_s / ts)) + 1
-    from .resources import check_memory
-
     n_grid = (n - int(round(min(settle) / ts))) // stride + 1
     check_memory(8.0 * (n_grid ** 2 * 4 + n_grid * CHUNK * 2 * 3 + n * 16),
                  lambda: f"the bias-disturbance lower bound with {n_grid} grid points",
@@ -391,8 +382,6 @@ def bias_disturbance_lower_bound(plant: Plant, settle_s, *, bias, within_m: floa
     Ai, Bb, Ci, Db = _inverse(plant, b)
     K = _kernel(Ai, Bb, Ci, Db, n)
     drift = _drift(plant, Ai, Bb, Ci, Db, n)
-    from .limits import _h2_rows
-
     open_rms = _h2_rows(plant.A, plant.B, plant.C_pos)
     import flint
 

@@ -98,8 +98,7 @@ def _row(label, factor, design, solve_s, plant, free_h2, ev_sc):
     ev = evaluate(ev_sc, plant, design)
     return {"label": label, "factor": factor, "hinf_bound": design.hinf_bound,
             "tracking_rms_relative": ev.get("tracking_rms_relative"),
-            "disturbance_position_rms": ev.get("disturbance_position_exact",
-                                               ev.get("disturbance_position_rms")),
+            "disturbance_position_exact": ev.get("disturbance_position_exact"),
             "step_within_s": ev.get("step_within_s"), "loop_stable": ev["stable"],
             "hinf": hinf_norm(A, B, C, D, plant.ts), "h2": design.h2, "h2_bound":
                 design.h2_bound, "h2_ratio": design.h2 / free_h2 if free_h2 else 1.0,
@@ -198,7 +197,7 @@ def _report(sc, s) -> str:
                      "no: " + ", ".join(k for k, v in r["checks"].items() if not v),
                      "—" if hc is None else fmt(hc["lmi_margin"]),
                      _slash(r["tracking_rms_relative"], 100, "%"),
-                     _slash(r["disturbance_position_rms"], 1e3, ""), _within(r["step_within_s"])])
+                     _slash(r["disturbance_position_exact"], 1e3, ""), _within(r["step_within_s"])])
     table = markdown_table(["design", "H∞ bound", "H∞ reached", "H2", "H2 / free", "solve (s)",
                             "certified", "H∞ LMI margin", "tracking RMS (true plant)",
                             "position RMS, 1 N force (mm)", "bias step: within 1 mm after (s)"],
@@ -253,12 +252,12 @@ def _conclusion(s) -> str:
                 f"f = {r['factor']:g}: H∞ {r['hinf'] / s['gamma0']:.2f} γ₀ at "
                 f"{r['h2_ratio']:.2f}× the free H2" for r in solved) + ".")
         free = s["rows"][0]
-        if free.get("disturbance_position_rms") is not None:
+        if free.get("disturbance_position_exact") is not None:
             parts.append(
                 "On the true plant the worse-mass position RMS under the 1 N force goes from "
-                f"{1e3 * max(free['disturbance_position_rms']):.3g} mm (free) to " + ", ".join(
-                    f"{1e3 * max(r['disturbance_position_rms']):.3g} mm (f = {r['factor']:g})"
-                    for r in solved if r.get("disturbance_position_rms") is not None)
+                f"{1e3 * max(free['disturbance_position_exact']):.3g} mm (free) to " + ", ".join(
+                    f"{1e3 * max(r['disturbance_position_exact']):.3g} mm (f = {r['factor']:g})"
+                    for r in solved if r.get("disturbance_position_exact") is not None)
                 + ": the H∞ bound on the design model's force channel lowers its peak, "
                 "not necessarily the RMS on the plant.")
         loose = [r for r in solved if r["factor"] >= 2 and r["h2_ratio"] > 1.01]

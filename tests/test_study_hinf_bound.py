@@ -16,7 +16,7 @@ def test_quick_study_meets_and_certifies_its_bound(tmp_path):
         assert r["checks"]["hinf_bound"] is True and r["hinf_certificate"]["lmi_margin"] > 0
         assert r["h2"] >= free["h2"] * (1 - 1e-6)  # a constraint cannot lower the H2 cost
     for r in s["rows"]:  # each controller closed around the true plant, as feedback_design
-        assert r["loop_stable"] and len(r["disturbance_position_rms"]) == 1
+        assert r["loop_stable"] and len(r["disturbance_position_exact"]) == 1
         assert 0 < r["tracking_rms_relative"][0] < 1 and r["step_within_s"] > 0
     text = (tmp_path / "report.md").read_text()
     assert "| bound 0.7 γ₀ |" in text and "every design is certified" in text
